@@ -1,0 +1,1 @@
+"""Celery tasks that run rubble simulations in the background, see issue 'Service and worker'."""
