@@ -1,0 +1,574 @@
+#include "parallel_bond.h"
+
+#include <mpi.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "fix_external.h"
+#include "fix_property_atom.h"
+#include "group.h"
+#include "input.h"
+#include "lammps.h"
+#include "modify.h"
+#include "update.h"
+
+using LAMMPS_NS::bigint;
+
+namespace rubble {
+
+namespace {
+
+constexpr const char* kFixState = "rubbleBondState";
+constexpr const char* kFixCount = "rubbleBondCount";
+constexpr const char* kFixRatio = "rubbleBondRatio";
+constexpr const char* kFixExt = "rubbleBonds";
+
+double parse_double(LAMMPS_NS::LAMMPS* lmp, const char* key, const char* s) {
+  char* end = nullptr;
+  const double v = std::strtod(s, &end);
+  if (end == s || *end != '\0' || !std::isfinite(v)) {
+    std::string msg = std::string("rubble_bonds: ") + key + " needs a number, got '" + s + "'";
+    lmp->error->all(FLERR, msg.c_str());
+  }
+  return v;
+}
+
+void run_command(LAMMPS_NS::LAMMPS* lmp, const std::string& cmd) { lmp->input->one(cmd.c_str()); }
+
+LAMMPS_NS::FixPropertyAtom* find_property(LAMMPS_NS::LAMMPS* lmp, const char* id) {
+  const int i = lmp->modify->find_fix(id);
+  if (i < 0) return nullptr;
+  return static_cast<LAMMPS_NS::FixPropertyAtom*>(lmp->modify->fix[i]);
+}
+
+}  // namespace
+
+double simulated_time(LAMMPS_NS::LAMMPS* lmp) {
+  return static_cast<double>(lmp->update->ntimestep) * lmp->update->dt;
+}
+
+ParallelBonds::ParallelBonds(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp) {}
+
+ParallelBonds::~ParallelBonds() {
+  if (stats_fp_) std::fclose(stats_fp_);
+  if (breaks_fp_) std::fclose(breaks_fp_);
+}
+
+void ParallelBonds::configure(int narg, char** arg) {
+  if (configured()) lmp_->error->all(FLERR, "rubble_bonds: bonds are already configured");
+  if (narg % 2 != 0) lmp_->error->all(FLERR, "rubble_bonds: expected key value pairs");
+  std::string criterion = "abs", group = "all";
+  bool append = false;
+  bool have_kn = false, have_kt = false, have_smax = false, have_tmax = false;
+  for (int i = 0; i < narg; i += 2) {
+    const std::string key = arg[i];
+    const char* val = arg[i + 1];
+    if (key == "kn") {
+      params_.kn = parse_double(lmp_, "kn", val);
+      have_kn = true;
+    } else if (key == "kt") {
+      params_.kt = parse_double(lmp_, "kt", val);
+      have_kt = true;
+    } else if (key == "lambda") {
+      params_.lambda = parse_double(lmp_, "lambda", val);
+    } else if (key == "sigma_max") {
+      params_.sigma_max = parse_double(lmp_, "sigma_max", val);
+      have_smax = true;
+    } else if (key == "tau_max") {
+      params_.tau_max = parse_double(lmp_, "tau_max", val);
+      have_tmax = true;
+    } else if (key == "criterion") {
+      criterion = val;
+    } else if (key == "damping") {
+      params_.damping = parse_double(lmp_, "damping", val);
+    } else if (key == "cutoff") {
+      cutoff_ = parse_double(lmp_, "cutoff", val);
+    } else if (key == "form_step") {
+      form_step_ = static_cast<bigint>(parse_double(lmp_, "form_step", val));
+    } else if (key == "max_bonds") {
+      maxb_ = static_cast<int>(parse_double(lmp_, "max_bonds", val));
+    } else if (key == "max_stretch") {
+      max_stretch_ = parse_double(lmp_, "max_stretch", val);
+    } else if (key == "group") {
+      group = val;
+    } else if (key == "stats") {
+      stats_path_ = val;
+    } else if (key == "breaks") {
+      breaks_path_ = val;
+    } else if (key == "append") {
+      append = std::string(val) == "yes";
+    } else {
+      lmp_->error->all(FLERR, ("rubble_bonds: unknown keyword " + key).c_str());
+    }
+  }
+  if (!have_kn || !have_kt || !have_smax || !have_tmax)
+    lmp_->error->all(FLERR, "rubble_bonds: kn, kt, sigma_max and tau_max are required");
+  if (params_.kn <= 0 || params_.kt <= 0) lmp_->error->all(FLERR, "rubble_bonds: kn and kt must be > 0");
+  if (params_.lambda <= 0) lmp_->error->all(FLERR, "rubble_bonds: lambda must be > 0");
+  if (params_.sigma_max <= 0 || params_.tau_max <= 0)
+    lmp_->error->all(FLERR, "rubble_bonds: sigma_max and tau_max must be > 0");
+  if (params_.damping < 0) lmp_->error->all(FLERR, "rubble_bonds: damping must be >= 0");
+  if (cutoff_ < 1.0) lmp_->error->all(FLERR, "rubble_bonds: cutoff must be >= 1");
+  if (maxb_ < 1 || maxb_ > 64) lmp_->error->all(FLERR, "rubble_bonds: max_bonds must be in 1..64");
+  if (criterion == "abs") {
+    params_.tension_only = false;
+  } else if (criterion == "tension") {
+    params_.tension_only = true;
+  } else {
+    lmp_->error->all(FLERR, "rubble_bonds: criterion must be abs or tension");
+  }
+  const int igroup = lmp_->group->find(group.c_str());
+  if (igroup < 0) lmp_->error->all(FLERR, ("rubble_bonds: no group " + group).c_str());
+  groupbit_ = lmp_->group->bitmask[igroup];
+
+  if (lmp_->comm->me == 0) {
+    const char* mode = append ? "a" : "w";
+    if (!stats_path_.empty()) {
+      stats_fp_ = std::fopen(stats_path_.c_str(), mode);
+      if (!stats_fp_) lmp_->error->one(FLERR, ("rubble_bonds: cannot open " + stats_path_).c_str());
+      if (!append)
+        std::fprintf(stats_fp_,
+                     "step time intact broken broken_sigma broken_tau energy max_ratio max_stretch\n");
+    }
+    if (!breaks_path_.empty()) {
+      breaks_fp_ = std::fopen(breaks_path_.c_str(), mode);
+      if (!breaks_fp_) lmp_->error->one(FLERR, ("rubble_bonds: cannot open " + breaks_path_).c_str());
+      if (!append) std::fprintf(breaks_fp_, "step time tag_a tag_b x y z criterion sigma tau\n");
+    }
+  }
+
+  // Per-atom state: restart yes, no ghost communication (a bond is evaluated from the copy held
+  // by an owned atom).
+  std::string cmd = std::string("fix ") + kFixState + " all property/atom " + kFixState + " vector yes no no";
+  const int nvalues = kHead + kSlot * maxb_;
+  for (int i = 0; i < nvalues; ++i) cmd += " 0";
+  run_command(lmp_, cmd);
+  run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount + " scalar yes no no 0");
+  run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
+  run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
+  fix_state_ = find_property(lmp_, kFixState);
+  fix_count_ = find_property(lmp_, kFixCount);
+  fix_ratio_ = find_property(lmp_, kFixRatio);
+  const int iext = lmp_->modify->find_fix(kFixExt);
+  fix_ext_ = static_cast<LAMMPS_NS::FixExternal*>(lmp_->modify->fix[iext]);
+  fix_ext_->set_callback(&ParallelBonds::callback, this);
+  ensure_ghost_cutoff();
+}
+
+void ParallelBonds::ensure_ghost_cutoff() {
+  // Bond partners must be owned or ghost atoms: the ghost shell has to reach past the longest bond
+  // that can still be intact. Velocities of ghosts are needed for the relative motion.
+  double rmax_local = 0.0;
+  for (int i = 0; i < lmp_->atom->nlocal; ++i) rmax_local = std::max(rmax_local, lmp_->atom->radius[i]);
+  double rmax = 0.0;
+  MPI_Allreduce(&rmax_local, &rmax, 1, MPI_DOUBLE, MPI_MAX, lmp_->world);
+  const double need = 2.0 * rmax * std::max(cutoff_, 1.0 + max_stretch_) * 1.05;
+  if (lmp_->comm->cutghostuser < need || !lmp_->comm->ghost_velocity) {
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "communicate single vel yes cutoff %.9g",
+                  std::max(need, lmp_->comm->cutghostuser));
+    run_command(lmp_, buf);
+  }
+}
+
+void ParallelBonds::callback(void* ptr, bigint step, int, int*, double**, double** fext) {
+  static_cast<ParallelBonds*>(ptr)->compute(step, fext);
+}
+
+void ParallelBonds::form() {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal, nall = atom->nlocal + atom->nghost;
+  double** x = atom->x;
+  double* radius = atom->radius;
+  int* mask = atom->mask;
+  int* tag = atom->tag;
+  double** st = fix_state_->array_atom;
+
+  double rmax = 0.0;
+  for (int i = 0; i < nall; ++i) rmax = std::max(rmax, radius[i]);
+  const double bin = std::max(2.0 * rmax * cutoff_, 1e-12);
+  auto key = [&](long ix, long iy, long iz) {
+    return (ix * 73856093L) ^ (iy * 19349663L) ^ (iz * 83492791L);
+  };
+  std::unordered_multimap<long, int> bins;
+  bins.reserve(static_cast<size_t>(nall) * 2);
+  std::vector<long> cell(3 * static_cast<size_t>(nall));
+  for (int i = 0; i < nall; ++i) {
+    if (!(mask[i] & groupbit_)) continue;
+    for (int k = 0; k < 3; ++k) cell[3 * i + k] = static_cast<long>(std::floor(x[i][k] / bin));
+    bins.emplace(key(cell[3 * i], cell[3 * i + 1], cell[3 * i + 2]), i);
+  }
+  std::vector<std::pair<int, int>> found;  // (tag, index)
+  int overflow_tag = 0;
+  for (int i = 0; i < nlocal; ++i) {
+    double* s = st[i];
+    for (int k = 0; k < kHead + kSlot * maxb_; ++k) s[k] = 0.0;
+    s[0] = 1.0;
+    if (!(mask[i] & groupbit_)) continue;
+    found.clear();
+    for (long dx = -1; dx <= 1; ++dx)
+      for (long dy = -1; dy <= 1; ++dy)
+        for (long dz = -1; dz <= 1; ++dz) {
+          auto range = bins.equal_range(key(cell[3 * i] + dx, cell[3 * i + 1] + dy, cell[3 * i + 2] + dz));
+          for (auto it = range.first; it != range.second; ++it) {
+            const int j = it->second;
+            if (j == i || tag[j] == tag[i]) continue;
+            const double dxv = x[j][0] - x[i][0], dyv = x[j][1] - x[i][1], dzv = x[j][2] - x[i][2];
+            const double rc = cutoff_ * (radius[i] + radius[j]);
+            if (dxv * dxv + dyv * dyv + dzv * dzv < rc * rc) found.emplace_back(tag[j], j);
+          }
+        }
+    std::sort(found.begin(), found.end());
+    found.erase(std::unique(found.begin(), found.end(),
+                            [](auto& a, auto& b) { return a.first == b.first; }),
+                found.end());
+    if (static_cast<int>(found.size()) > maxb_) {
+      overflow_tag = tag[i];
+      continue;
+    }
+    for (size_t n = 0; n < found.size(); ++n) s[kHead + kSlot * n] = found[n].first;
+  }
+  int any_overflow = 0;
+  MPI_Allreduce(&overflow_tag, &any_overflow, 1, MPI_INT, MPI_MAX, lmp_->world);
+  if (any_overflow) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "rubble_bonds: atom %d has more than max_bonds = %d neighbours within the cutoff",
+                  any_overflow, maxb_);
+    lmp_->error->all(FLERR, buf);
+  }
+  formed_ = true;
+}
+
+void ParallelBonds::compute(bigint step, double** fext) {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
+  for (int i = 0; i < nlocal; ++i) fext[i][0] = fext[i][1] = fext[i][2] = 0.0;
+
+  if (!formed_checked_) {
+    // After a restart the state says whether bonds were already formed; they never form twice.
+    double mine = 0.0;
+    for (int i = 0; i < nlocal; ++i) mine = std::max(mine, fix_state_->array_atom[i][0]);
+    double any = 0.0;
+    MPI_Allreduce(&mine, &any, 1, MPI_DOUBLE, MPI_MAX, lmp_->world);
+    formed_ = any > 0.0;
+    formed_checked_ = true;
+  }
+  if (!formed_ && step >= form_step_) form();
+  if (!formed_) return;
+
+  // A set-up call repeats the last step: evaluate the stored state, do not advance it.
+  const bool increment = step != last_step_;
+  last_step_ = step;
+  const double dt = lmp_->update->dt;
+  const double time = simulated_time(lmp_);
+
+  double** x = atom->x;
+  double** v = atom->v;
+  double** omega = atom->omega;
+  double** torque = atom->torque;
+  double* radius = atom->radius;
+  double* rmass = atom->rmass;
+  int* tag = atom->tag;
+  double** st = fix_state_->array_atom;
+  double* count = fix_count_->vector_atom;
+  double* ratio_atom = fix_ratio_->vector_atom;
+
+  int lost_a = 0, lost_b = 0;
+  int stretched_a = 0, stretched_b = 0;
+  double stretched_by = 0.0;
+  for (int i = 0; i < nlocal; ++i) {
+    double* si = st[i];
+    for (int s = 0; s < maxb_; ++s) {
+      double* slot = si + kHead + kSlot * s;
+      const double partner = slot[0];
+      if (partner == 0.0) break;
+      if (partner < 0.0) continue;
+      const int tj = static_cast<int>(partner);
+      const int j = atom->map(tj);
+      if (j < 0) {
+        lost_a = tag[i];
+        lost_b = tj;
+        continue;
+      }
+      const bool i_is_a = tag[i] < tj;
+      if (!i_is_a && j < nlocal) continue;  // evaluated from the lower-tag atom on this rank
+      const int a = i_is_a ? i : j, b = i_is_a ? j : i;
+      BondState bs;
+      bs.fn = slot[1];
+      bs.fs[0] = slot[2]; bs.fs[1] = slot[3]; bs.fs[2] = slot[4];
+      bs.mt = slot[5];
+      bs.mb[0] = slot[6]; bs.mb[1] = slot[7]; bs.mb[2] = slot[8];
+      const Body ba{x[a], v[a], omega[a], radius[a], rmass[a]};
+      const Body bb{x[b], v[b], omega[b], radius[b], rmass[b]};
+      BondResult r;
+      bond_update(bs, ba, bb, params_, dt, increment, r);
+      const double stretch = (r.length - radius[a] - radius[b]) / (radius[a] + radius[b]);
+      if (stretch > max_stretch_ && !r.broke) {
+        stretched_a = tag[a];
+        stretched_b = tag[b];
+        stretched_by = stretch;
+      }
+
+      // The partner's copy of this bond, when the partner is owned here too.
+      double* slot_j = nullptr;
+      if (j < nlocal) {
+        double* sj = st[j];
+        for (int q = 0; q < maxb_; ++q) {
+          double* c = sj + kHead + kSlot * q;
+          if (c[0] == 0.0) break;
+          if (static_cast<int>(std::fabs(c[0])) == tag[i]) {
+            slot_j = c;
+            break;
+          }
+        }
+      }
+      double out[kSlot];
+      if (r.broke) {
+        out[0] = -partner;
+        out[1] = r.broke;
+        for (int k = 2; k < 9; ++k) out[k] = 0.0;
+        out[9] = r.ratio;
+        if (i_is_a) {
+          BreakEvent ev{step, time, tag[a], tag[b], {r.contact[0], r.contact[1], r.contact[2]},
+                        r.broke, r.sigma, r.tau};
+          events_.push_back(ev);
+        }
+      } else {
+        out[0] = partner;
+        out[1] = bs.fn;
+        out[2] = bs.fs[0]; out[3] = bs.fs[1]; out[4] = bs.fs[2];
+        out[5] = bs.mt;
+        out[6] = bs.mb[0]; out[7] = bs.mb[1]; out[8] = bs.mb[2];
+        out[9] = r.ratio;
+      }
+      std::memcpy(slot, out, sizeof out);
+      if (slot_j) {
+        std::memcpy(slot_j, out, sizeof out);
+        slot_j[0] = r.broke ? -static_cast<double>(tag[i]) : static_cast<double>(tag[i]);
+      }
+      if (r.broke) continue;
+      if (a < nlocal) {
+        for (int k = 0; k < 3; ++k) {
+          fext[a][k] += r.force_a[k];
+          torque[a][k] += r.torque_a[k];
+        }
+      }
+      if (b < nlocal) {
+        for (int k = 0; k < 3; ++k) {
+          fext[b][k] -= r.force_a[k];
+          torque[b][k] += r.torque_b[k];
+        }
+      }
+    }
+  }
+  if (lost_a) {
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "rubble_bonds: bond partner %d of atom %d is beyond the ghost cutoff at step "
+                  BIGINT_FORMAT " (particles flew apart: unstable time step?)",
+                  lost_b, lost_a, step);
+    lmp_->error->one(FLERR, buf);
+  }
+  if (stretched_a) {
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "rubble_bonds: bond %d-%d stretched by %.3g (r_a + r_b) at step " BIGINT_FORMAT
+                  ", beyond max_stretch = %.3g: unstable time step? try a smaller dt",
+                  stretched_a, stretched_b, stretched_by, step, max_stretch_);
+    lmp_->error->one(FLERR, buf);
+  }
+  for (int i = 0; i < nlocal; ++i) {
+    int n = 0;
+    double rmax = 0.0;
+    const double* si = st[i];
+    for (int s = 0; s < maxb_; ++s) {
+      const double* slot = si + kHead + kSlot * s;
+      if (slot[0] == 0.0) break;
+      if (slot[0] > 0.0) {
+        ++n;
+        rmax = std::max(rmax, slot[9]);
+      }
+    }
+    count[i] = n;
+    ratio_atom[i] = rmax;
+  }
+}
+
+BondStats ParallelBonds::stats() const {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  double local[7] = {0, 0, 0, 0, 0, 0, 0};  // intact broken bsig btau energy ratio stretch
+  if (fix_state_ && formed_) {
+    double** st = fix_state_->array_atom;
+    for (int i = 0; i < atom->nlocal; ++i) {
+      const double* si = st[i];
+      const int ti = atom->tag[i];
+      for (int s = 0; s < maxb_; ++s) {
+        const double* slot = si + kHead + kSlot * s;
+        if (slot[0] == 0.0) break;
+        const int tj = static_cast<int>(std::fabs(slot[0]));
+        if (tj < ti) continue;  // counted from the lower-tag atom
+        if (slot[0] > 0.0) {
+          local[0] += 1;
+          local[5] = std::max(local[5], slot[9]);
+          const int j = atom->map(tj);
+          const double rj = j >= 0 ? atom->radius[j] : atom->radius[i];
+          const Section sec = bond_section(atom->radius[i], rj, params_.lambda);
+          const double fs2 = slot[2] * slot[2] + slot[3] * slot[3] + slot[4] * slot[4];
+          const double mb2 = slot[6] * slot[6] + slot[7] * slot[7] + slot[8] * slot[8];
+          local[4] += slot[1] * slot[1] / (2 * params_.kn * sec.area) + fs2 / (2 * params_.kt * sec.area) +
+                      slot[5] * slot[5] / (2 * params_.kt * sec.polar) + mb2 / (2 * params_.kn * sec.inertia);
+          if (j >= 0) {
+            const double* xi = atom->x[i];
+            const double* xj = atom->x[j];
+            const double L = std::sqrt((xj[0] - xi[0]) * (xj[0] - xi[0]) + (xj[1] - xi[1]) * (xj[1] - xi[1]) +
+                                       (xj[2] - xi[2]) * (xj[2] - xi[2]));
+            local[6] = std::max(local[6], (L - atom->radius[i] - rj) / (atom->radius[i] + rj));
+          }
+        } else {
+          local[1] += 1;
+          const int code = static_cast<int>(slot[1]);
+          if (code & kBrokeSigma) local[2] += 1;
+          if (code & kBrokeTau) local[3] += 1;
+        }
+      }
+    }
+  }
+  double sums[5], maxes[2];
+  MPI_Allreduce(local, sums, 5, MPI_DOUBLE, MPI_SUM, lmp_->world);
+  MPI_Allreduce(local + 5, maxes, 2, MPI_DOUBLE, MPI_MAX, lmp_->world);
+  BondStats out;
+  out.intact = sums[0];
+  out.broken = sums[1];
+  out.broken_sigma = sums[2];
+  out.broken_tau = sums[3];
+  out.energy = sums[4];
+  out.max_ratio = maxes[0];
+  out.max_stretch = maxes[1];
+  return out;
+}
+
+void ParallelBonds::flush(bigint step) {
+  const BondStats s = stats();
+  MPI_Comm world = lmp_->world;
+  const int me = lmp_->comm->me, nprocs = lmp_->comm->nprocs;
+  if (me == 0 && stats_fp_) {
+    std::fprintf(stats_fp_, BIGINT_FORMAT " %.10g %.0f %.0f %.0f %.0f %.10g %.10g %.10g\n", step,
+                 simulated_time(lmp_), s.intact, s.broken, s.broken_sigma, s.broken_tau, s.energy,
+                 s.max_ratio, s.max_stretch);
+    std::fflush(stats_fp_);
+  }
+  // Gather the break events of all ranks to rank 0, in a rank-independent order.
+  constexpr int kW = 10;
+  std::vector<double> mine;
+  mine.reserve(events_.size() * kW);
+  for (const BreakEvent& e : events_) {
+    const double row[kW] = {static_cast<double>(e.step), e.time, static_cast<double>(e.tag_a),
+                            static_cast<double>(e.tag_b), e.x[0], e.x[1], e.x[2],
+                            static_cast<double>(e.code), e.sigma, e.tau};
+    mine.insert(mine.end(), row, row + kW);
+  }
+  events_.clear();
+  int n = static_cast<int>(mine.size());
+  std::vector<int> counts(nprocs), displs(nprocs);
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  if (me == 0) {
+    int tot = 0;
+    for (int p = 0; p < nprocs; ++p) {
+      displs[p] = tot;
+      tot += counts[p];
+    }
+    all.resize(tot);
+  }
+  MPI_Gatherv(mine.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+  if (me == 0 && breaks_fp_ && !all.empty()) {
+    const size_t ne = all.size() / kW;
+    std::vector<size_t> order(ne);
+    for (size_t k = 0; k < ne; ++k) order[k] = k;
+    std::sort(order.begin(), order.end(), [&](size_t p, size_t q) {
+      for (int c : {0, 2, 3})
+        if (all[p * kW + c] != all[q * kW + c]) return all[p * kW + c] < all[q * kW + c];
+      return false;
+    });
+    static const char* names[] = {"none", "sigma", "tau", "both"};
+    for (size_t k : order) {
+      const double* e = &all[k * kW];
+      std::fprintf(breaks_fp_, "%.0f %.10g %.0f %.0f %.10g %.10g %.10g %s %.10g %.10g\n", e[0], e[1], e[2], e[3],
+                   e[4], e[5], e[6], names[static_cast<int>(e[7]) & 3], e[8], e[9]);
+    }
+    std::fflush(breaks_fp_);
+  }
+}
+
+void ParallelBonds::dump_bonds(const char* path) const {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  constexpr int kW = 12;
+  std::vector<double> mine;
+  if (fix_state_ && formed_) {
+    double** st = fix_state_->array_atom;
+    for (int i = 0; i < atom->nlocal; ++i) {
+      const int ti = atom->tag[i];
+      for (int s = 0; s < maxb_; ++s) {
+        const double* slot = st[i] + kHead + kSlot * s;
+        if (slot[0] == 0.0) break;
+        const int tj = static_cast<int>(std::fabs(slot[0]));
+        if (tj < ti) continue;
+        const int j = atom->map(tj);
+        const double* xi = atom->x[i];
+        const double* xj = j >= 0 ? atom->x[j] : xi;
+        const bool intact = slot[0] > 0.0;
+        const double fs = std::sqrt(slot[2] * slot[2] + slot[3] * slot[3] + slot[4] * slot[4]);
+        const double mb = std::sqrt(slot[6] * slot[6] + slot[7] * slot[7] + slot[8] * slot[8]);
+        const double row[kW] = {static_cast<double>(ti), static_cast<double>(tj), intact ? 1.0 : 0.0,
+                                intact ? 0.0 : slot[1], slot[9], intact ? slot[1] : 0.0, fs, slot[5], mb,
+                                0.5 * (xi[0] + xj[0]), 0.5 * (xi[1] + xj[1]), 0.5 * (xi[2] + xj[2])};
+        mine.insert(mine.end(), row, row + kW);
+      }
+    }
+  }
+  MPI_Comm world = lmp_->world;
+  const int me = lmp_->comm->me, nprocs = lmp_->comm->nprocs;
+  int n = static_cast<int>(mine.size());
+  std::vector<int> counts(nprocs), displs(nprocs);
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  if (me == 0) {
+    int tot = 0;
+    for (int p = 0; p < nprocs; ++p) {
+      displs[p] = tot;
+      tot += counts[p];
+    }
+    all.resize(tot);
+  }
+  MPI_Gatherv(mine.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+  if (me != 0) return;
+  const size_t nb = all.size() / kW;
+  std::vector<size_t> order(nb);
+  for (size_t k = 0; k < nb; ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](size_t p, size_t q) {
+    if (all[p * kW] != all[q * kW]) return all[p * kW] < all[q * kW];
+    return all[p * kW + 1] < all[q * kW + 1];
+  });
+  FILE* fp = std::fopen(path, "w");
+  if (!fp) lmp_->error->one(FLERR, (std::string("rubble_dump_bonds: cannot open ") + path).c_str());
+  std::fprintf(fp, "# step " BIGINT_FORMAT " time %.10g\n", lmp_->update->ntimestep, simulated_time(lmp_));
+  std::fprintf(fp, "tag_a tag_b intact broke_by ratio fn fs mt mb x y z\n");
+  for (size_t k : order) {
+    const double* r = &all[k * kW];
+    std::fprintf(fp, "%.0f %.0f %.0f %.0f %.10g %.10g %.10g %.10g %.10g %.10g %.10g %.10g\n", r[0], r[1], r[2],
+                 r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]);
+  }
+  std::fclose(fp);
+}
+
+}  // namespace rubble

@@ -1,0 +1,98 @@
+// Parallel bonds on stock LIGGGHTS: the bond model's state, its `fix external` callback, its outputs.
+//
+// Per-atom bond state lives in a `fix property/atom` vector, so it migrates with atoms between
+// MPI ranks and is written to restart files. Layout of that vector for one atom:
+//   [0]                 1 once bonds have been formed for this atom
+//   [1 + 10 s + 0]      partner atom tag of slot s: > 0 intact, < 0 broken, 0 empty
+//   [1 + 10 s + 1]      normal force Fn, N (for a broken slot: how it broke, 1 sigma 2 tau 3 both)
+//   [1 + 10 s + 2..4]   shear force vector, N
+//   [1 + 10 s + 5]      twisting moment, N m
+//   [1 + 10 s + 6..8]   bending moment vector, N m
+//   [1 + 10 s + 9]      stress ratio max(sigma/sigma_max, tau/tau_max) (at break for a broken slot)
+// The state of a bond is stored on both of its atoms, identical bit for bit: it is the state as
+// seen from the atom with the lower tag.
+#pragma once
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "bond_kernel.h"
+#include "lmptype.h"
+
+namespace LAMMPS_NS {
+class LAMMPS;
+class FixPropertyAtom;
+class FixExternal;
+}  // namespace LAMMPS_NS
+
+namespace rubble {
+
+// Simulated time, s. LIGGGHTS does not keep its clock in restart files, so rubble counts time as
+// step * dt (a case never changes dt).
+double simulated_time(LAMMPS_NS::LAMMPS* lmp);
+
+constexpr int kHead = 1;
+constexpr int kSlot = 10;
+
+struct BreakEvent {
+  LAMMPS_NS::bigint step;
+  double time;
+  int tag_a, tag_b;
+  double x[3];
+  int code;
+  double sigma, tau;
+};
+
+struct BondStats {
+  double intact = 0, broken = 0, broken_sigma = 0, broken_tau = 0;
+  double energy = 0;      // elastic energy in intact bonds, J
+  double max_ratio = 0;   // largest stress ratio over intact bonds
+  double max_stretch = 0; // largest (L - r_a - r_b) / (r_a + r_b) over intact bonds
+};
+
+class ParallelBonds {
+ public:
+  explicit ParallelBonds(LAMMPS_NS::LAMMPS* lmp);
+  ~ParallelBonds();
+
+  // `rubble_bonds key value ...`: parse, create the fixes, register the callback.
+  void configure(int narg, char** arg);
+  bool configured() const { return fix_ext_ != nullptr; }
+
+  static void callback(void* ptr, LAMMPS_NS::bigint step, int nlocal, int* tag, double** x,
+                       double** fext);
+
+  BondStats stats() const;                    // collective
+  void flush(LAMMPS_NS::bigint step);         // collective: stats line and break events to files
+  void dump_bonds(const char* path) const;    // collective: every bond, one line each, rank 0 writes
+
+ private:
+  void form();
+  void compute(LAMMPS_NS::bigint step, double** fext);
+  int nslots() const { return maxb_; }
+  void ensure_ghost_cutoff();
+
+  LAMMPS_NS::LAMMPS* lmp_;
+  BondParams params_;
+  double cutoff_ = 1.1;          // bond if centre distance < cutoff * (r_i + r_j)
+  LAMMPS_NS::bigint form_step_ = 0;
+  int maxb_ = 12;
+  int groupbit_ = 1;
+  double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
+  std::string stats_path_, breaks_path_;
+  FILE* stats_fp_ = nullptr;
+  FILE* breaks_fp_ = nullptr;
+
+  LAMMPS_NS::FixExternal* fix_ext_ = nullptr;
+  LAMMPS_NS::FixPropertyAtom* fix_state_ = nullptr;
+  LAMMPS_NS::FixPropertyAtom* fix_count_ = nullptr;
+  LAMMPS_NS::FixPropertyAtom* fix_ratio_ = nullptr;
+
+  bool formed_ = false;
+  bool formed_checked_ = false;
+  LAMMPS_NS::bigint last_step_ = -1;
+  std::vector<BreakEvent> events_;  // break events of bonds whose lower-tag atom is owned here
+};
+
+}  // namespace rubble
