@@ -1,0 +1,276 @@
+#!/usr/bin/env python3
+"""Cost of the parallel bonds: time per DEM step, stock LIGGGHTS vs the rubble driver (with bonds).
+
+For each scene (a 1-layer sheet of ~5,700 spheres with d = 1 m and a 3-layer sheet of ~18,000 with
+d = 0.38 m, both floating against the moving 52/78 deg cone, see :mod:`decks`) and each rank count it
+times three variants of the same deck:
+
+* ``stock``: ``mpirun -np P liggghts -in deck`` on the deck without bonds;
+* ``driver-unbonded``: the same deck through the rubble driver (shows the driver itself adds nothing);
+* ``bonded``: the driver with one extra ``rubble_bonds ...`` line before the runs (all touching
+  neighbours bonded at step 0, Table 2 strengths and stiffnesses ``E/d``).
+
+The deck runs ``warmup`` steps and then ``steps`` steps; the time per step is the measured run's
+``Loop time of X on P procs for N steps`` divided by N (so setup, mesh import and bond formation are
+excluded). Each variant is repeated ``--repeats`` times, interleaved, and the minimum is kept (least
+disturbed by other load on the machine). Target from the issue: bonded <= 1.5x stock (stretch 1.3x).
+
+Writes ``bond_cost.md`` and ``bond_cost.csv`` into ``--out`` (default ``docs/benchmarks``).
+
+Usage::
+
+    .venv/bin/python bench/bench_bond_cost.py [--steps 5000] [--warmup 500] [--ranks 1 2] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
+
+MPI_ENV = {
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+    "OMPI_MCA_rmaps_base_oversubscribe": "1",
+}
+LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+
+SCENES = {
+    "1-layer d=1m": SceneSpec("1-layer d=1m", length_m=100.0, width_m=50.0, layers=1, diameter_m=1.0),
+    "3-layer d=0.38m": SceneSpec("3-layer d=0.38m", length_m=31.0, width_m=25.0, layers=3, diameter_m=0.38),
+}
+
+
+def bonds_line(spec: SceneSpec) -> str:
+    """The driver's bond command for ``spec`` (Table 2: sigma = tau = 9e4 Pa, kn = kt = E/d)."""
+    k = spec.youngs_modulus / spec.diameter_m
+    return (
+        f"rubble_bonds sigma_max 9e4 tau_max 9e4 kn {k:.6g} kt {k:.6g} "
+        "lambda 1.0 cutoff 1.1 form_step 0 criterion abs"
+    )
+
+
+def find_driver(explicit: str | None) -> Path | None:
+    """The rubble driver binary: ``--driver``, ``engine.native.driver_path()``, or build/native/."""
+    if explicit:
+        return Path(explicit)
+    try:
+        from engine.native import driver_path
+
+        p = Path(driver_path())
+        if p.exists():
+            return p
+    except Exception:  # noqa: BLE001 - module may be missing or half-written; fall back
+        pass
+    p = REPO / "build" / "native" / "rubble-liggghts"
+    return p if p.exists() else None
+
+
+@dataclass
+class Timing:
+    """One measured run."""
+
+    seconds_per_step: float
+    steps: int
+    atoms: int
+    wall_s: float
+
+
+class RunError(RuntimeError):
+    """A LIGGGHTS or driver run failed; carries its output."""
+
+
+def run_deck(exe: Path | str, deck: Path, ranks: int, workdir: Path, log: str, timeout: float) -> Timing:
+    """Run ``deck`` with ``mpirun -np ranks exe`` in ``workdir``; return the last loop's timing."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    cmd = ["mpirun", "-np", str(ranks), str(exe), "-in", str(deck), "-echo", "none", "-log", log]
+    env = {**os.environ, **MPI_ENV}
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
+    wall = time.perf_counter() - t0
+    out = proc.stdout + proc.stderr
+    (workdir / "output.txt").write_text(out)
+    loops = LOOP_RE.findall(out)
+    if proc.returncode != 0 or not loops:
+        raise RunError(f"{shlex.join(cmd)} (cwd {workdir}) exited {proc.returncode}:\n{out[-4000:]}")
+    secs, procs, steps, atoms = loops[-1]
+    if int(procs) != ranks:
+        raise RunError(f"expected {ranks} procs, LIGGGHTS reports {procs}")
+    return Timing(float(secs) / int(steps), int(steps), int(atoms), wall)
+
+
+def machine_line() -> str:
+    """CPU model, cores and load, for the report."""
+    model = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg()
+    return f"{model}, {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+
+
+def fmt(x: str | int | float | None, spec: str = ".3e") -> str:
+    """Format a value for the table, a dash for a missing one."""
+    return "-" if x is None else format(x, spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=5000, help="measured steps per run (default 5000)")
+    ap.add_argument("--warmup", type=int, default=500, help="untimed warm-up steps (default 500)")
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2], help="MPI rank counts (default 1 2)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per variant, minimum kept (default 3)")
+    ap.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    ap.add_argument("--liggghts", default=shutil.which("liggghts") or "/usr/bin/liggghts")
+    ap.add_argument(
+        "--driver", default=None, help="rubble driver binary (default: engine.native.driver_path())"
+    )
+    ap.add_argument("--no-driver", action="store_true", help="time stock LIGGGHTS only")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    ap.add_argument("--workdir", type=Path, default=None, help="keep decks and logs here (default: temp)")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per run (default 1800)")
+    args = ap.parse_args(argv)
+
+    driver = None if args.no_driver else find_driver(args.driver)
+    if not args.no_driver and driver is None:
+        print(
+            "rubble driver not found (engine.native.driver_path(), build/native/rubble-liggghts): "
+            "timing stock LIGGGHTS only",
+            file=sys.stderr,
+        )
+    work = args.workdir or Path(tempfile.mkdtemp(prefix="rubble-bench-"))
+    work.mkdir(parents=True, exist_ok=True)
+    total = args.warmup + args.steps
+
+    rows: list[dict[str, str | int | float | None]] = []
+    errors: list[str] = []
+    for name in args.scenes:
+        spec = SCENES[name]
+        sdir = work / re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
+        files: SceneFiles = build_scene(spec, sdir, run_steps=total)
+        plain = sdir / "stock.in"
+        plain.write_text(deck_text(spec, files, args.warmup, args.steps))
+        bonded = sdir / "bonded.in"
+        bonded.write_text(deck_text(spec, files, args.warmup, args.steps, bonds_line=bonds_line(spec)))
+        for ranks in args.ranks:
+            variants: dict[str, tuple[Path | str, Path, str]] = {"stock": (args.liggghts, plain, "none")}
+            if driver is not None:
+                variants["driver-unbonded"] = (driver, plain, "log.lammps")
+                variants["bonded"] = (driver, bonded, "log.lammps")
+            best: dict[str, Timing] = {}
+            for rep in range(args.repeats):
+                for vname, (exe, deck, log) in variants.items():
+                    if vname in best and best[vname].seconds_per_step < 0:
+                        continue
+                    rdir = sdir / f"np{ranks}" / f"{vname}-{rep}"
+                    try:
+                        t = run_deck(exe, deck, ranks, rdir, log, args.timeout)
+                    except (RunError, subprocess.TimeoutExpired) as exc:
+                        msg = f"[{name}, {ranks} ranks, {vname}] {exc}"
+                        print(msg, file=sys.stderr)
+                        errors.append(msg)
+                        best[vname] = Timing(-1.0, 0, 0, 0.0)
+                        continue
+                    if vname not in best or t.seconds_per_step < best[vname].seconds_per_step:
+                        best[vname] = t
+                    print(
+                        f"{name:18s} np={ranks} {vname:16s} rep {rep}: {t.seconds_per_step:.4e} s/step "
+                        f"({t.atoms} atoms, wall {t.wall_s:.1f} s)",
+                        flush=True,
+                    )
+
+            def sps(v: str, best: dict[str, Timing] = best) -> float | None:
+                t = best.get(v)
+                return None if t is None or t.seconds_per_step < 0 else t.seconds_per_step
+
+            stock, unb, bnd = sps("stock"), sps("driver-unbonded"), sps("bonded")
+            rows.append(
+                {
+                    "scene": name,
+                    "particles": files.n_particles,
+                    "ranks": ranks,
+                    "stock_s_per_step": stock,
+                    "driver_unbonded_s_per_step": unb,
+                    "bonded_s_per_step": bnd,
+                    "ratio_bonded_over_stock": None if stock is None or bnd is None else bnd / stock,
+                    "ratio_unbonded_over_stock": None if stock is None or unb is None else unb / stock,
+                    "particle_steps_per_s_stock": None if stock is None else files.n_particles / stock,
+                    "particle_steps_per_s_bonded": None if bnd is None else files.n_particles / bnd,
+                }
+            )
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    with (args.out / "bond_cost.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+    header = (
+        "| scene | particles | ranks | stock s/step | driver-unbonded s/step | bonded s/step "
+        "| bonded/stock | driver-unbonded/stock | particle-steps/s stock | particle-steps/s bonded |"
+    )
+    table = [header, "|" + "---|" * 10]
+    formats = [
+        ("scene", "s"),
+        ("particles", "d"),
+        ("ranks", "d"),
+        ("stock_s_per_step", ".3e"),
+        ("driver_unbonded_s_per_step", ".3e"),
+        ("bonded_s_per_step", ".3e"),
+        ("ratio_bonded_over_stock", ".2f"),
+        ("ratio_unbonded_over_stock", ".2f"),
+        ("particle_steps_per_s_stock", ".3g"),
+        ("particle_steps_per_s_bonded", ".3g"),
+    ]
+    for r in rows:
+        table.append("| " + " | ".join(fmt(r[key], spec) for key, spec in formats) + " |")
+    cmdline = "python bench/bench_bond_cost.py " + shlex.join(argv if argv is not None else sys.argv[1:])
+    md = [
+        "# Bond cost: stock LIGGGHTS vs the rubble driver",
+        "",
+        f"Command: `{cmdline.strip()}`",
+        "",
+        f"Machine: {machine_line()} (at the end of the run).",
+        f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`.",
+        f"Each run: {args.warmup} warm-up steps, then {args.steps} timed steps at dt = 1e-5 s "
+        f"(LIGGGHTS 'Loop time' of the timed run / steps); minimum of {args.repeats} interleaved repeats.",
+        "Scene: floating HCP sheet (gravity, buoyancy, Stokes drag), 52/78 deg 12-facet cone moving +x at "
+        "0.5 m/s, side and far-end walls, `hertz/stiffness` contacts. Bonded adds, before the runs:",
+        *[f"- {n}: `{bonds_line(SCENES[n])}`" for n in args.scenes],
+        "",
+        "Target: bonded/stock <= 1.5 (stretch 1.3).",
+        "",
+        *table,
+        "",
+    ]
+    if errors:
+        md += ["## Errors", "", "```", *[e[:2000] for e in errors], "```", ""]
+    (args.out / "bond_cost.md").write_text("\n".join(md))
+    print("\n".join(table))
+    print(f"\nwrote {args.out / 'bond_cost.md'} and bond_cost.csv; decks and logs in {work}")
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
