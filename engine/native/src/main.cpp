@@ -107,6 +107,8 @@ class Driver {
     std::vector<std::string> words = split(line);
     if (words.empty() || words[0].rfind("rubble_", 0) != 0) {
       lmp_->input->one(line.c_str());
+      // A plain run also ends with the bond statistics and break events written out.
+      if (!words.empty() && words[0] == "run" && bonds_.configured()) bonds_.flush(lmp_->update->ntimestep);
       return true;
     }
     const std::string& cmd = words[0];
@@ -130,6 +132,10 @@ class Driver {
 
   void checkpoint(const std::string& path) {
     const std::string tmp = path + ".tmp";
+    // LIGGGHTS copies the contacts' tangential history into its per-atom (restartable) arrays only
+    // when it rebuilds neighbour lists; a zero-step run with set-up does that, so the restart
+    // holds the current history, not the one of the last rebuild.
+    if (lmp_->update->first_update) lmp_->input->one("run 0 pre yes post no");
     lmp_->input->one(("write_restart " + tmp).c_str());
     if (lmp_->comm->me == 0 && std::rename(tmp.c_str(), path.c_str()) != 0)
       lmp_->error->one(FLERR, ("cannot rename checkpoint to " + path).c_str());

@@ -266,9 +266,10 @@ void ParallelBonds::compute(bigint step, double** fext) {
   if (!formed_ && step >= form_step_) form();
   if (!formed_) return;
 
-  // A set-up call repeats the last step: evaluate the stored state, do not advance it.
-  const bool increment = step != last_step_;
-  last_step_ = step;
+  // A set-up call (start of every run, after a restart too) recomputes the forces of the current
+  // step: evaluate the stored state, do not advance it. A repeated step would advance it twice.
+  const bool increment = !lmp_->update->setupflag && step != last_step_;
+  if (increment) last_step_ = step;
   const double dt = lmp_->update->dt;
   const double time = simulated_time(lmp_);
 
@@ -283,6 +284,7 @@ void ParallelBonds::compute(bigint step, double** fext) {
   double* count = fix_count_->vector_atom;
   double* ratio_atom = fix_ratio_->vector_atom;
 
+  load_.assign(static_cast<size_t>(nlocal) * maxb_ * 6, 0.0);
   int lost_a = 0, lost_b = 0;
   int stretched_a = 0, stretched_b = 0;
   double stretched_by = 0.0;
@@ -357,17 +359,31 @@ void ParallelBonds::compute(bigint step, double** fext) {
         slot_j[0] = r.broke ? -static_cast<double>(tag[i]) : static_cast<double>(tag[i]);
       }
       if (r.broke) continue;
-      if (a < nlocal) {
+      // Loads go to per-slot buffers first and are summed per atom in slot order below, so an
+      // atom's total does not depend on the order atoms are stored in (restarts, sorting, ranks).
+      double* li = &load_[(static_cast<size_t>(i) * maxb_ + s) * 6];
+      const double* ti = i_is_a ? r.torque_a : r.torque_b;
+      const double sign = i_is_a ? 1.0 : -1.0;
+      for (int k = 0; k < 3; ++k) {
+        li[k] = sign * r.force_a[k];
+        li[3 + k] = ti[k];
+      }
+      if (slot_j) {
+        const int q = static_cast<int>((slot_j - (st[j] + kHead)) / kSlot);
+        double* lj = &load_[(static_cast<size_t>(j) * maxb_ + q) * 6];
         for (int k = 0; k < 3; ++k) {
-          fext[a][k] += r.force_a[k];
-          torque[a][k] += r.torque_a[k];
+          lj[k] = -r.force_a[k];
+          lj[3 + k] = r.torque_b[k];
         }
       }
-      if (b < nlocal) {
-        for (int k = 0; k < 3; ++k) {
-          fext[b][k] -= r.force_a[k];
-          torque[b][k] += r.torque_b[k];
-        }
+    }
+  }
+  for (int i = 0; i < nlocal; ++i) {
+    const double* li = &load_[static_cast<size_t>(i) * maxb_ * 6];
+    for (int s = 0; s < maxb_; ++s, li += 6) {
+      for (int k = 0; k < 3; ++k) {
+        fext[i][k] += li[k];
+        torque[i][k] += li[3 + k];
       }
     }
   }

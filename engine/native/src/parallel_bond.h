@@ -92,6 +92,7 @@ class ParallelBonds {
   bool formed_ = false;
   bool formed_checked_ = false;
   LAMMPS_NS::bigint last_step_ = -1;
+  std::vector<double> load_;        // per (atom, slot): force and torque of that bond on the atom
   std::vector<BreakEvent> events_;  // break events of bonds whose lower-tag atom is owned here
 };
 

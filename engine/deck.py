@@ -1,0 +1,221 @@
+"""LIGGGHTS input decks, written as readable, commented text.
+
+A :class:`Deck` is a list of commented sections; the functions below add the sections rubble uses.
+Spec values reach LIGGGHTS only through this module: numbers are formatted by :func:`num` and every
+word (file names, group ids) passes :func:`word`, which refuses anything that could start a new
+command, a comment or a variable substitution. Nothing here touches a shell.
+
+Conventions: SI units; atom type 1 is ice, type 2 the structure (cone and walls); the LIGGGHTS frame
+has z up.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from engine import physics
+
+ICE_TYPE = 1
+STRUCTURE_TYPE = 2
+N_TYPES = 2
+
+_WORD = re.compile(r"^[A-Za-z0-9_.\-/]+$")
+
+
+def num(x: float) -> str:
+    """A number as LIGGGHTS reads it back exactly (shortest round-trip repr)."""
+    v = float(x)
+    if not math.isfinite(v):
+        raise ValueError(f"not a finite number: {x!r}")
+    if v == int(v) and abs(v) < 1e15:
+        return str(int(v))
+    return repr(v)
+
+
+def word(s: str) -> str:
+    """A deck word: letters, digits and ``_ . - /`` only (no spaces, ``#``, ``$``, ``&``, quotes)."""
+    if not _WORD.match(s):
+        raise ValueError(f"not allowed in a LIGGGHTS deck: {s!r}")
+    return s
+
+
+class Deck:
+    """A LIGGGHTS input script built from commented sections."""
+
+    def __init__(self, title: str) -> None:
+        self.title = title
+        self._sections: list[tuple[str, list[str]]] = []
+
+    def add(self, comment: str, *lines: str) -> None:
+        """Append a section: a comment (may span lines) and its commands."""
+        for line in lines:
+            if "\n" in line or "\r" in line:
+                raise ValueError(f"a deck line may not contain a line break: {line!r}")
+        self._sections.append((comment, list(lines)))
+
+    def text(self) -> str:
+        out = [f"# {self.title}", "# Written by rubble (engine/deck.py). SI units.", ""]
+        for comment, lines in self._sections:
+            out.extend(f"# {c}" if c else "#" for c in comment.splitlines())
+            out.extend(lines)
+            out.append("")
+        return "\n".join(out)
+
+    def write(self, path: Path) -> Path:
+        path.write_text(self.text())
+        return path
+
+
+def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
+    """Units, atom style and the communication the bond model needs."""
+    lines = [
+        "units si",
+        "atom_style granular",
+        "atom_modify map array",
+        "boundary f f f",
+        "newton off",
+        "communicate single vel yes",
+    ]
+    if processors:
+        lines.append("processors " + " ".join(str(int(p)) for p in processors))
+    deck.add(
+        "Granular spheres; the bond model looks partners up by tag (map array) and needs ghost "
+        "velocities (communicate vel yes). Non-periodic box.",
+        *lines,
+    )
+
+
+def box(deck: Deck, lo: Sequence[float], hi: Sequence[float]) -> None:
+    """An empty simulation box (for scenes that create their atoms with create_atoms)."""
+    deck.add(
+        "Simulation box, m.",
+        "region domain block "
+        + " ".join(num(v) for pair in zip(lo, hi, strict=True) for v in pair)
+        + " units box",
+        f"create_box {N_TYPES} domain",
+    )
+
+
+def read_data(deck: Deck, data_file: str) -> None:
+    deck.add("Particles: id type diameter density x y z (and velocities).", f"read_data {word(data_file)}")
+
+
+@dataclass(frozen=True)
+class ContactMaterial:
+    """Contact properties of ice against ice and against the structure (reference Table 1)."""
+
+    youngs_modulus_pa: float = 1e9
+    poisson_ratio: float = 0.3
+    friction_ice: float = 0.3
+    friction_structure: float = 0.3
+    restitution_ice: float = 0.01
+    restitution_structure: float = 0.01
+
+
+def contact_model(
+    deck: Deck,
+    material: ContactMaterial,
+    radius_m: float,
+    density_kg_m3: float,
+    impact_speed_m_s: float,
+) -> physics.HertzStiffness:
+    """Hertz-Mindlin contacts through ``model hertz/stiffness`` (see engine.physics for why).
+
+    The damping constants give the requested restitution for spheres of ``radius_m`` and
+    ``density_kg_m3`` meeting at ``impact_speed_m_s``. Returns the ice-ice constants.
+    """
+    m = physics.sphere_mass(2 * radius_m, density_kg_m3)
+    e, nu = material.youngs_modulus_pa, material.poisson_ratio
+    ii = physics.hertz_stiffness_coefficients(
+        e, nu, material.restitution_ice, radius_m / 2, m / 2, impact_speed_m_s
+    )
+    iw = physics.hertz_stiffness_coefficients(
+        e, nu, material.restitution_structure, radius_m, m, impact_speed_m_s
+    )
+
+    def pair(a: float, b: float) -> str:
+        # matrix over types (1 ice, 2 structure): 11 12 21 22; 22 never meets (no structure atoms).
+        return f"{N_TYPES} {num(a)} {num(b)} {num(b)} {num(b)}"
+
+    deck.add(
+        f"Hertz-Mindlin contact (hertz/stiffness: kn = 4/3 Y*, kt = 8 G*, damping for e = "
+        f"{material.restitution_ice:g} ice-ice and {material.restitution_structure:g} ice-structure\n"
+        f"at {impact_speed_m_s:g} m/s; stock 'hertz' refuses e < 0.05). Type 1 ice, type 2 structure.",
+        f"fix m_E all property/global youngsModulus peratomtype {num(e)} {num(e)}",
+        f"fix m_nu all property/global poissonsRatio peratomtype {num(nu)} {num(nu)}",
+        "fix m_mu all property/global coefficientFriction peratomtypepair "
+        + pair(material.friction_ice, material.friction_structure),
+        f"fix m_kn all property/global kn peratomtypepair {pair(ii.kn, iw.kn)}",
+        f"fix m_kt all property/global kt peratomtypepair {pair(ii.kt, iw.kt)}",
+        f"fix m_gn all property/global gamman peratomtypepair {pair(ii.gamman, iw.gamman)}",
+        f"fix m_gt all property/global gammat peratomtypepair {pair(ii.gammat, iw.gammat)}",
+        "pair_style gran model hertz/stiffness tangential history",
+        "pair_coeff * *",
+    )
+    return ii
+
+
+def neighbor(deck: Deck, skin_m: float) -> None:
+    deck.add("Neighbour lists: skin, m.", f"neighbor {num(skin_m)} bin", "neigh_modify delay 0")
+
+
+def timestep(deck: Deck, dt_s: float) -> None:
+    deck.add("Time step, s.", f"timestep {num(dt_s)}")
+
+
+@dataclass(frozen=True)
+class BondModel:
+    """Parallel-bond parameters for the native driver's ``rubble_bonds`` directive (SI)."""
+
+    kn_pa_m: float
+    kt_pa_m: float
+    sigma_max_pa: float
+    tau_max_pa: float
+    radius_multiplier: float = 1.0
+    criterion: str = "abs"
+    damping: float = 0.0
+    cutoff: float = 1.1
+    form_step: int = 0
+    max_bonds: int = 12
+    max_stretch: float = 0.5
+
+
+def bonds(
+    deck: Deck,
+    model: BondModel,
+    stats_file: str = "bonds.txt",
+    breaks_file: str = "breaks.txt",
+    group: str = "all",
+    append: bool = False,
+) -> None:
+    """Potyondy & Cundall parallel bonds between all particles closer than cutoff (r_i + r_j)."""
+    deck.add(
+        "Parallel bonds (native driver): R_b = lambda min(r_i, r_j), stiffness per area kn, kt (N/m^3),\n"
+        "strengths sigma_max, tau_max (Pa), breakage by reference eqs. 2-3.",
+        "rubble_bonds"
+        f" kn {num(model.kn_pa_m)} kt {num(model.kt_pa_m)}"
+        f" sigma_max {num(model.sigma_max_pa)} tau_max {num(model.tau_max_pa)}"
+        f" lambda {num(model.radius_multiplier)} criterion {word(model.criterion)}"
+        f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
+        f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)} group {word(group)}"
+        f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}",
+    )
+
+
+def dump_particles(
+    deck: Deck, every: int, file_name: str, group: str = "all", extra: Sequence[str] = (), digits: int = 17
+) -> None:
+    """Per-particle text dump every ``every`` steps: id, type, radius, position, velocity, angular
+    velocity, then ``extra`` columns (e.g. ``f_rubbleBondCount``), reals with ``digits`` digits."""
+    cols = ["id", "type", "radius", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz"]
+    cols += [word(c) for c in extra]
+    fmt = " ".join("%d" if c in ("id", "type") else f"%.{int(digits)}g" for c in cols)
+    deck.add(
+        "Particle output, sorted by id.",
+        f"dump particles {word(group)} custom {int(every)} {word(file_name)} {' '.join(cols)}",
+        f'dump_modify particles sort id format "{fmt}"',
+    )

@@ -1,0 +1,225 @@
+"""The native driver ``rubble-liggghts``: build, locate and launch it.
+
+The driver (C++, ``engine/native/src``) runs a LIGGGHTS deck on the stock Debian ``libliggghts`` and adds
+Potyondy & Cundall parallel bonds through ``fix external``; see ``src/main.cpp`` for its deck directives.
+:func:`launch` starts it under ``mpirun`` in a session of its own, so that a cancel or a timeout ends
+mpirun and every rank, and reports the progress lines the driver prints.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from queue import Empty, Queue
+
+SOURCE_DIR = Path(__file__).resolve().parent
+REPO_ROOT = SOURCE_DIR.parent.parent
+DEFAULT_BUILD_DIR = REPO_ROOT / "build" / "native"
+DRIVER_NAME = "rubble-liggghts"
+
+MPI_ENV = {
+    # OpenMPI refuses root without these; the machines that run rubble's tests are root-only.
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+    "OMPI_MCA_rmaps_base_oversubscribe": "1",
+}
+
+_PROGRESS = re.compile(r"RUBBLE_PROGRESS step=(\d+) start=(\d+) target=(\d+) time=(\S+) wall=(\S+)")
+_ERROR = re.compile(r"^ERROR(?: on proc \d+)?: (.*)$", re.MULTILINE)
+
+
+class NativeError(RuntimeError):
+    """The driver is missing, or a run of it failed; the message is one line that says why."""
+
+
+def driver_path() -> Path:
+    """Path of the driver: $RUBBLE_NATIVE if set, else build/native/rubble-liggghts (built by make setup)."""
+    env = os.environ.get("RUBBLE_NATIVE")
+    path = Path(env) if env else DEFAULT_BUILD_DIR / DRIVER_NAME
+    if not path.is_file():
+        raise NativeError(f"native driver not found at {path}: run `make setup` (or rubble build-native)")
+    return path
+
+
+def build(build_dir: Path = DEFAULT_BUILD_DIR, jobs: int = 2) -> Path:
+    """Configure and build the driver with CMake; returns its path."""
+    build_dir.mkdir(parents=True, exist_ok=True)
+    subprocess.run(
+        ["cmake", "-S", str(SOURCE_DIR), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    subprocess.run(
+        ["cmake", "--build", str(build_dir), "-j", str(jobs)], check=True, stdout=subprocess.DEVNULL
+    )
+    return build_dir / DRIVER_NAME
+
+
+@dataclass
+class Progress:
+    """One progress report of a running deck: steps, simulated time (s) and wall time (s)."""
+
+    step: int
+    start_step: int
+    target_step: int
+    time_s: float
+    wall_s: float
+
+    @property
+    def fraction(self) -> float:
+        span = self.target_step - self.start_step
+        return 1.0 if span <= 0 else (self.step - self.start_step) / span
+
+    @property
+    def eta_s(self) -> float | None:
+        f = self.fraction
+        return None if f <= 0 else self.wall_s * (1.0 - f) / f
+
+
+@dataclass
+class RunResult:
+    """What a finished launch left: return code, wall time (s), stdout and the LIGGGHTS log."""
+
+    returncode: int
+    wall_s: float
+    stdout: str
+    log_path: Path
+    stopped: bool = False
+    progress: list[Progress] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.returncode == 0
+
+
+def error_reason(text: str) -> str | None:
+    """The first LIGGGHTS/driver ERROR line in a log or output, without its source location."""
+    m = _ERROR.search(text)
+    if not m:
+        return None
+    return re.sub(r"\s*\(\S+:\d+\)\s*$", "", m.group(1)).strip()
+
+
+def terminate_session(proc: subprocess.Popen[str], grace_s: float = 5.0) -> None:
+    """End a launched solver's whole process session: SIGTERM, then SIGKILL after ``grace_s``."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    try:
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+def launch(
+    deck: Path,
+    ranks: int = 1,
+    cwd: Path | None = None,
+    log_name: str = "log.lammps",
+    on_progress: Callable[[Progress], None] | None = None,
+    should_cancel: Callable[[], bool] | None = None,
+    timeout_s: float | None = None,
+    driver: Path | None = None,
+) -> RunResult:
+    """Run ``deck`` with the driver on ``ranks`` MPI ranks in ``cwd`` (default: the deck's folder).
+
+    Blocks until the run ends. ``on_progress`` gets every progress report; ``should_cancel`` is polled
+    about twice a second and, when it returns True, the run's session is ended (the result then has
+    returncode -15 or -9). A run longer than ``timeout_s`` is ended the same way and raises.
+    """
+    exe = driver or driver_path()
+    workdir = cwd or deck.parent
+    mpirun = shutil.which("mpirun")
+    cmd = [str(exe), "-in", str(deck.resolve()), "-echo", "none", "-screen", "none", "-log", log_name]
+    if ranks > 1 or mpirun:
+        if not mpirun:
+            raise NativeError("mpirun not found: install openmpi-bin (make setup)")
+        cmd = [mpirun, "-np", str(ranks), *cmd]
+    env = {**os.environ, **MPI_ENV}
+    t0 = time.monotonic()
+    proc = subprocess.Popen(
+        cmd,
+        cwd=workdir,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    progress: list[Progress] = []
+    # A reader thread drains the pipe so that cancel and timeout are polled even when the solver is
+    # silent; progress callbacks run here, in the caller's thread.
+    queue: Queue[str | None] = Queue()
+
+    def pump() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            queue.put(line.rstrip("\n"))
+        queue.put(None)
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    timed_out = False
+    eof = False
+    while not eof:
+        try:
+            line = queue.get(timeout=0.25)
+        except Empty:
+            line = ""
+        if line is None:
+            eof = True
+        elif line:
+            lines.append(line)
+            m = _PROGRESS.search(line)
+            if m:
+                p = Progress(int(m[1]), int(m[2]), int(m[3]), float(m[4]), float(m[5]))
+                progress.append(p)
+                if on_progress:
+                    on_progress(p)
+        if proc.poll() is None:
+            if should_cancel and should_cancel():
+                terminate_session(proc)
+            elif timeout_s is not None and time.monotonic() - t0 > timeout_s:
+                timed_out = True
+                terminate_session(proc)
+    proc.wait()
+    reader.join(timeout=5)
+    stdout = "\n".join(lines)
+    result = RunResult(
+        returncode=proc.returncode,
+        wall_s=time.monotonic() - t0,
+        stdout=stdout,
+        log_path=workdir / log_name,
+        stopped="RUBBLE_DONE" in stdout and "stopped=1" in stdout,
+        progress=progress,
+    )
+    if timed_out:
+        raise NativeError(f"run of {deck.name} exceeded its time limit of {timeout_s:.0f} s and was ended")
+    return result
+
+
+def failure_reason(result: RunResult) -> str:
+    """One line saying why a run failed, from its log or its output."""
+    text = ""
+    if result.log_path.is_file():
+        text = result.log_path.read_text(errors="replace")
+    reason = error_reason(text) or error_reason(result.stdout)
+    if reason:
+        return f"LIGGGHTS: {reason}"
+    tail = [ln for ln in result.stdout.splitlines() if ln.strip()][-1:]
+    return f"solver exited with code {result.returncode}" + (f": {tail[0]}" if tail else "")
