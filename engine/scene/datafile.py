@@ -117,18 +117,18 @@ def write_granular_data(
     lines.append(f"{n} atoms")
     lines.append(f"{n_atom_types} atom types")
     for (a, b), name in zip(box, ("x", "y", "z")):
-        lines.append(f"{a:.10g} {b:.10g} {name}lo {name}hi")
+        lines.append(f"{a:.17g} {b:.17g} {name}lo {name}hi")
     lines += ["", "Atoms", ""]
     for i in range(n):
         lines.append(
-            f"{aid[i]} {typ[i]} {diam[i]:.12g} {dens[i]:.12g} {p[i, 0]:.12g} {p[i, 1]:.12g} {p[i, 2]:.12g}"
+            f"{aid[i]} {typ[i]} {diam[i]:.17g} {dens[i]:.17g} {p[i, 0]:.17g} {p[i, 1]:.17g} {p[i, 2]:.17g}"
         )
     if velocities is not None or omegas is not None:
         v = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=np.float64).reshape(n, 3)
         w = np.zeros((n, 3)) if omegas is None else np.asarray(omegas, dtype=np.float64).reshape(n, 3)
         lines += ["", "Velocities", ""]
         for i in range(n):
-            vals = " ".join(f"{x:.12g}" for x in (*v[i], *w[i]))
+            vals = " ".join(f"{x:.17g}" for x in (*v[i], *w[i]))
             lines.append(f"{aid[i]} {vals}")
     out = Path(path)
     out.write_text("\n".join(lines) + "\n")
