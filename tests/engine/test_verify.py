@@ -1,0 +1,51 @@
+"""`rubble verify`: every verification case runs real LIGGGHTS and meets its tolerance."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from engine import verify
+
+
+@pytest.mark.parametrize("case", list(verify.CASES))
+def test_case_meets_its_tolerances(case: str, tmp_path: Path) -> None:
+    checks = verify.run_cases([case], tmp_path)
+    assert checks
+    failed = [c.as_dict() for c in checks if not c.passed]
+    assert not failed, failed
+
+
+def test_check_arithmetic() -> None:
+    ok = verify.Check("c", "q", 2.0, 2.01, 0.01)
+    assert ok.error == pytest.approx(0.005) and ok.passed
+    bad = verify.Check("c", "q", 2.0, 2.1, 0.01)
+    assert not bad.passed
+    nan = verify.Check("c", "q", 2.0, float("nan"), 0.01)
+    assert not nan.passed
+    absolute = verify.Check("c", "q", 0.0, 1e-10, 1e-9, mode="abs")
+    assert absolute.passed
+
+
+def test_cli_json_and_exit_code(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "engine.cli", "verify", "strength", "--json", "--keep", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert out.returncode == 0, out.stderr
+    rows = json.loads(out.stdout)
+    assert {r["case"] for r in rows} == {"strength"}
+    assert all(r["passed"] for r in rows)
+    assert (tmp_path / "strength" / "breaks.txt").is_file()
+
+
+def test_cli_rejects_unknown_case() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "engine.cli", "verify", "nope"], capture_output=True, text=True
+    )
+    assert out.returncode == 2
+    assert "unknown verification case" in out.stderr
