@@ -122,7 +122,9 @@ def _rebound(zeta: float) -> float:
 
     back_at_zero.terminal = True  # type: ignore[attr-defined]
     back_at_zero.direction = -1  # type: ignore[attr-defined]
-    sol = solve_ivp(rhs, (0.0, 200.0), [1e-12, v0], events=back_at_zero, rtol=1e-10, atol=1e-13, max_step=0.01)
+    sol = solve_ivp(
+        rhs, (0.0, 200.0), [1e-12, v0], events=back_at_zero, rtol=1e-10, atol=1e-13, max_step=0.01
+    )
     if not sol.t_events[0].size:
         return 0.0
     return float(abs(sol.y_events[0][0][1]) / v0)
@@ -143,9 +145,7 @@ def damping_number_for_restitution(restitution: float) -> float:
     return float(brentq(lambda z: _rebound(z) - restitution, 0.0, hi, xtol=1e-10, rtol=1e-10))
 
 
-def hertz_peak_overlap(
-    y_eff_pa: float, r_eff_m: float, m_eff_kg: float, impact_speed_m_s: float
-) -> float:
+def hertz_peak_overlap(y_eff_pa: float, r_eff_m: float, m_eff_kg: float, impact_speed_m_s: float) -> float:
     """Peak overlap, m, of an undamped Hertz impact: 1/2 M v^2 = (2/5)(4/3 Y*) sqrt(R*) A^(5/2)."""
     kn = 4.0 / 3.0 * y_eff_pa
     return (5.0 * m_eff_kg * impact_speed_m_s**2 / (4.0 * kn * math.sqrt(r_eff_m))) ** 0.4
@@ -215,12 +215,16 @@ def p_wave_speed(youngs_modulus_pa: float, poisson_ratio: float, density_kg_m3: 
     return math.sqrt(youngs_modulus_pa * (1 - nu) / ((1 + nu) * (1 - 2 * nu) * density_kg_m3))
 
 
-def p_wave_timestep(diameter_m: float, youngs_modulus_pa: float, poisson_ratio: float, density_kg_m3: float) -> float:
+def p_wave_timestep(
+    diameter_m: float, youngs_modulus_pa: float, poisson_ratio: float, density_kg_m3: float
+) -> float:
     """Reference eq. 4: dt <= d_min / v_p, s (3.107e-4 s for d = 0.38 m, E = 1 GPa, nu = 0.3)."""
     return diameter_m / p_wave_speed(youngs_modulus_pa, poisson_ratio, density_kg_m3)
 
 
-def rayleigh_timestep(radius_m: float, youngs_modulus_pa: float, poisson_ratio: float, density_kg_m3: float) -> float:
+def rayleigh_timestep(
+    radius_m: float, youngs_modulus_pa: float, poisson_ratio: float, density_kg_m3: float
+) -> float:
     """Rayleigh time pi r sqrt(rho/G) / (0.1631 nu + 0.8766), s, G = E / (2(1 + nu))."""
     g = youngs_modulus_pa / (2 * (1 + poisson_ratio))
     return math.pi * radius_m * math.sqrt(density_kg_m3 / g) / (0.1631 * poisson_ratio + 0.8766)
