@@ -94,3 +94,34 @@ def test_cancel_ends_mpirun_and_every_rank(tmp_path: Path) -> None:
     while _solver_processes(deck) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _solver_processes(deck) == []
+
+
+def test_per_particle_bond_count_and_ratio_can_be_dumped(tmp_path: Path) -> None:
+    from engine.outputs import read_dump
+    from engine.scene.datafile import box_around, write_granular_data
+    from engine.scene.hcp import hcp_sheet
+
+    pos = hcp_sheet(6.0, 5.0, layers=1, diameter_m=1.0)
+    write_granular_data(tmp_path / "p.data", pos, 1.0, 900.0, box_around(pos, 0.5, 2.0), 1, dk.N_TYPES)
+    d = dk.Deck("bond count")
+    dk.header(d)
+    dk.read_data(d, "p.data")
+    dk.neighbor(d, 0.1)
+    dk.contact_model(d, dk.ContactMaterial(), 0.5, 900, 0.5)
+    dk.timestep(d, 1e-5)
+    d.add("", "fix nve all nve/sphere")
+    dk.bonds(d, dk.BondModel(kn_pa_m=1e9, kt_pa_m=1e9, sigma_max_pa=9e4, tau_max_pa=9e4))
+    dk.dump_particles(d, 10, "p.dump", extra=["f_rubbleBondCount", "f_rubbleBondRatio"])
+    d.add("", "run 10")
+    result = native.launch(d.write(tmp_path / "in.count"), cwd=tmp_path)
+    assert result.ok, native.failure_reason(result)
+    frame = read_dump(tmp_path / "p.dump")[-1]
+    counts = frame["f_rubbleBondCount"]
+    # an interior particle of a one-layer HCP sheet has six touching neighbours, a corner two or three
+    assert counts.max() == 6
+    assert 2 <= counts.min() <= 3
+    assert (frame["f_rubbleBondRatio"] < 1e-6).all()  # a sheet at rest carries no load
+    stats = (tmp_path / "bonds.txt").read_text().splitlines()
+    assert stats[0].split()[:4] == ["step", "time", "intact", "broken"]
+    intact = float(stats[-1].split()[2])
+    assert intact == counts.sum() / 2
