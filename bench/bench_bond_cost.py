@@ -129,6 +129,20 @@ def machine_line() -> str:
     return f"{model}, {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
 
 
+def git_head() -> str:
+    """Short commit of the repository (``-dirty`` if it has local changes), for the report."""
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True, text=True
+        ).stdout.strip()
+        return head + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def fmt(x: str | int | float | None, spec: str = ".3e") -> str:
     """Format a value for the table, a dash for a missing one."""
     return "-" if x is None else format(x, spec)
@@ -208,6 +222,7 @@ def main(argv: list[str] | None = None) -> int:
                 {
                     "scene": name,
                     "particles": files.n_particles,
+                    "bonds": files.n_touching_pairs,
                     "ranks": ranks,
                     "stock_s_per_step": stock,
                     "driver_unbonded_s_per_step": unb,
@@ -216,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
                     "ratio_unbonded_over_stock": None if stock is None or unb is None else unb / stock,
                     "particle_steps_per_s_stock": None if stock is None else files.n_particles / stock,
                     "particle_steps_per_s_bonded": None if bnd is None else files.n_particles / bnd,
+                    "extra_ns_per_bond_step": None
+                    if stock is None or bnd is None
+                    else 1e9 * (bnd - stock) * ranks / files.n_touching_pairs,
                 }
             )
 
@@ -227,13 +245,15 @@ def main(argv: list[str] | None = None) -> int:
             w.writerow({k: ("" if v is None else v) for k, v in r.items()})
 
     header = (
-        "| scene | particles | ranks | stock s/step | driver-unbonded s/step | bonded s/step "
-        "| bonded/stock | driver-unbonded/stock | particle-steps/s stock | particle-steps/s bonded |"
+        "| scene | particles | bonds | ranks | stock s/step | driver-unbonded s/step | bonded s/step "
+        "| bonded/stock | driver-unbonded/stock | particle-steps/s stock | particle-steps/s bonded "
+        "| extra ns per bond-step (x ranks) |"
     )
-    table = [header, "|" + "---|" * 10]
+    table = [header, "|" + "---|" * 12]
     formats = [
         ("scene", "s"),
         ("particles", "d"),
+        ("bonds", "d"),
         ("ranks", "d"),
         ("stock_s_per_step", ".3e"),
         ("driver_unbonded_s_per_step", ".3e"),
@@ -242,6 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         ("ratio_unbonded_over_stock", ".2f"),
         ("particle_steps_per_s_stock", ".3g"),
         ("particle_steps_per_s_bonded", ".3g"),
+        ("extra_ns_per_bond_step", ".0f"),
     ]
     for r in rows:
         table.append("| " + " | ".join(fmt(r[key], spec) for key, spec in formats) + " |")
@@ -252,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
         f"Command: `{cmdline.strip()}`",
         "",
         f"Machine: {machine_line()} (at the end of the run).",
-        f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`.",
+        f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`; "
+        f"repository at `{git_head()}`.",
         f"Each run: {args.warmup} warm-up steps, then {args.steps} timed steps at dt = 1e-5 s "
         f"(LIGGGHTS 'Loop time' of the timed run / steps); minimum of {args.repeats} interleaved repeats.",
         "Scene: floating HCP sheet (gravity, buoyancy, Stokes drag), 52/78 deg 12-facet cone moving +x at "

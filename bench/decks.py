@@ -19,11 +19,15 @@ Deck-building gotchas (LIGGGHTS 3.8.0, checked by running it):
 
 * ``hertz/stiffness`` reads ``kn kt gamman gammat`` (``fix property/global <name> peratomtypepair n ...``)
   and scales them by ``sqrt(R* delta)`` (and ``M*`` for the dampings); ``tangential history`` still
-  needs ``coefficientFriction``. Walls must name the same models as the pair style.
+  needs ``coefficientFriction`` (error otherwise). ``youngsModulus``/``poissonsRatio``/
+  ``coefficientRestitution`` are not read by this model (kept for ``fix check/timestep/gran``). Walls
+  must name the same models as the pair style.
 * ``fix mesh/surface`` reads ASCII STL only; every element centre must stay inside the box for the
   whole run (``boundary f``), so the box is sized around the cone's full travel.
-* ``fix move/mesh`` must follow the ``fix wall/gran`` that uses the mesh; the ``group-ID`` is ignored.
-* ``fix buoyancy`` requires ``fix gravity`` along the same axis and ``level`` > 0 (``dim z``).
+* ``fix move/mesh mesh <id> linear vx vy vz``: its ``group-ID`` is ignored; placing it before or after the
+  ``fix wall/gran`` that uses the mesh both work.
+* ``fix buoyancy`` requires ``fix gravity`` along the same axis and ``level`` > 0 (``level 0`` is an
+  ERROR: "'level' > 0 required"), hence the waterline at z = 10 m.
 * Data file: ``atom-ID atom-type diameter density x y z`` with ``2 atom types`` declared even though no
   atom has type 2 (the cone's material type).
 """
@@ -38,6 +42,7 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 from scipy.optimize import brentq
+from scipy.spatial import cKDTree
 
 from engine.scene.cone import cone_mesh, signed_distance_convex, write_stl
 from engine.scene.datafile import write_granular_data
@@ -87,6 +92,8 @@ class SceneFiles:
     box: tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
     base_z: float
     cone_axis_x: float
+    n_touching_pairs: int
+    """Pairs closer than 1.1 d: the bonds ``rubble_bonds ... cutoff 1.1`` forms at step 0."""
 
 
 def submerged_cap_volume(depth: NDArray[np.float64] | float, radius: float) -> NDArray[np.float64]:
@@ -231,7 +238,8 @@ def build_scene(spec: SceneSpec, workdir: Path, run_steps: int = 0) -> SceneFile
         title=f"rubble bench {spec.name}: {spec.layers}-layer HCP sheet, d={d} m",
     )
     stl = write_stl(cone, workdir / "cone.stl")
-    return SceneFiles(data.resolve(), stl.resolve(), pos.shape[0], box, base, ax)
+    pairs = len(cKDTree(pos).query_pairs(1.1 * d))
+    return SceneFiles(data.resolve(), stl.resolve(), pos.shape[0], box, base, ax, pairs)
 
 
 def deck_text(
