@@ -172,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
             "timing stock LIGGGHTS only",
             file=sys.stderr,
         )
+    head = git_head()  # at the start: other work may commit while the bench runs
     work = args.workdir or Path(tempfile.mkdtemp(prefix="rubble-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     total = args.warmup + args.steps
@@ -274,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Machine: {machine_line()} (at the end of the run).",
         f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`; "
-        f"repository at `{git_head()}`.",
+        f"repository at `{head}` (at the start).",
         f"Each run: {args.warmup} warm-up steps, then {args.steps} timed steps at dt = 1e-5 s "
         f"(LIGGGHTS 'Loop time' of the timed run / steps); minimum of {args.repeats} interleaved repeats.",
         "Scene: floating HCP sheet (gravity, buoyancy, Stokes drag), 52/78 deg 12-facet cone moving +x at "
