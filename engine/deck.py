@@ -182,6 +182,8 @@ class BondModel:
     form_step: int = 0
     max_bonds: int = 12
     max_stretch: float = 0.5
+    ratio_every: int = 1
+    """Exact stress ratios for outputs every this many steps (the break test is exact every step)."""
 
 
 def bonds(
@@ -201,7 +203,8 @@ def bonds(
         f" sigma_max {num(model.sigma_max_pa)} tau_max {num(model.tau_max_pa)}"
         f" lambda {num(model.radius_multiplier)} criterion {word(model.criterion)}"
         f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
-        f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)} group {word(group)}"
+        f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)}"
+        f" ratio_every {int(model.ratio_every)} group {word(group)}"
         f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}",
     )
 

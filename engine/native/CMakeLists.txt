@@ -19,7 +19,8 @@ target_include_directories(rubble-liggghts PRIVATE ${LIGGGHTS_INCLUDE_DIR} src)
 target_link_libraries(rubble-liggghts PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX)
 # Both owners of a bond (two MPI ranks) must compute bit-identical bond states, so the
 # compiler may not contract a*b+c differently in different inlining contexts.
-target_compile_options(rubble-liggghts PRIVATE -ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
+# -fno-math-errno lets sqrt compile to one instruction (no errno path); results are unchanged.
+target_compile_options(rubble-liggghts PRIVATE -ffp-contract=off -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
 
 # Unit test of the per-bond kernel, independent of LIGGGHTS.
 add_executable(bond-kernel-test src/bond_kernel_test.cpp)

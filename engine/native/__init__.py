@@ -144,7 +144,9 @@ def launch(
     exe = driver or driver_path()
     workdir = cwd or deck.parent
     mpirun = shutil.which("mpirun")
-    cmd = [str(exe), "-in", str(deck.resolve()), "-echo", "none", "-screen", "none", "-log", log_name]
+    # The screen stays on (our stdout): LIGGGHTS 3.8 crashes with `-screen none` when it reads a mesh
+    # (InputMeshTri writes to a NULL screen).
+    cmd = [str(exe), "-in", str(deck.resolve()), "-echo", "none", "-log", log_name]
     if ranks > 1 or mpirun:
         if not mpirun:
             raise NativeError("mpirun not found: install openmpi-bin (make setup)")

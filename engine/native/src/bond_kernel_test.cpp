@@ -46,7 +46,8 @@ int main() {
     check(close(out.force_a[0], want, 1e-12), "force on a points to b", out.force_a[0], want);
     check(std::fabs(out.torque_a[1]) < 1e-20, "no torque in pure tension", out.torque_a[1], 0.0);
     const double e_want = want * want / (2 * p.kn * sec.area);
-    check(close(out.energy, e_want, 1e-12), "axial energy F^2/(2k)", out.energy, e_want);
+    const double e_got = bond_energy(s, sec, p);
+    check(close(e_got, e_want, 1e-12), "axial energy F^2/(2k)", e_got, e_want);
   }
   // Re-evaluation without increment must not change the state.
   {

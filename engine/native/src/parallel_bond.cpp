@@ -96,6 +96,9 @@ void ParallelBonds::configure(int narg, char** arg) {
       form_step_ = static_cast<bigint>(parse_double(lmp_, "form_step", val));
     } else if (key == "max_bonds") {
       maxb_ = static_cast<int>(parse_double(lmp_, "max_bonds", val));
+    } else if (key == "ratio_every") {
+      ratio_every_ = static_cast<bigint>(parse_double(lmp_, "ratio_every", val));
+      if (ratio_every_ < 1) lmp_->error->all(FLERR, "rubble_bonds: ratio_every must be >= 1");
     } else if (key == "max_stretch") {
       max_stretch_ = parse_double(lmp_, "max_stretch", val);
     } else if (key == "group") {
@@ -235,7 +238,10 @@ void ParallelBonds::form() {
       overflow_tag = tag[i];
       continue;
     }
-    for (size_t n = 0; n < found.size(); ++n) s[kHead + kSlot * n] = found[n].first;
+    for (size_t n = 0; n < found.size(); ++n) {
+      s[kHead + kSlot * n] = found[n].first;
+      s[kHead + kSlot * n + 10] = -1.0;  // partner's slot of this bond: found on first use
+    }
   }
   int any_overflow = 0;
   MPI_Allreduce(&overflow_tag, &any_overflow, 1, MPI_INT, MPI_MAX, lmp_->world);
@@ -252,7 +258,6 @@ void ParallelBonds::form() {
 void ParallelBonds::compute(bigint step, double** fext) {
   LAMMPS_NS::Atom* atom = lmp_->atom;
   const int nlocal = atom->nlocal;
-  for (int i = 0; i < nlocal; ++i) fext[i][0] = fext[i][1] = fext[i][2] = 0.0;
 
   if (!formed_checked_) {
     // After a restart the state says whether bonds were already formed; they never form twice.
@@ -264,14 +269,18 @@ void ParallelBonds::compute(bigint step, double** fext) {
     formed_checked_ = true;
   }
   if (!formed_ && step >= form_step_) form();
-  if (!formed_) return;
+  if (!formed_) {
+    for (int i = 0; i < nlocal; ++i) fext[i][0] = fext[i][1] = fext[i][2] = 0.0;
+    return;
+  }
 
   // A set-up call (start of every run, after a restart too) recomputes the forces of the current
   // step: evaluate the stored state, do not advance it. A repeated step would advance it twice.
   const bool increment = !lmp_->update->setupflag && step != last_step_;
   if (increment) last_step_ = step;
   const double dt = lmp_->update->dt;
-  const double time = simulated_time(lmp_);
+  // Exact stress ratios (per bond and per atom, for outputs) every ratio_every steps and at set-up.
+  const bool want_stress = !increment || step % ratio_every_ == 0;
 
   double** x = atom->x;
   double** v = atom->v;
@@ -284,108 +293,143 @@ void ParallelBonds::compute(bigint step, double** fext) {
   double* count = fix_count_->vector_atom;
   double* ratio_atom = fix_ratio_->vector_atom;
 
-  load_.assign(static_cast<size_t>(nlocal) * maxb_ * 6, 0.0);
+  // Every intact slot of an owned atom is written below exactly once per call (from its own loop,
+  // or from the partner's when both are owned), so the buffer needs no clearing.
+  const size_t need = static_cast<size_t>(nlocal) * maxb_ * 6;
+  if (load_.size() < need) load_.resize(need);
+  double* load = load_.data();
   int lost_a = 0, lost_b = 0;
   int stretched_a = 0, stretched_b = 0;
   double stretched_by = 0.0;
+  // Bond constants depend on the radii and masses only: one entry serves a monodisperse sheet.
+  double c_ra = -1, c_rb = -1, c_ma = -1, c_mb = -1;
+  BondConst c{};
+  BondLoads o;
   for (int i = 0; i < nlocal; ++i) {
-    double* si = st[i];
+    double* si = st[i] + kHead;
+    const int ti = tag[i];
     for (int s = 0; s < maxb_; ++s) {
-      double* slot = si + kHead + kSlot * s;
+      double* slot = si + kSlot * s;
       const double partner = slot[0];
       if (partner == 0.0) break;
       if (partner < 0.0) continue;
       const int tj = static_cast<int>(partner);
       const int j = atom->map(tj);
       if (j < 0) {
-        lost_a = tag[i];
+        lost_a = ti;
         lost_b = tj;
         continue;
       }
-      const bool i_is_a = tag[i] < tj;
+      const bool i_is_a = ti < tj;
       if (!i_is_a && j < nlocal) continue;  // evaluated from the lower-tag atom on this rank
       const int a = i_is_a ? i : j, b = i_is_a ? j : i;
-      BondState bs;
-      bs.fn = slot[1];
-      bs.fs[0] = slot[2]; bs.fs[1] = slot[3]; bs.fs[2] = slot[4];
-      bs.mt = slot[5];
-      bs.mb[0] = slot[6]; bs.mb[1] = slot[7]; bs.mb[2] = slot[8];
-      const Body ba{x[a], v[a], omega[a], radius[a], rmass[a]};
-      const Body bb{x[b], v[b], omega[b], radius[b], rmass[b]};
-      BondResult r;
-      bond_update(bs, ba, bb, params_, dt, increment, r);
-      const double stretch = (r.length - radius[a] - radius[b]) / (radius[a] + radius[b]);
-      if (stretch > max_stretch_ && !r.broke) {
+      if (radius[a] != c_ra || radius[b] != c_rb || rmass[a] != c_ma || rmass[b] != c_mb) {
+        c_ra = radius[a];
+        c_rb = radius[b];
+        c_ma = rmass[a];
+        c_mb = rmass[b];
+        c = bond_constants(c_ra, c_rb, c_ma, c_mb, params_);
+      }
+      const int broke = bond_step(slot + 1, x[a], x[b], v[a], v[b], omega[a], omega[b], c, params_, dt,
+                                  increment, want_stress, o);
+      if (o.ratio >= 0.0) slot[9] = o.ratio;
+
+      // The partner's copy of this bond when the partner is owned here too; slot[10] remembers
+      // where it is in the partner's list (slots never move once formed).
+      double* slot_j = nullptr;
+      if (j < nlocal) {
+        double* sj = st[j] + kHead;
+        const int hint = static_cast<int>(slot[10]);
+        if (hint >= 0 && hint < maxb_ && static_cast<int>(std::fabs(sj[kSlot * hint])) == ti) {
+          slot_j = sj + kSlot * hint;
+        } else {
+          for (int q = 0; q < maxb_; ++q) {
+            double* cq = sj + kSlot * q;
+            if (cq[0] == 0.0) break;
+            if (static_cast<int>(std::fabs(cq[0])) == ti) {
+              slot_j = cq;
+              slot[10] = q;
+              break;
+            }
+          }
+        }
+      }
+      if (broke) {
+        if (i_is_a) {
+          const double la = o.length * c.la_frac;
+          BreakEvent ev{step, simulated_time(lmp_), tag[a], tag[b],
+                        {x[a][0] + la * o.n[0], x[a][1] + la * o.n[1], x[a][2] + la * o.n[2]},
+                        broke, o.sigma, o.tau};
+          events_.push_back(ev);
+        }
+        slot[0] = -partner;
+        slot[1] = broke;
+        for (int k = 2; k < 9; ++k) slot[k] = 0.0;
+        if (slot_j) {
+          for (int k = 1; k < 10; ++k) slot_j[k] = slot[k];
+          slot_j[0] = -static_cast<double>(ti);
+        }
+        continue;
+      }
+      if (slot_j) {
+        for (int k = 1; k < 10; ++k) slot_j[k] = slot[k];
+      }
+      const double stretch = (o.length - c_ra - c_rb) / (c_ra + c_rb);
+      if (stretch > max_stretch_) {
         stretched_a = tag[a];
         stretched_b = tag[b];
         stretched_by = stretch;
       }
-
-      // The partner's copy of this bond, when the partner is owned here too.
-      double* slot_j = nullptr;
-      if (j < nlocal) {
-        double* sj = st[j];
-        for (int q = 0; q < maxb_; ++q) {
-          double* c = sj + kHead + kSlot * q;
-          if (c[0] == 0.0) break;
-          if (static_cast<int>(std::fabs(c[0])) == tag[i]) {
-            slot_j = c;
-            break;
-          }
-        }
-      }
-      double out[kSlot];
-      if (r.broke) {
-        out[0] = -partner;
-        out[1] = r.broke;
-        for (int k = 2; k < 9; ++k) out[k] = 0.0;
-        out[9] = r.ratio;
-        if (i_is_a) {
-          BreakEvent ev{step, time, tag[a], tag[b], {r.contact[0], r.contact[1], r.contact[2]},
-                        r.broke, r.sigma, r.tau};
-          events_.push_back(ev);
-        }
-      } else {
-        out[0] = partner;
-        out[1] = bs.fn;
-        out[2] = bs.fs[0]; out[3] = bs.fs[1]; out[4] = bs.fs[2];
-        out[5] = bs.mt;
-        out[6] = bs.mb[0]; out[7] = bs.mb[1]; out[8] = bs.mb[2];
-        out[9] = r.ratio;
-      }
-      std::memcpy(slot, out, sizeof out);
-      if (slot_j) {
-        std::memcpy(slot_j, out, sizeof out);
-        slot_j[0] = r.broke ? -static_cast<double>(tag[i]) : static_cast<double>(tag[i]);
-      }
-      if (r.broke) continue;
       // Loads go to per-slot buffers first and are summed per atom in slot order below, so an
       // atom's total does not depend on the order atoms are stored in (restarts, sorting, ranks).
-      double* li = &load_[(static_cast<size_t>(i) * maxb_ + s) * 6];
-      const double* ti = i_is_a ? r.torque_a : r.torque_b;
-      const double sign = i_is_a ? 1.0 : -1.0;
-      for (int k = 0; k < 3; ++k) {
-        li[k] = sign * r.force_a[k];
-        li[3 + k] = ti[k];
+      double* li = load + (static_cast<size_t>(i) * maxb_ + s) * 6;
+      if (i_is_a) {
+        for (int k = 0; k < 3; ++k) {
+          li[k] = o.force_a[k];
+          li[3 + k] = o.torque_a[k];
+        }
+      } else {
+        for (int k = 0; k < 3; ++k) {
+          li[k] = -o.force_a[k];
+          li[3 + k] = o.torque_b[k];
+        }
       }
       if (slot_j) {
         const int q = static_cast<int>((slot_j - (st[j] + kHead)) / kSlot);
-        double* lj = &load_[(static_cast<size_t>(j) * maxb_ + q) * 6];
+        double* lj = load + (static_cast<size_t>(j) * maxb_ + q) * 6;
         for (int k = 0; k < 3; ++k) {
-          lj[k] = -r.force_a[k];
-          lj[3 + k] = r.torque_b[k];
+          lj[k] = -o.force_a[k];
+          lj[3 + k] = o.torque_b[k];
         }
       }
     }
   }
   for (int i = 0; i < nlocal; ++i) {
-    const double* li = &load_[static_cast<size_t>(i) * maxb_ * 6];
-    for (int s = 0; s < maxb_; ++s, li += 6) {
-      for (int k = 0; k < 3; ++k) {
-        fext[i][k] += li[k];
-        torque[i][k] += li[3 + k];
-      }
+    const double* li = load + static_cast<size_t>(i) * maxb_ * 6;
+    const double* si = st[i] + kHead;
+    int n = 0;
+    double rmax = 0.0;
+    double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+    for (int s = 0; s < maxb_; ++s, li += 6, si += kSlot) {
+      if (si[0] == 0.0) break;
+      if (si[0] < 0.0) continue;
+      ++n;
+      rmax = std::max(rmax, si[9]);
+      f0 += li[0];
+      f1 += li[1];
+      f2 += li[2];
+      t0 += li[3];
+      t1 += li[4];
+      t2 += li[5];
     }
+    fext[i][0] = f0;
+    fext[i][1] = f1;
+    fext[i][2] = f2;
+    torque[i][0] += t0;
+    torque[i][1] += t1;
+    torque[i][2] += t2;
+    count[i] = n;
+    ratio_atom[i] = rmax;
   }
   if (lost_a) {
     char buf[240];
@@ -402,21 +446,6 @@ void ParallelBonds::compute(bigint step, double** fext) {
                   ", beyond max_stretch = %.3g: unstable time step? try a smaller dt",
                   stretched_a, stretched_b, stretched_by, step, max_stretch_);
     lmp_->error->one(FLERR, buf);
-  }
-  for (int i = 0; i < nlocal; ++i) {
-    int n = 0;
-    double rmax = 0.0;
-    const double* si = st[i];
-    for (int s = 0; s < maxb_; ++s) {
-      const double* slot = si + kHead + kSlot * s;
-      if (slot[0] == 0.0) break;
-      if (slot[0] > 0.0) {
-        ++n;
-        rmax = std::max(rmax, slot[9]);
-      }
-    }
-    count[i] = n;
-    ratio_atom[i] = rmax;
   }
 }
 
@@ -438,11 +467,12 @@ BondStats ParallelBonds::stats() const {
           local[5] = std::max(local[5], slot[9]);
           const int j = atom->map(tj);
           const double rj = j >= 0 ? atom->radius[j] : atom->radius[i];
-          const Section sec = bond_section(atom->radius[i], rj, params_.lambda);
-          const double fs2 = slot[2] * slot[2] + slot[3] * slot[3] + slot[4] * slot[4];
-          const double mb2 = slot[6] * slot[6] + slot[7] * slot[7] + slot[8] * slot[8];
-          local[4] += slot[1] * slot[1] / (2 * params_.kn * sec.area) + fs2 / (2 * params_.kt * sec.area) +
-                      slot[5] * slot[5] / (2 * params_.kt * sec.polar) + mb2 / (2 * params_.kn * sec.inertia);
+          BondState bs;
+          bs.fn = slot[1];
+          bs.fs[0] = slot[2]; bs.fs[1] = slot[3]; bs.fs[2] = slot[4];
+          bs.mt = slot[5];
+          bs.mb[0] = slot[6]; bs.mb[1] = slot[7]; bs.mb[2] = slot[8];
+          local[4] += bond_energy(bs, bond_section(atom->radius[i], rj, params_.lambda), params_);
           if (j >= 0) {
             const double* xi = atom->x[i];
             const double* xj = atom->x[j];

@@ -3,12 +3,13 @@
 // Per-atom bond state lives in a `fix property/atom` vector, so it migrates with atoms between
 // MPI ranks and is written to restart files. Layout of that vector for one atom:
 //   [0]                 1 once bonds have been formed for this atom
-//   [1 + 10 s + 0]      partner atom tag of slot s: > 0 intact, < 0 broken, 0 empty
-//   [1 + 10 s + 1]      normal force Fn, N (for a broken slot: how it broke, 1 sigma 2 tau 3 both)
-//   [1 + 10 s + 2..4]   shear force vector, N
-//   [1 + 10 s + 5]      twisting moment, N m
-//   [1 + 10 s + 6..8]   bending moment vector, N m
-//   [1 + 10 s + 9]      stress ratio max(sigma/sigma_max, tau/tau_max) (at break for a broken slot)
+//   [1 + 11 s + 0]      partner atom tag of slot s: > 0 intact, < 0 broken, 0 empty
+//   [1 + 11 s + 1]      normal force Fn, N (for a broken slot: how it broke, 1 sigma 2 tau 3 both)
+//   [1 + 11 s + 2..4]   shear force vector, N
+//   [1 + 11 s + 5]      twisting moment, N m
+//   [1 + 11 s + 6..8]   bending moment vector, N m
+//   [1 + 11 s + 9]      stress ratio max(sigma/sigma_max, tau/tau_max) (at break for a broken slot)
+//   [1 + 11 s + 10]     index of this bond in the partner's slots, -1 until first looked up
 // The state of a bond is stored on both of its atoms, identical bit for bit: it is the state as
 // seen from the atom with the lower tag.
 #pragma once
@@ -33,7 +34,7 @@ namespace rubble {
 double simulated_time(LAMMPS_NS::LAMMPS* lmp);
 
 constexpr int kHead = 1;
-constexpr int kSlot = 10;
+constexpr int kSlot = 11;
 
 struct BreakEvent {
   LAMMPS_NS::bigint step;
@@ -80,6 +81,7 @@ class ParallelBonds {
   int maxb_ = 12;
   int groupbit_ = 1;
   double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
+  LAMMPS_NS::bigint ratio_every_ = 1;  // exact stress ratios (outputs) on steps that are multiples of this
   std::string stats_path_, breaks_path_;
   FILE* stats_fp_ = nullptr;
   FILE* breaks_fp_ = nullptr;
