@@ -16,8 +16,12 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from engine import physics
+
+if TYPE_CHECKING:
+    from engine.scene.build import Scene, SceneFiles
 
 ICE_TYPE = 1
 STRUCTURE_TYPE = 2
@@ -222,3 +226,157 @@ def dump_particles(
         f"dump particles {word(group)} custom {int(every)} {word(file_name)} {' '.join(cols)}",
         f'dump_modify particles sort id format "{fmt}"',
     )
+
+
+# --- a whole case ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Steps and output cadence of a case run (all in steps of the case's dt)."""
+
+    total_steps: int
+    frame_every: int
+    metrics_every: int
+    chunk_every: int
+    checkpoint_file: str = "checkpoint.restart"
+    checkpoint_wall_s: float = 300.0
+    stop_file: str = "STOP"
+    resume: bool = False
+    segment: int = 0
+    """0 for a fresh run, k for the k-th resume: names the metrics file of this part of the run."""
+    bond_frames: bool = True
+
+
+def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
+    """The full deck of a case: scene, contacts, water, cone, walls, bonds, outputs, chunked run."""
+    spec, der = scene.spec, scene.derived
+    d = Deck(f"rubble case {spec.name}" + (f" (preset {spec.preset})" if spec.preset else ""))
+    ranks = spec.numerics.ranks
+    header(d, (ranks, 1, 1) if ranks > 1 else None)
+    if plan.resume:
+        d.add(
+            "Continue from the last checkpoint (positions, velocities, contacts, bond state).",
+            f"read_restart {word(plan.checkpoint_file)}",
+        )
+    else:
+        read_data(d, files.data.name)
+    neighbor(d, 0.3 * der.diameter_m)
+    contact_model(
+        d,
+        ContactMaterial(
+            youngs_modulus_pa=spec.particles.youngs_modulus_pa,
+            poisson_ratio=spec.particles.poisson_ratio,
+            friction_ice=spec.particles.friction,
+            friction_structure=spec.cone.friction,
+            restitution_ice=spec.particles.restitution,
+            restitution_structure=spec.cone.restitution,
+        ),
+        der.radius_m,
+        spec.particles.density_kg_m3,
+        spec.motion.cone_speed_m_s,
+    )
+    timestep(d, der.dt_s)
+    d.add("Gravity.", f"fix gravity all gravity {num(physics.GRAVITY_M_S2)} vector 0 0 -1")
+    if spec.water.enabled:
+        level = scene.water_level_z_m
+        lines = [
+            f"fix buoyancy all buoyancy level {num(level)} dim z density {num(spec.water.density_kg_m3)}"
+        ]
+        comment = f"Water: buoyancy of the submerged caps (waterline at z = {level:g} m in this frame)."
+        if spec.water.drag and spec.water.viscosity_pa_s > 0:
+            r = der.radius_m
+            gamma = 3.0 * math.pi * spec.water.viscosity_pa_s * der.diameter_m
+            comment += (
+                "\nStokes drag F = -3 pi mu d v times the submerged volume fraction"
+                " h^2 (3r - h) / (4 r^3), h = clamp(level - z + r, 0, 2r)."
+            )
+            lines += [
+                f"variable h_sub atom (({num(level + r)}-z)>0)*(({num(level + r)}-z)<{num(2 * r)})"
+                f"*({num(level + r)}-z)+(({num(level + r)}-z)>={num(2 * r)})*{num(2 * r)}",
+                f"variable f_sub atom v_h_sub*v_h_sub*({num(3 * r)}-v_h_sub)/{num(4 * r**3)}",
+                f"variable drag_x atom -{num(gamma)}*v_f_sub*vx",
+                f"variable drag_y atom -{num(gamma)}*v_f_sub*vy",
+                f"variable drag_z atom -{num(gamma)}*v_f_sub*vz",
+                "fix drag all addforce v_drag_x v_drag_y v_drag_z",
+            ]
+        d.add(comment, *lines)
+    wall = "wall/gran model hertz/stiffness tangential history"
+    cone_x0 = scene.cone_axis_x_m
+    d.add(
+        f"The cone (type {STRUCTURE_TYPE}), its force on record (mesh/surface/stress), moving +x at "
+        f"{spec.motion.cone_speed_m_s:g} m/s.\nSide walls at y = {scene.side_walls_y_m[0]:g}, "
+        f"{scene.side_walls_y_m[1]:g} m and the far-end wall at x = {scene.far_wall_x_m:g} m.",
+        f"fix cone all mesh/surface/stress file {word(files.stl.name)} type {STRUCTURE_TYPE} "
+        f"reference_point {num(cone_x0)} 0 {num(scene.water_level_z_m)}",
+        f"fix cone_contact all {wall} mesh n_meshes 1 meshes cone",
+        f"fix cone_motion all move/mesh mesh cone linear {num(spec.motion.cone_speed_m_s)} 0 0",
+        f"fix wall_y0 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[0])}",
+        f"fix wall_y1 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[1])}",
+        f"fix wall_far all {wall} primitive type {STRUCTURE_TYPE} xplane {num(scene.far_wall_x_m)}",
+    )
+    d.add("Integrate translation and rotation.", "fix integrate all nve/sphere")
+    if spec.bonds.enabled:
+        bonds(
+            d,
+            BondModel(
+                kn_pa_m=der.kn_pa_m,
+                kt_pa_m=der.kt_pa_m,
+                sigma_max_pa=spec.bonds.sigma_max_pa,
+                tau_max_pa=der.tau_max_pa,
+                radius_multiplier=spec.bonds.radius_multiplier,
+                criterion=spec.bonds.criterion,
+                damping=spec.bonds.damping,
+                cutoff=spec.bonds.cutoff,
+                ratio_every=plan.frame_every,
+            ),
+            append=plan.resume,
+        )
+    z0 = scene.positions[:, 2].max()
+    names = ["step", "z_max", "z_min", "sum_abs_dz", "cone_fx", "cone_fy", "cone_fz", "cone_x"]
+    sources = [
+        "step",
+        "c_z_max",
+        "c_z_min",
+        "c_sum_abs_dz",
+        "f_cone[1]",
+        "f_cone[2]",
+        "f_cone[3]",
+        "f_cone[7]",
+    ]
+    d.add(
+        "Rubble metrics (reference): z_max, z_min and sum |z_p - z_max(0)| on particle centres, and the\n"
+        "force of the ice on the cone, every metrics interval (deck frame heights, 15 digits).",
+        "compute z_max all reduce max z",
+        "compute z_min all reduce min z",
+        f"variable abs_dz atom abs(z-{num(z0)})",
+        "compute sum_abs_dz all reduce sum v_abs_dz",
+        *(f"variable m_{n} equal {src}" for n, src in zip(names, sources, strict=True)),
+        f'fix metrics all print {plan.metrics_every} "{" ".join("${m_" + n + "}" for n in names)}" '
+        f'file metrics.{int(plan.segment)}.txt screen no title "{" ".join(names)}"',
+    )
+    extra = ["f_rubbleBondCount", "f_rubbleBondRatio"] if spec.bonds.enabled else []
+    cols = ["id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", *extra]
+    fmt = " ".join("%d" if c == "id" else "%.9g" for c in cols)
+    d.add(
+        "Particle frames, one file per frame.",
+        f"dump frames all custom {plan.frame_every} frames/particles.*.txt {' '.join(cols)}",
+        f'dump_modify frames sort id format "{fmt}"',
+        f"thermo {plan.frame_every}",
+        "thermo_style custom step atoms ke",
+    )
+    run = (
+        f"rubble_run upto {plan.total_steps} every {plan.chunk_every} checkpoint {word(plan.checkpoint_file)}"
+        f" checkpoint_wall {num(plan.checkpoint_wall_s)} stopfile {word(plan.stop_file)}"
+    )
+    if spec.bonds.enabled:
+        if not plan.resume:
+            d.add(
+                "Every bond as formed (the list never grows: broken bonds never re-form).",
+                "run 0",
+                "rubble_dump_bonds bonds_initial.txt",
+            )
+        if plan.bond_frames:
+            run += f" bonds_every {plan.frame_every} bonds_prefix frames/bonds"
+    d.add("Run in chunks: progress, bond statistics and break events after each; checkpoints.", run)
+    return d

@@ -206,6 +206,30 @@ def sphere_draft(radius_m: float, density_kg_m3: float, water_density_kg_m3: flo
     return float(brentq(lambda h: math.pi * h * h * (3 * radius_m - h) / 3.0 - target, 0.0, 2 * radius_m))
 
 
+def submerged_cap_volume(depth_m: np.ndarray | float, radius_m: float) -> np.ndarray:
+    """Submerged volume, m^3, of spheres of ``radius_m`` whose lowest point is ``depth_m`` under water
+    (clipped to [0, 2r]): pi h^2 (3r - h) / 3. This is the volume LIGGGHTS' fix buoyancy uses."""
+    h = np.clip(np.asarray(depth_m, dtype=np.float64), 0.0, 2.0 * radius_m)
+    return np.asarray(math.pi * h * h * (3.0 * radius_m - h) / 3.0)
+
+
+def floating_offset(
+    heights_m: np.ndarray, radius_m: float, density_kg_m3: float, water_density_kg_m3: float
+) -> float:
+    """Vertical shift, m, that makes a rigid set of spheres (centres at ``heights_m`` relative to the
+    waterline before the shift) float: the buoyancy of their submerged caps equals their weight."""
+    z = np.asarray(heights_m, dtype=np.float64)
+    weight = z.size * density_kg_m3 * 4.0 / 3.0 * math.pi * radius_m**3
+
+    def excess(shift: float) -> float:
+        depth = -(z + shift - radius_m)
+        return float(submerged_cap_volume(depth, radius_m).sum() * water_density_kg_m3 - weight)
+
+    lo = -(z.max() + radius_m) - 1e-9  # everything under water
+    hi = -(z.min() - radius_m)  # everything above
+    return float(brentq(excess, lo, hi, xtol=1e-12))
+
+
 # --- Time step bounds (more in the accuracy issue) ------------------------------------------------
 
 

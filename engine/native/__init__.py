@@ -225,3 +225,32 @@ def failure_reason(result: RunResult) -> str:
         return f"LIGGGHTS: {reason}"
     tail = [ln for ln in result.stdout.splitlines() if ln.strip()][-1:]
     return f"solver exited with code {result.returncode}" + (f": {tail[0]}" if tail else "")
+
+
+def restart_step(restart_file: Path, driver: Path | None = None) -> int:
+    """The time step a LIGGGHTS restart file was written at (read by LIGGGHTS itself)."""
+    import tempfile
+
+    exe = driver or driver_path()
+    with tempfile.TemporaryDirectory(prefix="rubble-restart-") as tmp:
+        deck = Path(tmp) / "in.step"
+        deck.write_text(
+            "atom_modify map array\n"
+            f"read_restart {restart_file.resolve()}\n"
+            "variable s equal step\n"
+            'print "RUBBLE_RESTART_STEP ${s}"\n'
+        )
+        out = subprocess.run(
+            [str(exe), "-in", str(deck), "-echo", "none", "-log", "none"],
+            cwd=tmp,
+            env={**os.environ, **MPI_ENV},
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    m = re.search(r"^RUBBLE_RESTART_STEP (\d+)", out.stdout, re.MULTILINE)
+    if not m:
+        reason = error_reason(out.stdout) or f"exit code {out.returncode}"
+        raise NativeError(f"cannot read the step of {restart_file}: {reason}")
+    return int(m.group(1))

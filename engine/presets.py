@@ -1,0 +1,99 @@
+"""The reference's test matrix (Table 2) and the sensitivity cases of its text, as case specs.
+
+Every preset keeps the reference's protocol: dt = 1e-5 s and the simulated time of Table 2. Values the
+table leaves implicit follow Table 1 (the spec's defaults). Interpretations where the reference is open:
+
+- "~1 m" three-layer sheets: h = 1 m, so d = h / (1 + 2 sqrt(2/3)) = 0.3798 m (Table 2 prints 0.38).
+- 52 deg cones: the Confederation Bridge profile, 78 deg above 4 m over the waterline (the knee height is
+  not given; 4 m is our assumption), 11 m above and 4 m below the waterline, 14 m across at the waterline.
+- 30 deg cones: a single 30 deg slope from 4 m below the waterline; with a 14 m waterline diameter the
+  faces meet 4.04 m above the waterline, below the 7.48 m Table 1 gives, so the cone ends there (a
+  small flat top); see engine/scene/cone.py.
+- Table 2 prints k_n as 2.63e4 and 2e4 N/m^3 for the 0.38 m and 0.5 m sheets where E/d gives 2.63e9 and
+  2e9: the formula wins (the spec leaves k_n unset, so it is E/d).
+- T40 and T47 (Figures 9 and 10) are T61 with sigma_max = tau_max = 8e4 and 1e5 Pa.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from engine.spec import CaseSpec, parse_spec
+
+
+@dataclass(frozen=True)
+class _Row:
+    length_m: float
+    width_m: float
+    thickness_m: float
+    layers: int
+    sigma_max_pa: float | None  # None: no bonding
+    slope_deg: float
+    duration_s: float
+    note: str = ""
+
+
+# Reference Table 2, column by column.
+TABLE_2: dict[str, _Row] = {
+    "T52": _Row(100, 50, 1.0, 1, None, 52, 100),
+    "T53": _Row(100, 50, 1.0, 1, None, 30, 100),
+    "T54": _Row(50, 40, 1.0, 3, None, 52, 50),
+    "T55": _Row(50, 40, 1.0, 3, None, 30, 50),
+    "T56": _Row(100, 50, 0.5, 1, None, 52, 100),
+    "T57": _Row(100, 50, 0.5, 1, None, 30, 100),
+    "T61": _Row(100, 50, 1.0, 1, 9e4, 52, 100),
+    "T62": _Row(100, 50, 1.0, 1, 9e4, 30, 100),
+    "T63": _Row(50, 40, 1.0, 3, 1e5, 52, 50),
+    "T64": _Row(50, 40, 1.0, 3, 1e5, 30, 50),
+    "T65": _Row(100, 50, 0.5, 1, 9e4, 52, 100),
+    "T66": _Row(100, 50, 0.5, 1, 9e4, 30, 100),
+    "T70": _Row(100, 50, 1.0, 1, 6e4, 30, 100),
+    "T71": _Row(100, 50, 0.5, 1, 6e4, 30, 100),
+    # Sensitivity cases of the text (Figures 9 and 10).
+    "T40": _Row(100, 50, 1.0, 1, 8e4, 52, 100, "T61 with sigma_max = 8e4 Pa ('weak' ice, Fig. 9)"),
+    "T47": _Row(100, 50, 1.0, 1, 1e5, 52, 100, "T61 with sigma_max = 1e5 Pa ('springy' ice, Fig. 10)"),
+}
+
+REFERENCE_DT_S = 1e-5
+
+
+def _cone(slope_deg: float) -> dict[str, Any]:
+    if slope_deg == 52:
+        return {"slope_deg": 52.0, "upper_slope_deg": 78.0, "upper_start_m": 4.0, "height_above_m": 11.0}
+    return {
+        "slope_deg": float(slope_deg),
+        "upper_slope_deg": None,
+        "upper_start_m": None,
+        "height_above_m": 7.48,
+    }
+
+
+def preset_names() -> list[str]:
+    return list(TABLE_2)
+
+
+def preset(name: str) -> CaseSpec:
+    """The spec of a reference case, e.g. ``preset("T61")``."""
+    key = name.upper()
+    if key not in TABLE_2:
+        raise KeyError(f"unknown preset {name!r}; known: {', '.join(TABLE_2)}")
+    row = TABLE_2[key]
+    data: dict[str, Any] = {
+        "name": key,
+        "preset": key,
+        "sheet": {
+            "length_m": row.length_m,
+            "width_m": row.width_m,
+            "thickness_m": row.thickness_m,
+            "layers": row.layers,
+        },
+        "bonds": {"enabled": row.sigma_max_pa is not None, "sigma_max_pa": row.sigma_max_pa or 9e4},
+        "cone": _cone(row.slope_deg),
+        "numerics": {"dt_s": REFERENCE_DT_S, "duration_s": row.duration_s},
+    }
+    return parse_spec(data)
+
+
+def describe(name: str) -> str:
+    return TABLE_2[name.upper()].note

@@ -1,0 +1,382 @@
+"""The case specification: one pydantic model for everything a run needs, in SI units.
+
+A :class:`CaseSpec` is read from YAML or JSON (:func:`load_spec`), from a preset
+(:mod:`engine.presets`), and changed by dotted-path overrides (``sheet.length_m=20``). Defaults are the
+reference's Table 1. Derived values (particle diameter, bond radius and stiffness) are computed by
+:func:`derive`, never typed: the formulas live in :mod:`engine.physics`.
+
+Frame: x is the direction the cone travels (into the sheet, +x), y across the sheet, z up; heights are
+relative to the waterline (z = 0). The deck shifts z internally because LIGGGHTS' ``fix buoyancy`` needs
+a positive water level.
+
+:func:`validate` returns the errors (which stop a run) and warnings (which do not) with the field path,
+the value and the limit, as :class:`Issue` rows.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from engine import __version__, physics
+
+SPEC_VERSION = 1
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class Sheet(_Model):
+    """The level ice sheet (reference Table 2: length, width, thickness, layers)."""
+
+    length_m: float = Field(100.0, gt=0, le=2000, description="Sheet length along the cone's travel (x), m.")
+    width_m: float = Field(50.0, gt=0, le=2000, description="Sheet width across the travel (y), m.")
+    thickness_m: float = Field(1.0, gt=0, le=20, description="Sheet thickness h, m; d follows from h and w.")
+    layers: int = Field(1, ge=1, le=8, description="Number of particle layers w (HCP, ABAB stacking).")
+    packing: Literal["hcp"] = Field("hcp", description="Particle packing (the reference uses HCP).")
+    gap_to_cone_m: float = Field(
+        0.5, ge=0, le=100, description="Clearance between the cone's waterline edge and the sheet's front, m."
+    )
+
+
+class Particles(_Model):
+    """Ice particles (reference Table 1)."""
+
+    youngs_modulus_pa: float = Field(1e9, gt=5e6, le=1e12, description="Young's modulus E, Pa.")
+    poisson_ratio: float = Field(0.3, ge=0.0, lt=0.5, description="Poisson's ratio nu.")
+    density_kg_m3: float = Field(900.0, gt=0, le=5000, description="Ice density, kg/m^3.")
+    friction: float = Field(0.3, ge=0, le=5, description="Ice-ice friction coefficient.")
+    restitution: float = Field(0.01, gt=0, le=1, description="Ice-ice restitution coefficient.")
+
+
+class Bonds(_Model):
+    """Parallel bonds (Potyondy & Cundall 2004; reference eqs. 2, 3, 5)."""
+
+    enabled: bool = Field(True, description="Bond all adjacent particles at the start.")
+    radius_multiplier: float = Field(1.0, gt=0, le=2, description="lambda: R_b = lambda min(r_i, r_j).")
+    kn_pa_m: float | None = Field(None, gt=0, description="Normal stiffness per area, N/m^3; default E/d.")
+    kt_pa_m: float | None = Field(None, gt=0, description="Tangential stiffness per area, N/m^3; default kn.")
+    sigma_max_pa: float = Field(9e4, gt=0, description="Normal strength sigma_max, Pa.")
+    tau_max_pa: float | None = Field(None, gt=0, description="Shear strength tau_max, Pa; default sigma_max.")
+    criterion: Literal["abs", "tension"] = Field(
+        "abs", description="'abs': sigma from |Fn| (reference eq. 2); 'tension': signed Fn (P&C)."
+    )
+    damping: float = Field(0.0, ge=0, le=1, description="Bond damping, fraction of critical; 0 = off.")
+    cutoff: float = Field(1.1, ge=1.0, le=1.5, description="Bond pairs closer than cutoff (r_i + r_j).")
+
+
+class Cone(_Model):
+    """The conical pier (Confederation Bridge: 52 deg with 78 deg near the top; or 30 deg)."""
+
+    slope_deg: float = Field(
+        52.0, gt=5, lt=85, description="Slope of the cone face from the horizontal, deg."
+    )
+    upper_slope_deg: float | None = Field(78.0, gt=5, lt=90, description="Steeper upper part, deg, or none.")
+    upper_start_m: float | None = Field(
+        4.0, description="Height above the waterline where the upper slope starts, m (an assumption)."
+    )
+    waterline_diameter_m: float = Field(14.0, gt=0.5, le=200, description="Diameter at the waterline, m.")
+    depth_below_m: float = Field(4.0, gt=0, le=100, description="Depth of the cone below the waterline, m.")
+    height_above_m: float = Field(
+        11.0, gt=0, le=200, description="Height of the cone above the waterline, m."
+    )
+    facets: int = Field(12, ge=6, le=256, description="Number of facets (the reference uses 12; 64 tested).")
+    meets: Literal["edge", "facet"] = Field("edge", description="The sheet meets a facet edge or a facet.")
+    friction: float = Field(0.3, ge=0, le=5, description="Ice-cone friction coefficient.")
+    restitution: float = Field(0.01, gt=0, le=1, description="Ice-cone restitution coefficient.")
+
+
+class Water(_Model):
+    """Sea water: buoyancy by submerged volume and drag (reference: viscosity 0.00188 N s/m^2)."""
+
+    enabled: bool = Field(True, description="Gravity acts either way; this adds buoyancy and drag.")
+    density_kg_m3: float = Field(1010.0, gt=0, le=2000, description="Water density, kg/m^3.")
+    viscosity_pa_s: float = Field(0.00188, ge=0, le=10, description="Dynamic viscosity, N s/m^2.")
+    drag: bool = Field(True, description="Stokes drag 3 pi mu d v on submerged particles.")
+
+
+class Motion(_Model):
+    cone_speed_m_s: float = Field(0.5, gt=0, le=10, description="Speed of the cone into the sheet, m/s.")
+
+
+class Numerics(_Model):
+    dt_s: float | Literal["auto"] = Field("auto", description="Time step, s, or 'auto' (stability bounds).")
+    duration_s: float = Field(100.0, gt=0, le=10_000, description="Simulated time, s.")
+    output_interval_s: float = Field(0.5, gt=0, le=1000, description="Particle frames every this many s.")
+    force_interval_s: float = Field(
+        0.01, gt=0, le=100, description="Cone force and metrics every this many s."
+    )
+    ranks: int = Field(1, ge=1, le=256, description="MPI ranks.")
+    checkpoint_wall_s: float = Field(
+        300.0, gt=0, description="Checkpoint at most every this many s of wall time."
+    )
+
+    @field_validator("dt_s")
+    @classmethod
+    def _dt_positive(cls, v: float | str) -> float | str:
+        if isinstance(v, float | int) and not (0 < float(v) <= 0.1):
+            raise ValueError(f"dt_s must be 'auto' or in (0, 0.1] s, got {v}")
+        return v
+
+
+class Outputs(_Model):
+    bond_frames: bool = Field(True, description="Per-bond state with each particle frame (bond view).")
+
+
+class CaseSpec(_Model):
+    """A complete case."""
+
+    name: str = Field("case", min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.\- ]+$")
+    preset: str | None = Field(None, description="The preset this case started from, if any.")
+    spec_version: int = SPEC_VERSION
+    sheet: Sheet = Sheet()
+    particles: Particles = Particles()
+    bonds: Bonds = Bonds()
+    cone: Cone = Cone()
+    water: Water = Water()
+    motion: Motion = Motion()
+    numerics: Numerics = Numerics()
+    outputs: Outputs = Outputs()
+
+
+# --- derived values --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Values that follow from a spec (never typed by a user)."""
+
+    diameter_m: float
+    radius_m: float
+    particle_mass_kg: float
+    bond_radius_m: float
+    kn_pa_m: float
+    kt_pa_m: float
+    tau_max_pa: float
+    dt_s: float
+    dt_bounds_s: dict[str, float]
+    steps: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+AUTO_DT_SAFETY = 0.5
+"""'auto' takes this fraction of the smallest bound (refined in the accuracy issue)."""
+
+
+def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
+    """Stable time-step bounds, s, that apply to the scene (more in the accuracy issue)."""
+    p = spec.particles
+    d = physics.particle_diameter(spec.sheet.thickness_m, spec.sheet.layers)
+    bounds = {
+        "p_wave": physics.p_wave_timestep(d, p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3),
+        "rayleigh": physics.rayleigh_timestep(d / 2, p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3),
+    }
+    if spec.bonds.enabled:
+        kn = spec.bonds.kn_pa_m or physics.bond_stiffness_per_area(p.youngs_modulus_pa, d)
+        area = physics.bond_section(d / 2, d / 2, spec.bonds.radius_multiplier).area_m2
+        m = physics.sphere_mass(d, p.density_kg_m3)
+        # 2 sqrt(m / k) for one spring; a particle sits on up to 12 (HCP), the shear-rotation mode of
+        # a pair is sqrt(7) stiffer (see engine/verify.py, case stiffness).
+        bounds["bond"] = 2.0 * math.sqrt(m / (12 * 7 * kn * area))
+    return bounds
+
+
+def derive(spec: CaseSpec) -> Derived:
+    p = spec.particles
+    d = physics.particle_diameter(spec.sheet.thickness_m, spec.sheet.layers)
+    kn = spec.bonds.kn_pa_m or physics.bond_stiffness_per_area(p.youngs_modulus_pa, d)
+    kt = spec.bonds.kt_pa_m or kn
+    bounds = timestep_bounds(spec)
+    dt = AUTO_DT_SAFETY * min(bounds.values()) if spec.numerics.dt_s == "auto" else float(spec.numerics.dt_s)
+    return Derived(
+        diameter_m=d,
+        radius_m=d / 2,
+        particle_mass_kg=physics.sphere_mass(d, p.density_kg_m3),
+        bond_radius_m=spec.bonds.radius_multiplier * d / 2,
+        kn_pa_m=kn,
+        kt_pa_m=kt,
+        tau_max_pa=spec.bonds.tau_max_pa or spec.bonds.sigma_max_pa,
+        dt_s=dt,
+        dt_bounds_s=bounds,
+        steps=int(round(spec.numerics.duration_s / dt)),
+    )
+
+
+# --- validation --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Issue:
+    """One validation finding: the field path, what is wrong, the value and the limit."""
+
+    field: str
+    message: str
+    severity: Literal["error", "warning"]
+
+    def __str__(self) -> str:
+        return f"{self.severity}: {self.field}: {self.message}"
+
+
+class SpecError(ValueError):
+    """A spec that cannot run; ``issues`` lists every error found."""
+
+    def __init__(self, issues: list[Issue]) -> None:
+        self.issues = issues
+        super().__init__("; ".join(str(i) for i in issues))
+
+
+def _pydantic_issues(exc: ValidationError) -> list[Issue]:
+    out = []
+    for err in exc.errors():
+        path = ".".join(str(x) for x in err["loc"])
+        value = err.get("input")
+        out.append(Issue(path or "(root)", f"{err['msg']} (got {value!r})", "error"))
+    return out
+
+
+def validate(spec: CaseSpec) -> list[Issue]:
+    """Checks across fields (single fields are checked by the model itself)."""
+    issues: list[Issue] = []
+    der = derive(spec)
+    s, c = spec.sheet, spec.cone
+    if der.diameter_m > min(s.length_m, s.width_m):
+        issues.append(
+            Issue("sheet.thickness_m", f"particle diameter {der.diameter_m:.3g} m exceeds the sheet", "error")
+        )
+    side = (s.width_m - c.waterline_diameter_m) / 2
+    if side < 2 * der.diameter_m:
+        issues.append(
+            Issue(
+                "sheet.width_m",
+                f"{s.width_m:g} m leaves {side:.3g} m of ice beside the {c.waterline_diameter_m:g} m cone; "
+                f"need at least 2 particle diameters ({2 * der.diameter_m:.3g} m)",
+                "error",
+            )
+        )
+    elif side < 5.0:
+        issues.append(
+            Issue(
+                "sheet.width_m",
+                f"only {side:.3g} m of ice beside the cone: the side walls will matter",
+                "warning",
+            )
+        )
+    if c.upper_slope_deg is not None:
+        if c.upper_slope_deg <= c.slope_deg:
+            issues.append(
+                Issue(
+                    "cone.upper_slope_deg",
+                    f"{c.upper_slope_deg} must be steeper than slope_deg {c.slope_deg}",
+                    "error",
+                )
+            )
+        if c.upper_start_m is None or not 0 <= c.upper_start_m < c.height_above_m:
+            issues.append(
+                Issue(
+                    "cone.upper_start_m",
+                    f"must lie in [0, {c.height_above_m}) m, got {c.upper_start_m}",
+                    "error",
+                )
+            )
+    travel = spec.motion.cone_speed_m_s * spec.numerics.duration_s
+    if travel > s.length_m:
+        issues.append(
+            Issue(
+                "numerics.duration_s",
+                f"the cone travels {travel:.3g} m, more than the {s.length_m:g} m sheet",
+                "warning",
+            )
+        )
+    dt_min_bound = min(der.dt_bounds_s.values())
+    if der.dt_s > dt_min_bound:
+        which = min(der.dt_bounds_s, key=lambda k: der.dt_bounds_s[k])
+        issues.append(
+            Issue(
+                "numerics.dt_s",
+                f"{der.dt_s:.3g} s is above the {which} bound {dt_min_bound:.3g} s",
+                "warning",
+            )
+        )
+    if spec.numerics.output_interval_s < der.dt_s or spec.numerics.force_interval_s < der.dt_s:
+        issues.append(
+            Issue("numerics.output_interval_s", "output intervals must be at least one time step", "error")
+        )
+    return issues
+
+
+# --- reading, overrides, canonical form ----------------------------------------------------------
+
+
+def parse_spec(data: dict[str, Any]) -> CaseSpec:
+    """A spec from a dict; raises :class:`SpecError` listing every invalid field."""
+    try:
+        return CaseSpec.model_validate(data)
+    except ValidationError as exc:
+        raise SpecError(_pydantic_issues(exc)) from None
+
+
+def load_spec(path: Path) -> CaseSpec:
+    """A spec from a YAML or JSON file."""
+    text = path.read_text()
+    data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    if not isinstance(data, dict):
+        raise SpecError([Issue("(root)", f"{path} does not hold a mapping", "error")])
+    return parse_spec(data)
+
+
+def _coerce(text: str) -> Any:
+    value = yaml.safe_load(text)
+    return value
+
+
+def apply_overrides(spec: CaseSpec, overrides: list[str]) -> CaseSpec:
+    """Return a copy with ``a.b=value`` overrides applied (values parsed as YAML scalars)."""
+    data = spec.model_dump()
+    issues: list[Issue] = []
+    for item in overrides:
+        if "=" not in item:
+            issues.append(Issue(item, "an override is PATH=VALUE, e.g. sheet.length_m=20", "error"))
+            continue
+        path, raw = item.split("=", 1)
+        keys = path.strip().split(".")
+        node: Any = data
+        for k in keys[:-1]:
+            if not isinstance(node, dict) or k not in node:
+                node = None
+                break
+            node = node[k]
+        if not isinstance(node, dict) or keys[-1] not in node:
+            issues.append(Issue(path, "no such field", "error"))
+            continue
+        node[keys[-1]] = _coerce(raw)
+    if issues:
+        raise SpecError(issues)
+    return parse_spec(data)
+
+
+def canonical_json(spec: CaseSpec) -> str:
+    """Sorted-key, compact JSON of the spec without its name: equal physics, equal text."""
+    data = spec.model_dump(mode="json", exclude={"name"})
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def spec_hash(spec: CaseSpec) -> str:
+    """SHA-256 of the canonical JSON and the engine version (for caching identical cases)."""
+    h = hashlib.sha256()
+    h.update(canonical_json(spec).encode())
+    h.update(f"|engine={__version__}".encode())
+    return h.hexdigest()
+
+
+def json_schema() -> dict[str, Any]:
+    return CaseSpec.model_json_schema()
