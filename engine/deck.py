@@ -359,11 +359,12 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     cols = ["id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", *extra]
     fmt = " ".join("%d" if c == "id" else "%.9g" for c in cols)
     d.add(
-        "Particle frames, one file per frame.",
+        "Particle frames, one file per frame; a particle leaving the box stops the run at the next frame.",
         f"dump frames all custom {plan.frame_every} frames/particles.*.txt {' '.join(cols)}",
         f'dump_modify frames sort id format "{fmt}"',
         f"thermo {plan.frame_every}",
         "thermo_style custom step atoms ke",
+        "thermo_modify lost error",
     )
     run = (
         f"rubble_run upto {plan.total_steps} every {plan.chunk_every} checkpoint {word(plan.checkpoint_file)}"

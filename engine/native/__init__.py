@@ -160,6 +160,7 @@ def launch(
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        errors="replace",  # a crashing solver may print bytes that are not UTF-8
         start_new_session=True,
     )
     lines: list[str] = []
@@ -170,14 +171,17 @@ def launch(
 
     def pump() -> None:
         assert proc.stdout is not None
-        for line in proc.stdout:
-            queue.put(line.rstrip("\n"))
-        queue.put(None)
+        try:
+            for line in proc.stdout:
+                queue.put(line.rstrip("\n"))
+        finally:
+            queue.put(None)  # always: a dead reader must not leave the loop below waiting
 
     reader = threading.Thread(target=pump, daemon=True)
     reader.start()
     timed_out = False
     eof = False
+    exited_at: float | None = None
     while not eof:
         try:
             line = queue.get(timeout=0.25)
@@ -199,6 +203,13 @@ def launch(
             elif timeout_s is not None and time.monotonic() - t0 > timeout_s:
                 timed_out = True
                 terminate_session(proc)
+        else:
+            # mpirun is gone; a straggler of its session that still holds the pipe must not keep us here
+            exited_at = exited_at or time.monotonic()
+            if time.monotonic() - exited_at > 10.0:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                break
     proc.wait()
     reader.join(timeout=5)
     stdout = "\n".join(lines)

@@ -1,0 +1,126 @@
+"""Real LIGGGHTS runs of tiny scenes: floating, fracture, results, cancel, resume."""
+
+import json
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import psutil
+import pytest
+
+from engine import native, results
+from engine.run import RunError, RunProgress, run_case
+from engine.scene.build import build_scene
+
+
+def test_sheet_floats_still_before_contact(tiny_spec, tmp_path: Path) -> None:
+    # the cone 5 m away: at 0.5 m/s it does not reach the sheet within the second simulated
+    spec = tiny_spec(sheet__gap_to_cone_m=5, numerics__duration_s=1)
+    summary = run_case(spec, tmp_path)
+    with h5py.File(summary.results) as h:
+        z0 = h.attrs["z_max_0_m"]
+        assert np.abs(h["metrics/z_max_m"][:] - z0).max() < 1e-3
+        assert np.abs(h["metrics/z_min_m"][:] - z0).max() < 1e-3
+        assert h["metrics/broken_bonds"][-1] == 0
+        assert np.abs(h["metrics/force_x_n"][:]).max() == 0.0
+
+
+def test_floating_height_is_the_buoyancy_equilibrium(tiny_spec) -> None:
+    scene = build_scene(tiny_spec())
+    # one layer of spheres r = 0.5 m, rho 900 in 1010: centres 0.795 - 0.5 m below the waterline
+    assert scene.initial_z_max_m == pytest.approx(-(0.794932 - 0.5), abs=1e-5)
+
+
+def test_bonds_break_after_contact_when_bonded(bonded_run) -> None:
+    summary, folder = bonded_run
+    formed = len((folder / "bonds_initial.txt").read_text().splitlines()) - 2  # two header lines
+    assert summary.bonds == formed > 300
+    with h5py.File(summary.results) as h:
+        broken = h["metrics/broken_bonds"][:]
+        t = h["metrics/time_s"][:]
+        first_break = t[np.argmax(broken > 0)]
+        first_force = t[np.argmax(np.abs(h["metrics/force_x_n"][:]) > 0)]
+        assert broken[-1] > 0
+        assert first_break >= first_force  # nothing breaks before the cone touches the ice
+        assert h["metrics/frames/fragments"][-1] > 1
+        assert h["metrics/z_max_m"][-1] > h.attrs["z_max_0_m"]  # ice rode up the cone
+        assert (h["bonds/broken_step"][:] >= 0).sum() == broken[-1]
+        assert h["frames/position_m"].shape[1] == summary.particles
+    log = (folder / "log.in.case").read_text()
+    assert "rubble_bonds" in (folder / "in.case").read_text() and "Loop time" in log
+
+
+def test_no_bonds_break_when_unbonded(unbonded_run) -> None:
+    summary, folder = unbonded_run
+    assert summary.bonds == 0
+    assert "rubble_bonds" not in (folder / "in.case").read_text()
+    with h5py.File(summary.results) as h:
+        assert h["metrics/broken_bonds"][-1] == 0
+        assert h["bonds/pairs"].shape == (0, 2)
+        assert np.abs(h["metrics/force_x_n"][:]).max() > 0
+
+
+def test_results_schema_and_summary(bonded_run) -> None:
+    summary, folder = bonded_run
+    with h5py.File(summary.results) as h:
+        assert json.loads(h.attrs["spec"])["sheet"]["length_m"] == 14
+        n_frames = h["frames/step"].shape[0]
+        assert n_frames == 7  # 0, 0.5, ..., 3 s
+        for key in ("velocity_m_s", "angular_velocity_rad_s"):
+            assert h[f"frames/{key}"].shape == (n_frames, summary.particles, 3)
+        assert h["frames/bond_count"][0].max() == 6
+        assert h["metrics/time_s"][-1] == pytest.approx(3.0)
+        cone_x = h["cone/position_m"][:, 0]
+        assert np.diff(cone_x) == pytest.approx(0.5 * 0.01, rel=1e-6)  # 0.5 m/s, every 0.01 s
+    final = results.final_metrics(Path(summary.results))
+    assert final["broken_bonds"] == summary.final_metrics["broken_bonds"]
+    assert json.loads((folder / "summary.json").read_text())["particles"] == summary.particles
+
+
+def test_progress_reports_fraction_and_eta(tiny_spec, tmp_path: Path) -> None:
+    seen: list[RunProgress] = []
+    run_case(tiny_spec(numerics__duration_s=1), tmp_path, on_progress=seen.append, collect=False)
+    assert [round(p.fraction, 3) for p in seen] == [0.5, 1.0]
+    assert seen[-1].time_s == pytest.approx(1.0)
+    assert seen[0].eta_s is not None and seen[0].eta_s >= 0
+
+
+def test_a_failed_run_says_why(tiny_spec, tmp_path: Path) -> None:
+    # a time step 50x too large: particles fly apart and the bond model stops the run
+    spec = tiny_spec(numerics__dt_s=5e-3, sheet__gap_to_cone_m=0.01)
+    with pytest.raises(RunError) as exc:
+        run_case(spec, tmp_path)
+    assert str(exc.value).startswith("LIGGGHTS:")
+    assert (tmp_path / "log.in.case").is_file()
+
+
+def _solver_processes(folder: Path) -> list[psutil.Process]:
+    deck = str((folder / "in.case").resolve())
+    return [p for p in psutil.process_iter(["cmdline"]) if deck in " ".join(p.info["cmdline"] or [])]
+
+
+def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path) -> None:
+    spec = tiny_spec(numerics__checkpoint_wall_s=0.2, numerics__ranks=2)
+    seen: list[RunProgress] = []
+    with pytest.raises(RunError):
+        run_case(
+            spec,
+            tmp_path,
+            on_progress=seen.append,
+            should_cancel=lambda: bool(seen) and seen[-1].fraction >= 0.5,
+        )
+    deadline = time.monotonic() + 10
+    while _solver_processes(tmp_path) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _solver_processes(tmp_path) == []
+    step = native.restart_step(tmp_path / "checkpoint.restart")
+    assert 0 < step < 30_000
+    summary = run_case(spec, tmp_path, resume=True)
+    assert summary.resumed
+    with h5py.File(summary.results) as h:
+        assert h["frames/step"][:].tolist() == list(range(0, 30_001, 5000))
+        t = h["metrics/time_s"][:]
+        assert t[-1] == pytest.approx(3.0) and np.all(np.diff(t) > 0)
+        cone_x = h["cone/position_m"][:, 0]
+        assert np.diff(cone_x) == pytest.approx(0.005, rel=1e-6)  # the cone resumed where it was

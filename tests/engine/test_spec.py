@@ -1,0 +1,128 @@
+"""Case specs: defaults, derived values, validation messages, overrides, canonical form, presets."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from engine import presets
+from engine import spec as sp
+
+
+def test_defaults_are_table_1() -> None:
+    s = sp.CaseSpec()
+    assert s.particles.youngs_modulus_pa == 1e9
+    assert s.particles.poisson_ratio == 0.3
+    assert s.particles.density_kg_m3 == 900
+    assert s.particles.friction == 0.3 and s.cone.friction == 0.3
+    assert s.particles.restitution == 0.01 and s.cone.restitution == 0.01
+    assert s.water.density_kg_m3 == 1010 and s.water.viscosity_pa_s == 0.00188
+    assert s.motion.cone_speed_m_s == 0.5
+    assert s.cone.waterline_diameter_m == 14 and s.cone.depth_below_m == 4
+    assert s.numerics.dt_s == "auto"
+
+
+def test_derived_values_follow_the_formulas() -> None:
+    der = sp.derive(presets.preset("T63"))
+    assert der.diameter_m == pytest.approx(1 / (1 + 2 * (2 / 3) ** 0.5))
+    assert der.bond_radius_m == pytest.approx(der.diameter_m / 2)
+    assert der.kn_pa_m == pytest.approx(1e9 / der.diameter_m)  # 2.63e9, not Table 2's 2.63e4
+    assert der.kt_pa_m == der.kn_pa_m
+    assert der.tau_max_pa == 1e5
+    assert der.dt_s == 1e-5 and der.steps == 5_000_000
+
+
+@pytest.mark.parametrize("name", presets.preset_names())
+def test_every_preset_is_valid(name: str) -> None:
+    s = presets.preset(name)
+    errors = [i for i in sp.validate(s) if i.severity == "error"]
+    assert errors == []
+    assert s.numerics.dt_s == 1e-5
+
+
+def test_presets_match_table_2() -> None:
+    t61, t63, t66 = presets.preset("T61"), presets.preset("T63"), presets.preset("T66")
+    assert (t61.sheet.length_m, t61.sheet.width_m, t61.sheet.layers, t61.bonds.sigma_max_pa) == (
+        100,
+        50,
+        1,
+        9e4,
+    )
+    assert (t63.sheet.length_m, t63.sheet.width_m, t63.sheet.layers, t63.numerics.duration_s) == (
+        50,
+        40,
+        3,
+        50,
+    )
+    assert t66.cone.slope_deg == 30 and t66.sheet.thickness_m == 0.5 and t66.bonds.enabled
+    assert not presets.preset("T52").bonds.enabled
+    assert presets.preset("T40").bonds.sigma_max_pa == 8e4 and presets.preset("T47").bonds.sigma_max_pa == 1e5
+    with pytest.raises(KeyError, match="unknown preset"):
+        presets.preset("T99")
+
+
+def test_field_errors_name_the_field_and_the_limit() -> None:
+    with pytest.raises(sp.SpecError) as exc:
+        sp.parse_spec({"sheet": {"layers": 0, "length_m": -5}, "particles": {"poisson_ratio": 0.7}})
+    fields = {i.field for i in exc.value.issues}
+    assert {"sheet.layers", "sheet.length_m", "particles.poisson_ratio"} <= fields
+    text = str(exc.value)
+    assert "greater than or equal to 1" in text and "less than 0.5" in text
+
+
+def test_unknown_fields_are_rejected() -> None:
+    with pytest.raises(sp.SpecError, match="sheet.colour"):
+        sp.parse_spec({"sheet": {"colour": "white"}})
+
+
+def test_cross_field_errors_and_warnings() -> None:
+    narrow = sp.parse_spec({"sheet": {"width_m": 15}})
+    issues = sp.validate(narrow)
+    assert any(i.field == "sheet.width_m" and i.severity == "error" for i in issues)
+    long_run = sp.parse_spec({"sheet": {"length_m": 20}, "numerics": {"duration_s": 100}})
+    warn = [i for i in sp.validate(long_run) if i.severity == "warning"]
+    assert any(i.field == "numerics.duration_s" for i in warn)
+    big_dt = sp.parse_spec({"numerics": {"dt_s": 0.01}})
+    assert any(i.field == "numerics.dt_s" and i.severity == "warning" for i in sp.validate(big_dt))
+
+
+def test_overrides_by_dotted_path() -> None:
+    s = sp.apply_overrides(
+        presets.preset("T61"), ["sheet.length_m=20", "bonds.enabled=false", "numerics.dt_s=auto"]
+    )
+    assert s.sheet.length_m == 20 and not s.bonds.enabled and s.numerics.dt_s == "auto"
+    with pytest.raises(sp.SpecError, match="no such field"):
+        sp.apply_overrides(s, ["sheet.lenght_m=20"])
+    with pytest.raises(sp.SpecError, match="sheet.length_m"):
+        sp.apply_overrides(s, ["sheet.length_m=-1"])
+
+
+def test_canonical_json_and_hash_are_stable() -> None:
+    a = presets.preset("T61")
+    b = sp.parse_spec(json.loads(sp.canonical_json(a)) | {"name": "renamed"})
+    assert sp.canonical_json(a) == sp.canonical_json(b)
+    assert sp.spec_hash(a) == sp.spec_hash(b)
+    c = sp.apply_overrides(a, ["bonds.sigma_max_pa=80000"])
+    assert sp.spec_hash(c) != sp.spec_hash(a)
+
+
+def test_yaml_and_json_files(tmp_path: Path) -> None:
+    (tmp_path / "c.yaml").write_text("name: y\nsheet: {length_m: 30}\n")
+    assert sp.load_spec(tmp_path / "c.yaml").sheet.length_m == 30
+    (tmp_path / "c.json").write_text(json.dumps({"name": "j", "cone": {"facets": 64}}))
+    assert sp.load_spec(tmp_path / "c.json").cone.facets == 64
+    (tmp_path / "bad.yaml").write_text("- a list\n")
+    with pytest.raises(sp.SpecError, match="mapping"):
+        sp.load_spec(tmp_path / "bad.yaml")
+
+
+def test_names_cannot_smuggle_deck_syntax() -> None:
+    for bad in ("x\nshell rm", "a#b", "$(x)", "a&b"):
+        with pytest.raises(sp.SpecError, match="name"):
+            sp.parse_spec({"name": bad})
+
+
+def test_json_schema_has_units_in_descriptions() -> None:
+    schema = sp.json_schema()
+    sheet = schema["$defs"]["Sheet"]["properties"]
+    assert "m" in sheet["length_m"]["description"]
