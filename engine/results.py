@@ -14,9 +14,10 @@ spec's frame. Time in s, lengths in m, forces in N.
   ``break_position_m`` (B, 3).
 - ``/cone``: ``time_s`` (K,), ``position_m`` (K, 3) (axis at the waterline), ``force_n`` (K, 3) (the
   ice's force on the cone).
-- ``/metrics``: ``time_s`` (K,), ``z_max_m``, ``z_min_m``, ``sum_abs_dz_m``, ``broken_bonds``,
-  ``force_x_n``, ``force_y_n``, ``force_z_n`` — at the metrics interval; and ``/metrics/frames``:
-  ``time_s`` (F,), ``fragments``, ``largest_fragment``, ``pile_height_m``, ``rubble_volume_m3``.
+- ``/metrics`` (each dataset carries its ``units`` attribute): ``time`` (K,), ``z_max``, ``z_min``,
+  ``sum_abs_dz``, ``broken_bonds``, ``force_x``, ``force_y``, ``force_z`` — at the metrics interval;
+  and ``/metrics/frames``: ``time`` (F,), ``fragments``, ``largest_fragment``, ``pile_height``,
+  ``rubble_volume``.
 
 Arrays are chunked by frame and gzip-compressed.
 """
@@ -219,24 +220,34 @@ def collect(folder: Path, scene: Scene) -> Path:
         g["position_m"] = np.column_stack([cone_x, np.zeros_like(cone_x), np.zeros_like(cone_x)])
         g["force_n"] = -m[:, 4:7]  # the mesh reports the force the ice exerts on it
         g = h.create_group("metrics")
-        g["time_s"] = m_steps * der.dt_s
-        g["z_max_m"] = m[:, 1] - zw
-        g["z_min_m"] = m[:, 2] - zw
-        g["sum_abs_dz_m"] = m[:, 3]
-        g["broken_bonds"] = (
+        broken = (
             metrics.broken_count(bonds["broken_step"][bonds["broken_step"] >= 0], m_steps)
             if nb
             else np.zeros(len(m_steps), np.int64)
         )
-        g["force_x_n"] = -m[:, 4]
-        g["force_y_n"] = -m[:, 5]
-        g["force_z_n"] = -m[:, 6]
+        series = {
+            "time": (m_steps * der.dt_s, "s"),
+            "z_max": (m[:, 1] - zw, "m"),
+            "z_min": (m[:, 2] - zw, "m"),
+            "sum_abs_dz": (m[:, 3], "m"),
+            "broken_bonds": (broken, "1"),
+            "force_x": (-m[:, 4], "N"),
+            "force_y": (-m[:, 5], "N"),
+            "force_z": (-m[:, 6], "N"),
+        }
+        for name, (values, unit) in series.items():
+            g[name] = values
+            g[name].attrs["units"] = unit
         f = g.create_group("frames")
-        f["time_s"] = times
-        f["fragments"] = n_frag
-        f["largest_fragment"] = largest
-        f["pile_height_m"] = pile
-        f["rubble_volume_m3"] = volume
+        for name, (values, unit) in {
+            "time": (times, "s"),
+            "fragments": (n_frag, "1"),
+            "largest_fragment": (largest, "1"),
+            "pile_height": (pile, "m"),
+            "rubble_volume": (volume, "m^3"),
+        }.items():
+            f[name] = values
+            f[name].attrs["units"] = unit
     tmp.replace(out)
     return out
 
@@ -246,15 +257,15 @@ def final_metrics(path: Path) -> dict[str, float]:
     with h5py.File(path, "r") as h:
         m = h["metrics"]
         out = {
-            "time_s": float(m["time_s"][-1]),
-            "z_max_m": float(m["z_max_m"][-1]),
-            "z_min_m": float(m["z_min_m"][-1]),
-            "sum_abs_dz_m": float(m["sum_abs_dz_m"][-1]),
+            "time_s": float(m["time"][-1]),
+            "z_max_m": float(m["z_max"][-1]),
+            "z_min_m": float(m["z_min"][-1]),
+            "sum_abs_dz_m": float(m["sum_abs_dz"][-1]),
             "broken_bonds": float(m["broken_bonds"][-1]),
-            "peak_force_x_n": float(np.max(np.abs(m["force_x_n"][:]))) if len(m["force_x_n"]) else 0.0,
+            "peak_force_x_n": float(np.max(np.abs(m["force_x"][:]))) if len(m["force_x"]) else 0.0,
             "fragments": float(m["frames"]["fragments"][-1]),
             "largest_fragment": float(m["frames"]["largest_fragment"][-1]),
-            "pile_height_m": float(m["frames"]["pile_height_m"][-1]),
+            "pile_height_m": float(m["frames"]["pile_height"][-1]),
         }
     return out
 

@@ -20,10 +20,10 @@ def test_sheet_floats_still_before_contact(tiny_spec, tmp_path: Path) -> None:
     summary = run_case(spec, tmp_path)
     with h5py.File(summary.results) as h:
         z0 = h.attrs["z_max_0_m"]
-        assert np.abs(h["metrics/z_max_m"][:] - z0).max() < 1e-3
-        assert np.abs(h["metrics/z_min_m"][:] - z0).max() < 1e-3
+        assert np.abs(h["metrics/z_max"][:] - z0).max() < 1e-3
+        assert np.abs(h["metrics/z_min"][:] - z0).max() < 1e-3
         assert h["metrics/broken_bonds"][-1] == 0
-        assert np.abs(h["metrics/force_x_n"][:]).max() == 0.0
+        assert np.abs(h["metrics/force_x"][:]).max() == 0.0
 
 
 def test_floating_height_is_the_buoyancy_equilibrium(tiny_spec) -> None:
@@ -38,13 +38,13 @@ def test_bonds_break_after_contact_when_bonded(bonded_run) -> None:
     assert summary.bonds == formed > 300
     with h5py.File(summary.results) as h:
         broken = h["metrics/broken_bonds"][:]
-        t = h["metrics/time_s"][:]
+        t = h["metrics/time"][:]
         first_break = t[np.argmax(broken > 0)]
-        first_force = t[np.argmax(np.abs(h["metrics/force_x_n"][:]) > 0)]
+        first_force = t[np.argmax(np.abs(h["metrics/force_x"][:]) > 0)]
         assert broken[-1] > 0
         assert first_break >= first_force  # nothing breaks before the cone touches the ice
         assert h["metrics/frames/fragments"][-1] > 1
-        assert h["metrics/z_max_m"][-1] > h.attrs["z_max_0_m"]  # ice rode up the cone
+        assert h["metrics/z_max"][-1] > h.attrs["z_max_0_m"]  # ice rode up the cone
         assert (h["bonds/broken_step"][:] >= 0).sum() == broken[-1]
         assert h["frames/position_m"].shape[1] == summary.particles
     log = (folder / "log.in.case").read_text()
@@ -58,7 +58,7 @@ def test_no_bonds_break_when_unbonded(unbonded_run) -> None:
     with h5py.File(summary.results) as h:
         assert h["metrics/broken_bonds"][-1] == 0
         assert h["bonds/pairs"].shape == (0, 2)
-        assert np.abs(h["metrics/force_x_n"][:]).max() > 0
+        assert np.abs(h["metrics/force_x"][:]).max() > 0
 
 
 def test_results_schema_and_summary(bonded_run) -> None:
@@ -70,7 +70,7 @@ def test_results_schema_and_summary(bonded_run) -> None:
         for key in ("velocity_m_s", "angular_velocity_rad_s"):
             assert h[f"frames/{key}"].shape == (n_frames, summary.particles, 3)
         assert h["frames/bond_count"][0].max() == 6
-        assert h["metrics/time_s"][-1] == pytest.approx(3.0)
+        assert h["metrics/time"][-1] == pytest.approx(3.0)
         cone_x = h["cone/position_m"][:, 0]
         assert np.diff(cone_x) == pytest.approx(0.5 * 0.01, rel=1e-6)  # 0.5 m/s, every 0.01 s
     final = results.final_metrics(Path(summary.results))
@@ -120,7 +120,7 @@ def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path
     assert summary.resumed
     with h5py.File(summary.results) as h:
         assert h["frames/step"][:].tolist() == list(range(0, 30_001, 5000))
-        t = h["metrics/time_s"][:]
+        t = h["metrics/time"][:]
         assert t[-1] == pytest.approx(3.0) and np.all(np.diff(t) > 0)
         cone_x = h["cone/position_m"][:, 0]
         assert np.diff(cone_x) == pytest.approx(0.005, rel=1e-6)  # the cone resumed where it was
