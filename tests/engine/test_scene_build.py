@@ -1,0 +1,53 @@
+"""Every preset's scene and deck; the full-size decks are accepted by LIGGGHTS."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from engine import deck as dk
+from engine import native, presets
+from engine.run import plan_for
+from engine.scene.build import build_scene, write_scene
+from engine.scene.cone import signed_distance_convex
+
+
+@pytest.mark.parametrize("name", presets.preset_names())
+def test_preset_scene_and_deck(name: str, tmp_path: Path) -> None:
+    spec = presets.preset(name)
+    scene = build_scene(spec)
+    r = scene.derived.radius_m
+    # the sheet clears the cone by the requested gap and lies inside the walls
+    gap = signed_distance_convex(scene.cone, scene.positions[scene.positions[:, 0] < 3.0]).min() - r
+    assert gap == pytest.approx(spec.sheet.gap_to_cone_m, abs=1e-6)
+    assert scene.positions[:, 1].min() - r > scene.side_walls_y_m[0]
+    assert scene.positions[:, 1].max() + r < scene.side_walls_y_m[1]
+    assert scene.positions[:, 0].max() + r < scene.far_wall_x_m
+    files = write_scene(scene, tmp_path)
+    text = dk.case_deck(scene, files, plan_for(scene)).text()
+    assert ("rubble_bonds" in text) == spec.bonds.enabled
+    assert "timestep 1e-05" in text
+    assert f"upto {round(spec.numerics.duration_s / 1e-5)}" in text
+
+
+@pytest.mark.parametrize("name", ["T61", "T63"])
+def test_full_size_deck_is_accepted_by_liggghts(name: str, tmp_path: Path) -> None:
+    scene = build_scene(presets.preset(name))
+    files = write_scene(scene, tmp_path)
+    (tmp_path / "frames").mkdir()
+    deck = dk.case_deck(scene, files, plan_for(scene))
+    text = deck.text().replace(f"rubble_run upto {plan_for(scene).total_steps}", "rubble_run upto 20")
+    path = tmp_path / "in.case"
+    path.write_text(text)
+    result = native.launch(path, cwd=tmp_path)
+    assert result.ok, native.failure_reason(result)
+    assert "Created orthogonal box" in result.stdout or "atoms" in result.stdout
+    stats = (tmp_path / "bonds.txt").read_text().splitlines()
+    assert int(float(stats[-1].split()[2])) == (16703 if name == "T61" else 235752)
+    # nothing moved much in 20 steps: the floating sheet is at rest
+    z = (
+        np.loadtxt(tmp_path / "metrics.0.txt", skiprows=1, ndmin=2)
+        if (tmp_path / "metrics.0.txt").stat().st_size > 60
+        else None
+    )
+    assert z is None or np.ptp(z[:, 1]) < 1e-3
