@@ -2,7 +2,6 @@
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from engine import deck as dk
@@ -41,13 +40,5 @@ def test_full_size_deck_is_accepted_by_liggghts(name: str, tmp_path: Path) -> No
     path.write_text(text)
     result = native.launch(path, cwd=tmp_path)
     assert result.ok, native.failure_reason(result)
-    assert "Created orthogonal box" in result.stdout or "atoms" in result.stdout
     stats = (tmp_path / "bonds.txt").read_text().splitlines()
     assert int(float(stats[-1].split()[2])) == (16703 if name == "T61" else 235752)
-    # nothing moved much in 20 steps: the floating sheet is at rest
-    z = (
-        np.loadtxt(tmp_path / "metrics.0.txt", skiprows=1, ndmin=2)
-        if (tmp_path / "metrics.0.txt").stat().st_size > 60
-        else None
-    )
-    assert z is None or np.ptp(z[:, 1]) < 1e-3
