@@ -29,6 +29,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from engine import physics
+
 LAYER_SPACING_FACTOR: float = math.sqrt(2.0 / 3.0)
 """Vertical centre-to-centre distance between HCP layers, in units of the diameter ``d``."""
 
@@ -39,27 +41,18 @@ _EPS: float = 1e-9  # relative tolerance (in units of d) for the "fully inside" 
 
 
 def diameter_for_thickness(thickness_m: float, layers: int) -> float:
-    """Sphere diameter that makes a ``layers``-layer HCP sheet exactly ``thickness_m`` thick.
-
-    Args:
-        thickness_m: sheet thickness ``h`` (m), outer surface to outer surface.
-        layers: number of particle layers ``w`` (>= 1).
-
-    Returns:
-        Diameter ``d = h / (1 + (w - 1) * sqrt(2/3))`` in metres.
-    """
-    if layers < 1:
-        raise ValueError(f"layers must be >= 1, got {layers}")
+    """Sphere diameter (m) that makes a ``layers``-layer HCP sheet exactly ``thickness_m`` thick:
+    ``d = h / (1 + (w - 1) sqrt(2/3))`` (reference Table 2; the formula lives in engine.physics)."""
     if thickness_m <= 0.0:
         raise ValueError(f"thickness_m must be > 0, got {thickness_m}")
-    return thickness_m / (1.0 + (layers - 1) * LAYER_SPACING_FACTOR)
+    return physics.particle_diameter(thickness_m, layers)
 
 
 def sheet_thickness(diameter_m: float, layers: int) -> float:
     """Thickness (m) of a ``layers``-layer HCP sheet of spheres of diameter ``diameter_m`` (m)."""
     if layers < 1:
         raise ValueError(f"layers must be >= 1, got {layers}")
-    return diameter_m * (1.0 + (layers - 1) * LAYER_SPACING_FACTOR)
+    return physics.sheet_thickness(diameter_m, layers)
 
 
 def _layer_points(
