@@ -2,6 +2,10 @@
 #include <cmath>
 #include <cstdio>
 
+#include <cstring>
+#include <vector>
+
+#include "bond_batch.h"
 #include "bond_kernel.h"
 
 using namespace rubble;
@@ -100,6 +104,88 @@ int main() {
     check(out.broke == kBrokeSigma, "tension breaks on sigma", out.broke, kBrokeSigma);
     check(close(s.fn, q.sigma_max * sec.area, 1e-4), "break force = sigma_max A", s.fn, q.sigma_max * sec.area);
     check(out.force_a[0] == 0.0, "a broken bond carries no force", out.force_a[0], 0.0);
+  }
+  // The vectorized batch gives bond_step()'s bits for every bond it does not flag, and flags a
+  // breaking bond (left for bond_step()); the baseline build and the one this CPU runs.
+  for (int impl = 0; impl < 2; ++impl) {
+    int (*batch)(const BatchIn&, bool, bool) = impl ? &bond_batch : &bond_batch_base;
+    BondParams q = p;
+    q.sigma_max = 9e4;
+    q.tau_max = 9e4;
+    q.damping = 0.05;
+    const int na = 40, nb = na - 1;
+    std::vector<double> x(3 * na), v(3 * na), w(3 * na);
+    unsigned seed = 12345;
+    auto rnd = [&]() {
+      seed = seed * 1103515245u + 12345u;
+      return ((seed >> 8) & 0xffff) / 65535.0 - 0.5;
+    };
+    for (int i = 0; i < na; ++i)
+      for (int k = 0; k < 3; ++k) {
+        x[3 * i + k] = (k == 0 ? i * 1.0 : 0.0) + 1e-3 * rnd();
+        v[3 * i + k] = 1e-2 * rnd();
+        w[3 * i + k] = 1e-2 * rnd();
+      }
+    v[3 * 7] = 3.0;  // atom 7 flies off: its bonds break
+    std::vector<int> ia(nb), ib(nb);
+    for (int b = 0; b < nb; ++b) {
+      ia[b] = b;
+      ib[b] = b + 1;
+    }
+    const BondConst c = bond_constants(r, r, m, m, q);
+    std::vector<double> st(8 * nb, 0.0), ref(8 * nb, 0.0), out(9 * nb);
+    std::vector<uint8_t> alive(nb, 1), flag(nb);
+    BatchIn in;
+    in.n = nb;
+    in.ia = ia.data();
+    in.ib = ib.data();
+    in.x = x.data();
+    in.v = v.data();
+    in.w = w.data();
+    in.alive = alive.data();
+    in.st = st.data();
+    in.out = out.data();
+    in.flag = flag.data();
+    in.stride = nb;
+    batch_constants(c, dt, 1.5 * 2 * r, in.uc);
+    in.dt = dt;
+    in.sigma_max = q.sigma_max;
+    in.tau_max = q.tau_max;
+    long diff = 0, flagged = 0, broke = 0;
+    for (int step = 0; step < 200; ++step) {
+      batch(in, true, true);
+      for (int b = 0; b < nb; ++b) {
+        if (!alive[b]) continue;
+        double s8[8];
+        std::memcpy(s8, &ref[8 * b], sizeof s8);
+        BondLoads o;
+        const int a = ia[b], bb = ib[b];
+        const int br = bond_step(s8, &x[3 * a], &x[3 * bb], &v[3 * a], &v[3 * bb], &w[3 * a], &w[3 * bb], c, q,
+                                 dt, true, false, o);
+        if (flag[b]) {
+          ++flagged;
+          if (br) {
+            ++broke;
+            alive[b] = 0;
+            for (int k = 0; k < 8; ++k) s8[k] = 0.0;
+          }
+          for (int k = 0; k < 8; ++k) st[k * nb + b] = s8[k];
+        } else {
+          diff += br != 0;
+          for (int k = 0; k < 8; ++k) diff += std::memcmp(&s8[k], &st[k * nb + b], 8) != 0;
+          for (int k = 0; k < 3; ++k) {
+            diff += std::memcmp(&o.force_a[k], &out[k * nb + b], 8) != 0;
+            diff += std::memcmp(&o.torque_a[k], &out[(3 + k) * nb + b], 8) != 0;
+            diff += std::memcmp(&o.torque_b[k], &out[(6 + k) * nb + b], 8) != 0;
+          }
+        }
+        std::memcpy(&ref[8 * b], s8, sizeof s8);
+      }
+      for (int i = 0; i < 3 * na; ++i) x[i] += v[i] * dt;
+    }
+    std::printf("batch (%s): %ld flagged, %ld broke\n", impl ? bond_batch_isa() : "baseline", flagged, broke);
+    check(diff == 0, "batch = bond_step bit for bit", static_cast<double>(diff), 0.0);
+    check(broke == 2, "batch flags the two breaking bonds", static_cast<double>(broke), 2.0);
   }
   std::printf("%d failed\n", failures);
   return failures ? 1 : 0;

@@ -107,6 +107,7 @@ class Driver {
     std::vector<std::string> words = split(line);
     if (words.empty() || words[0].rfind("rubble_", 0) != 0) {
       lmp_->input->one(line.c_str());
+      sync_bonds();
       // A plain run also ends with the bond statistics and break events written out.
       if (!words.empty() && words[0] == "run" && bonds_.configured()) bonds_.flush(lmp_->update->ntimestep);
       return true;
@@ -130,12 +131,19 @@ class Driver {
     return true;
   }
 
+  // The bond list keeps the bond state during a run; after every command the per-atom arrays
+  // (restart files, dumps, statistics) must hold it again.
+  void sync_bonds() {
+    if (bonds_.configured()) bonds_.sync();
+  }
+
   void checkpoint(const std::string& path) {
     const std::string tmp = path + ".tmp";
     // LIGGGHTS copies the contacts' tangential history into its per-atom (restartable) arrays only
     // when it rebuilds neighbour lists; a zero-step run with set-up does that, so the restart
     // holds the current history, not the one of the last rebuild.
     if (lmp_->update->first_update) lmp_->input->one("run 0 pre yes post no");
+    sync_bonds();
     lmp_->input->one(("write_restart " + tmp).c_str());
     if (lmp_->comm->me == 0 && std::rename(tmp.c_str(), path.c_str()) != 0)
       lmp_->error->one(FLERR, ("cannot rename checkpoint to " + path).c_str());
@@ -180,6 +188,7 @@ class Driver {
       char buf[128];
       std::snprintf(buf, sizeof buf, "run " BIGINT_FORMAT " %s", n, first ? "post no" : "pre no post no");
       lmp_->input->one(buf);
+      sync_bonds();
       first = false;
       const bigint step = lmp_->update->ntimestep;
       if (bonds_.configured()) bonds_.flush(step);

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <map>
 #include <unordered_map>
 #include <vector>
 
@@ -18,7 +19,11 @@
 #include "group.h"
 #include "input.h"
 #include "lammps.h"
+#include "domain.h"
+#include "fix.h"
 #include "modify.h"
+#include "neighbor.h"
+#include "output.h"
 #include "update.h"
 
 using LAMMPS_NS::bigint;
@@ -31,6 +36,7 @@ constexpr const char* kFixState = "rubbleBondState";
 constexpr const char* kFixCount = "rubbleBondCount";
 constexpr const char* kFixRatio = "rubbleBondRatio";
 constexpr const char* kFixExt = "rubbleBonds";
+constexpr const char* kFixSync = "rubbleSync";
 
 double parse_double(LAMMPS_NS::LAMMPS* lmp, const char* key, const char* s) {
   char* end = nullptr;
@@ -48,6 +54,43 @@ LAMMPS_NS::FixPropertyAtom* find_property(LAMMPS_NS::LAMMPS* lmp, const char* id
   const int i = lmp->modify->find_fix(id);
   if (i < 0) return nullptr;
   return static_cast<LAMMPS_NS::FixPropertyAtom*>(lmp->modify->fix[i]);
+}
+
+// `fix ID all rubble/sync`: a fix of rubble's own, registered with LIGGGHTS at run time (the stock
+// library has no hook before atoms migrate that a deck could reach). Its only job: before
+// LIGGGHTS exchanges atoms between ranks, let the bond list write the state of every atom that
+// leaves into that atom's per-atom row (fix property/atom), which travels with the atom.
+class FixRubbleSync : public LAMMPS_NS::Fix {
+ public:
+  FixRubbleSync(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) : Fix(lmp, narg, arg) {}
+  int setmask() override { return LAMMPS_NS::FixConst::PRE_EXCHANGE; }
+  void setup_pre_exchange() override {
+    if (owner) owner->sync();
+  }
+  void pre_exchange() override {
+    if (owner) owner->pre_exchange();
+  }
+  ParallelBonds* owner = nullptr;
+};
+
+LAMMPS_NS::Fix* create_sync_fix(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
+  return new FixRubbleSync(lmp, narg, arg);
+}
+
+// Modify keeps its style table private; an explicit instantiation may name a private member, so
+// this template hands out a pointer to it (standard C++, no change to LIGGGHTS).
+using FixCreator = LAMMPS_NS::Fix* (*)(LAMMPS_NS::LAMMPS*, int, char**);
+using FixMapMember = std::map<std::string, FixCreator>* LAMMPS_NS::Modify::*;
+FixMapMember fix_map_member();
+template <FixMapMember M>
+struct FixMapAccess {
+  friend FixMapMember fix_map_member() { return M; }
+};
+template struct FixMapAccess<&LAMMPS_NS::Modify::fix_map>;
+
+void register_sync_style(LAMMPS_NS::LAMMPS* lmp) {
+  std::map<std::string, FixCreator>* styles = lmp->modify->*fix_map_member();
+  (*styles)["rubble/sync"] = &create_sync_fix;
 }
 
 }  // namespace
@@ -158,6 +201,9 @@ void ParallelBonds::configure(int narg, char** arg) {
   run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
+  register_sync_style(lmp_);
+  run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync");
+  static_cast<FixRubbleSync*>(lmp_->modify->fix[lmp_->modify->find_fix(kFixSync)])->owner = this;
   fix_state_ = find_property(lmp_, kFixState);
   fix_count_ = find_property(lmp_, kFixCount);
   fix_ratio_ = find_property(lmp_, kFixRatio);
@@ -279,32 +325,304 @@ void ParallelBonds::compute(bigint step, double** fext) {
   const bool increment = !lmp_->update->setupflag && step != last_step_;
   if (increment) last_step_ = step;
   const double dt = lmp_->update->dt;
-  // Exact stress ratios (per bond and per atom, for outputs) every ratio_every steps and at set-up.
-  const bool want_stress = !increment || step % ratio_every_ == 0;
 
+  // Local indices change only when LIGGGHTS re-neighbours (exchange, sort, borders: ago == 0).
+  if (!list_valid_ || lmp_->neighbor->ago == 0 || nlocal != list_nlocal_ || atom->nghost != list_nghost_ ||
+      dt != udt_)
+    rebuild(step);
+
+  if (increment) {
+    BatchIn in;
+    in.n = nb_;
+    in.ia = ia_.data();
+    in.ib = ib_.data();
+    in.x = atom->x[0];
+    in.v = atom->v[0];
+    in.w = atom->omega[0];
+    in.alive = alive_.data();
+    in.st = st_.data();
+    in.out = out_.data();
+    in.flag = flag_.data();
+    in.stride = cap_;
+    in.cst = cst_.data();
+    for (int k = 0; k < kNumBatchConst; ++k) in.uc[k] = ucst_[k];
+    in.dt = dt;
+    in.sigma_max = params_.sigma_max;
+    in.tau_max = params_.tau_max;
+    in.tension_only = params_.tension_only;
+    const int nflag = nb_ > 0 ? bond_batch(in, uniform_, params_.damping > 0.0) : 0;
+    // Flagged bonds (breaking, stretched, or a rare branch of the kernel) go through bond_step().
+    if (nflag > 0) {
+      const uint8_t* fl = flag_.data();
+      for (int b = 0; b < nb_; ++b)
+        if (fl[b]) scalar_bond(b, step, true, dt);
+    }
+  } else {
+    for (int b = 0; b < nb_; ++b)
+      if (alive_[b]) scalar_bond(b, step, false, dt);
+  }
+
+  // An atom's load is summed over its bonds in its slot order, so it does not depend on the order
+  // atoms are stored in (restarts, sorting, ranks).
+  double** torque = atom->torque;
+  const double* F0 = out_.data();
+  const double* F1 = F0 + cap_;
+  const double* F2 = F0 + 2 * cap_;
+  const double* TA0 = F0 + 3 * cap_;
+  const double* TA1 = F0 + 4 * cap_;
+  const double* TA2 = F0 + 5 * cap_;
+  const double* TB0 = F0 + 6 * cap_;
+  const double* TB1 = F0 + 7 * cap_;
+  const double* TB2 = F0 + 8 * cap_;
+  const int* ent = ent_.data();
+  for (int i = 0; i < nlocal; ++i) {
+    double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+    for (int k = start_[i], e = start_[i + 1]; k < e; ++k) {
+      const int c = ent[k];
+      if (c < 0) continue;  // broken since the last rebuild
+      const int b = c >> 1;
+      if (c & 1) {
+        f0 += -F0[b];
+        f1 += -F1[b];
+        f2 += -F2[b];
+        t0 += TB0[b];
+        t1 += TB1[b];
+        t2 += TB2[b];
+      } else {
+        f0 += F0[b];
+        f1 += F1[b];
+        f2 += F2[b];
+        t0 += TA0[b];
+        t1 += TA1[b];
+        t2 += TA2[b];
+      }
+    }
+    fext[i][0] = f0;
+    fext[i][1] = f1;
+    fext[i][2] = f2;
+    torque[i][0] += t0;
+    torque[i][1] += t1;
+    torque[i][2] += t2;
+  }
+
+  // Outputs (thermo, dumps, restart files) at the end of this step, or right after a set-up call,
+  // read the per-atom arrays: make them current.
+  if (!increment || step == lmp_->output->next) write_rows_and_ratios();
+}
+
+void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
   double** x = atom->x;
   double** v = atom->v;
   double** omega = atom->omega;
-  double** torque = atom->torque;
-  double* radius = atom->radius;
-  double* rmass = atom->rmass;
+  const int a = ia_[b], bb = ib_[b];
+  const BondConst& c = const_of(b);
+  double s8[8];
+  for (int k = 0; k < 8; ++k) s8[k] = st_[k * cap_ + b];
+  BondLoads o;
+  const int broke =
+      bond_step(s8, x[a], x[bb], v[a], v[bb], omega[a], omega[bb], c, params_, dt, increment, !increment, o);
+  if (broke) {
+    const int nlocal = atom->nlocal;
+    if (a < nlocal) {
+      const double la = o.length * c.la_frac;
+      BreakEvent ev{step, simulated_time(lmp_), ta_[b], tb_[b],
+                    {x[a][0] + la * o.n[0], x[a][1] + la * o.n[1], x[a][2] + la * o.n[2]},
+                    broke, o.sigma, o.tau};
+      events_.push_back(ev);
+    }
+    alive_[b] = 0;
+    for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = 0.0;
+    double** st = fix_state_->array_atom;
+    double* count = fix_count_->vector_atom;
+    for (int end = 0; end < 2; ++end) {
+      const int i = end ? bb : a;
+      if (i >= nlocal) continue;
+      const int s = end ? sb_[b] : sa_[b];
+      if (s < 0) continue;
+      double* slot = st[i] + kHead + kSlot * s;
+      slot[0] = -static_cast<double>(end ? ta_[b] : tb_[b]);
+      slot[1] = broke;
+      for (int k = 2; k < 9; ++k) slot[k] = 0.0;
+      slot[9] = o.ratio;
+      count[i] -= 1.0;
+      for (int k = start_[i]; k < start_[i + 1]; ++k)
+        if (ent_[k] >= 0 && (ent_[k] >> 1) == b) ent_[k] = -1;
+    }
+    return;
+  }
+  const double stretch = (o.length - atom->radius[a] - atom->radius[bb]) / (atom->radius[a] + atom->radius[bb]);
+  if (stretch > max_stretch_) {
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "rubble_bonds: bond %d-%d stretched by %.3g (r_a + r_b) at step " BIGINT_FORMAT
+                  ", beyond max_stretch = %.3g: unstable time step? try a smaller dt",
+                  ta_[b], tb_[b], stretch, step, max_stretch_);
+    lmp_->error->one(FLERR, buf);
+  }
+  if (increment)
+    for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = s8[k];
+  for (int k = 0; k < 3; ++k) {
+    out_[k * cap_ + b] = o.force_a[k];
+    out_[(3 + k) * cap_ + b] = o.torque_a[k];
+    out_[(6 + k) * cap_ + b] = o.torque_b[k];
+  }
+}
+
+double ParallelBonds::ratio_of(int b) const {
+  const BondConst& c = const_of(b);
+  const double* s = st_.data() + b;
+  const long S = cap_;
+  const double fn = s[0], fs0 = s[S], fs1 = s[2 * S], fs2 = s[3 * S], mt = s[4 * S];
+  const double mb0 = s[5 * S], mb1 = s[6 * S], mb2 = s[7 * S];
+  // The exact stresses of bond_step(), same operations.
+  const double fn_term = params_.tension_only ? fn : std::fabs(fn);
+  const double mt_term = std::fabs(mt) * c.r_over_j;
+  const double sigma = fn_term * c.inv_area + std::sqrt(mb0 * mb0 + mb1 * mb1 + mb2 * mb2) * c.r_over_i;
+  const double tau = std::sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2) * c.inv_area + mt_term;
+  const double rs = sigma / params_.sigma_max;
+  const double rt = tau / params_.tau_max;
+  return rs > rt ? rs : rt;
+}
+
+void ParallelBonds::write_row(int i) {
+  double* row = fix_state_->array_atom[i];
+  for (int k = start_[i]; k < start_[i + 1]; ++k) {
+    const int c = ent_[k];
+    if (c < 0) continue;
+    const int b = c >> 1;
+    double* slot = row + kHead + kSlot * entslot_[k];
+    for (int q = 0; q < 8; ++q) slot[1 + q] = st_[q * cap_ + b];
+    slot[9] = ratio_of(b);
+  }
+}
+
+void ParallelBonds::write_rows_and_ratios() {
+  if (!list_valid_) return;
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  double* ratio_atom = fix_ratio_->vector_atom;
+  double** st = fix_state_->array_atom;
+  for (int i = 0; i < list_nlocal_ && i < atom->nlocal; ++i) {
+    write_row(i);
+    const double* si = st[i] + kHead;
+    double rmax = 0.0;
+    for (int s = 0; s < maxb_; ++s, si += kSlot) {
+      if (si[0] == 0.0) break;
+      if (si[0] < 0.0) continue;
+      rmax = std::max(rmax, si[9]);
+    }
+    ratio_atom[i] = rmax;
+  }
+}
+
+void ParallelBonds::sync() {
+  if (!list_valid_) return;
+  write_rows_and_ratios();
+  list_valid_ = false;
+}
+
+void ParallelBonds::pre_exchange() {
+  if (!list_valid_) return;
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  LAMMPS_NS::Domain* domain = lmp_->domain;
+  if (atom->nlocal < list_nlocal_)
+    lmp_->error->one(FLERR, "rubble_bonds: atoms were removed before rubble's pre_exchange (not supported)");
+  for (int i = 0; i < list_nlocal_; ++i)
+    if (atom->tag[i] != tag_local_[i])
+      lmp_->error->one(FLERR, "rubble_bonds: atoms were reordered before rubble's pre_exchange (not supported)");
+  // One rank: exchange moves no atom to another rank, and the rebuild after it finds every bond's
+  // state in this list by tag. Several: the atoms outside this sub-domain leave now, with their row.
+  if (lmp_->comm->nprocs == 1) return;
+  const bool all = domain->box_change || domain->triclinic;
+  const double* lo = domain->sublo;
+  const double* hi = domain->subhi;
+  double** x = atom->x;
+  double** st = fix_state_->array_atom;
+  const double stamp = 1.0 + static_cast<double>(lmp_->update->ntimestep);
+  for (int i = 0; i < list_nlocal_; ++i) {
+    const double* xi = x[i];
+    if (all || xi[0] < lo[0] || xi[0] >= hi[0] || xi[1] < lo[1] || xi[1] >= hi[1] || xi[2] < lo[2] ||
+        xi[2] >= hi[2]) {
+      write_row(i);
+      st[i][0] = stamp;
+    }
+  }
+}
+
+void ParallelBonds::write_rows_by_tag() {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
+  double** st = fix_state_->array_atom;
+  for (int b = 0; b < nb_; ++b) {
+    if (!alive_[b]) continue;  // its rows were written when it broke
+    for (int end = 0; end < 2; ++end) {
+      const int t = end ? tb_[b] : ta_[b], partner = end ? ta_[b] : tb_[b];
+      const int i = atom->map(t);
+      if (i < 0 || i >= nlocal) continue;
+      double* row = st[i] + kHead;
+      int s = end ? sb_[b] : sa_[b];
+      if (s < 0 || static_cast<int>(row[kSlot * s]) != partner) {
+        s = -1;
+        for (int q = 0; q < maxb_; ++q) {
+          if (row[kSlot * q] == 0.0) break;
+          if (static_cast<int>(row[kSlot * q]) == partner) {
+            s = q;
+            break;
+          }
+        }
+        if (s < 0) continue;
+      }
+      double* slot = row + kSlot * s;
+      for (int q = 0; q < 8; ++q) slot[1 + q] = st_[q * cap_ + b];
+      slot[9] = ratio_of(b);
+    }
+  }
+}
+
+void ParallelBonds::rebuild(bigint step) {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal, nall = atom->nlocal + atom->nghost;
   int* tag = atom->tag;
   double** st = fix_state_->array_atom;
+  double* radius = atom->radius;
+  double* rmass = atom->rmass;
   double* count = fix_count_->vector_atom;
-  double* ratio_atom = fix_ratio_->vector_atom;
 
-  // Every intact slot of an owned atom is written below exactly once per call (from its own loop,
-  // or from the partner's when both are owned), so the buffer needs no clearing.
-  const size_t need = static_cast<size_t>(nlocal) * maxb_ * 6;
-  if (load_.size() < need) load_.resize(need);
-  double* load = load_.data();
+  if (atom->map_tag_max + 1 > static_cast<int>(owned_build_.size())) owned_build_.resize(atom->map_tag_max + 1, -1);
+  if (list_valid_) {
+    // An atom that arrived from another rank since the last rebuild must carry a row written by
+    // that rank's pre_exchange of this step; anything else would be a stale state.
+    const double stamp = 1.0 + static_cast<double>(lmp_->update->ntimestep);
+    for (int i = 0; i < nlocal; ++i) {
+      if (owned_build_[tag[i]] == build_id_) continue;
+      const double* row = st[i];
+      bool has_bonds = false;
+      for (int s = 0; s < maxb_ && row[kHead + kSlot * s] != 0.0; ++s) has_bonds |= row[kHead + kSlot * s] > 0.0;
+      if (has_bonds && row[0] != stamp) {
+        char buf[200];
+        std::snprintf(buf, sizeof buf,
+                      "rubble_bonds: atom %d arrived at step " BIGINT_FORMAT " without its current bond state",
+                      tag[i], step);
+        lmp_->error->one(FLERR, buf);
+      }
+    }
+    write_rows_by_tag();
+  }
+  if (nall > 0 && (atom->x[nall - 1] != atom->x[0] + 3 * (nall - 1) || atom->v[nall - 1] != atom->v[0] + 3 * (nall - 1) ||
+                   atom->omega[nall - 1] != atom->omega[0] + 3 * (nall - 1)))
+    lmp_->error->one(FLERR, "rubble_bonds: per-atom x, v, omega are not contiguous arrays");
+
+  const double dt = lmp_->update->dt;
+  ia_.clear();
+  ib_.clear();
+  ta_.clear();
+  tb_.clear();
+  sa_.clear();
+  sb_.clear();
+  bc_.clear();
+  std::vector<double> state;  // AoS while collecting
+  std::vector<int> bond_of(static_cast<size_t>(nlocal) * maxb_, -1);
   int lost_a = 0, lost_b = 0;
-  int stretched_a = 0, stretched_b = 0;
-  double stretched_by = 0.0;
-  // Bond constants depend on the radii and masses only: one entry serves a monodisperse sheet.
-  double c_ra = -1, c_rb = -1, c_ma = -1, c_mb = -1;
-  BondConst c{};
-  BondLoads o;
   for (int i = 0; i < nlocal; ++i) {
     double* si = st[i] + kHead;
     const int ti = tag[i];
@@ -321,115 +639,39 @@ void ParallelBonds::compute(bigint step, double** fext) {
         continue;
       }
       const bool i_is_a = ti < tj;
-      if (!i_is_a && j < nlocal) continue;  // evaluated from the lower-tag atom on this rank
-      const int a = i_is_a ? i : j, b = i_is_a ? j : i;
-      if (radius[a] != c_ra || radius[b] != c_rb || rmass[a] != c_ma || rmass[b] != c_mb) {
-        c_ra = radius[a];
-        c_rb = radius[b];
-        c_ma = rmass[a];
-        c_mb = rmass[b];
-        c = bond_constants(c_ra, c_rb, c_ma, c_mb, params_);
-      }
-      const int broke = bond_step(slot + 1, x[a], x[b], v[a], v[b], omega[a], omega[b], c, params_, dt,
-                                  increment, want_stress, o);
-      if (o.ratio >= 0.0) slot[9] = o.ratio;
-
-      // The partner's copy of this bond when the partner is owned here too; slot[10] remembers
-      // where it is in the partner's list (slots never move once formed).
-      double* slot_j = nullptr;
+      if (!i_is_a && j < nlocal) continue;  // listed from the lower-tag atom
+      // The partner's slot of this bond when the partner is owned here too; slot[10] remembers it
+      // (slots never move once formed).
+      int q = -1;
       if (j < nlocal) {
         double* sj = st[j] + kHead;
         const int hint = static_cast<int>(slot[10]);
         if (hint >= 0 && hint < maxb_ && static_cast<int>(std::fabs(sj[kSlot * hint])) == ti) {
-          slot_j = sj + kSlot * hint;
+          q = hint;
         } else {
-          for (int q = 0; q < maxb_; ++q) {
-            double* cq = sj + kSlot * q;
-            if (cq[0] == 0.0) break;
-            if (static_cast<int>(std::fabs(cq[0])) == ti) {
-              slot_j = cq;
-              slot[10] = q;
+          for (int r = 0; r < maxb_; ++r) {
+            if (sj[kSlot * r] == 0.0) break;
+            if (static_cast<int>(std::fabs(sj[kSlot * r])) == ti) {
+              q = r;
+              slot[10] = r;
               break;
             }
           }
         }
       }
-      if (broke) {
-        if (i_is_a) {
-          const double la = o.length * c.la_frac;
-          BreakEvent ev{step, simulated_time(lmp_), tag[a], tag[b],
-                        {x[a][0] + la * o.n[0], x[a][1] + la * o.n[1], x[a][2] + la * o.n[2]},
-                        broke, o.sigma, o.tau};
-          events_.push_back(ev);
-        }
-        slot[0] = -partner;
-        slot[1] = broke;
-        for (int k = 2; k < 9; ++k) slot[k] = 0.0;
-        if (slot_j) {
-          for (int k = 1; k < 10; ++k) slot_j[k] = slot[k];
-          slot_j[0] = -static_cast<double>(ti);
-        }
-        continue;
-      }
-      if (slot_j) {
-        for (int k = 1; k < 10; ++k) slot_j[k] = slot[k];
-      }
-      const double stretch = (o.length - c_ra - c_rb) / (c_ra + c_rb);
-      if (stretch > max_stretch_) {
-        stretched_a = tag[a];
-        stretched_b = tag[b];
-        stretched_by = stretch;
-      }
-      // Loads go to per-slot buffers first and are summed per atom in slot order below, so an
-      // atom's total does not depend on the order atoms are stored in (restarts, sorting, ranks).
-      double* li = load + (static_cast<size_t>(i) * maxb_ + s) * 6;
-      if (i_is_a) {
-        for (int k = 0; k < 3; ++k) {
-          li[k] = o.force_a[k];
-          li[3 + k] = o.torque_a[k];
-        }
-      } else {
-        for (int k = 0; k < 3; ++k) {
-          li[k] = -o.force_a[k];
-          li[3 + k] = o.torque_b[k];
-        }
-      }
-      if (slot_j) {
-        const int q = static_cast<int>((slot_j - (st[j] + kHead)) / kSlot);
-        double* lj = load + (static_cast<size_t>(j) * maxb_ + q) * 6;
-        for (int k = 0; k < 3; ++k) {
-          lj[k] = -o.force_a[k];
-          lj[3 + k] = o.torque_b[k];
-        }
-      }
+      const int id = static_cast<int>(ia_.size());
+      const int a = i_is_a ? i : j, b = i_is_a ? j : i;
+      ia_.push_back(a);
+      ib_.push_back(b);
+      ta_.push_back(tag[a]);
+      tb_.push_back(tag[b]);
+      sa_.push_back(static_cast<signed char>(i_is_a ? s : q));
+      sb_.push_back(static_cast<signed char>(i_is_a ? q : s));
+      bond_of[static_cast<size_t>(i) * maxb_ + s] = id;
+      if (q >= 0) bond_of[static_cast<size_t>(j) * maxb_ + q] = id;
+      state.insert(state.end(), slot + 1, slot + 9);
+      bc_.push_back(bond_constants(radius[a], radius[b], rmass[a], rmass[b], params_));
     }
-  }
-  for (int i = 0; i < nlocal; ++i) {
-    const double* li = load + static_cast<size_t>(i) * maxb_ * 6;
-    const double* si = st[i] + kHead;
-    int n = 0;
-    double rmax = 0.0;
-    double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
-    for (int s = 0; s < maxb_; ++s, li += 6, si += kSlot) {
-      if (si[0] == 0.0) break;
-      if (si[0] < 0.0) continue;
-      ++n;
-      rmax = std::max(rmax, si[9]);
-      f0 += li[0];
-      f1 += li[1];
-      f2 += li[2];
-      t0 += li[3];
-      t1 += li[4];
-      t2 += li[5];
-    }
-    fext[i][0] = f0;
-    fext[i][1] = f1;
-    fext[i][2] = f2;
-    torque[i][0] += t0;
-    torque[i][1] += t1;
-    torque[i][2] += t2;
-    count[i] = n;
-    ratio_atom[i] = rmax;
   }
   if (lost_a) {
     char buf[240];
@@ -439,14 +681,70 @@ void ParallelBonds::compute(bigint step, double** fext) {
                   lost_b, lost_a, step);
     lmp_->error->one(FLERR, buf);
   }
-  if (stretched_a) {
-    char buf[240];
-    std::snprintf(buf, sizeof buf,
-                  "rubble_bonds: bond %d-%d stretched by %.3g (r_a + r_b) at step " BIGINT_FORMAT
-                  ", beyond max_stretch = %.3g: unstable time step? try a smaller dt",
-                  stretched_a, stretched_b, stretched_by, step, max_stretch_);
-    lmp_->error->one(FLERR, buf);
+  nb_ = static_cast<int>(ia_.size());
+  cap_ = std::max<long>(8, (nb_ + 7) / 8 * 8);
+  st_.assign(8 * cap_, 0.0);
+  out_.assign(9 * cap_, 0.0);
+  alive_.assign(cap_, 0);
+  flag_.assign(cap_, 0);
+  for (int b = 0; b < nb_; ++b) {
+    for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = state[8 * static_cast<size_t>(b) + k];
+    alive_[b] = 1;
   }
+  // Stretch limit, flagged a little early; bond_step() then applies the exact test.
+  auto len_flag = [&](int b) {
+    const double rs = radius[ia_[b]] + radius[ib_[b]];
+    return (1.0 + max_stretch_) * rs * (1.0 - 1e-9);
+  };
+  uniform_ = true;
+  for (int b = 1; b < nb_ && uniform_; ++b)
+    uniform_ = radius[ia_[b]] == radius[ia_[0]] && radius[ib_[b]] == radius[ib_[0]] &&
+               rmass[ia_[b]] == rmass[ia_[0]] && rmass[ib_[b]] == rmass[ib_[0]];
+  if (uniform_) {
+    if (nb_ > 0) {
+      uc_ = bc_[0];
+      batch_constants(uc_, dt, len_flag(0), ucst_);
+    }
+    bc_.clear();
+    cst_.clear();
+  } else {
+    cst_.assign(static_cast<size_t>(kNumBatchConst) * cap_, 0.0);
+    double tmp[kNumBatchConst];
+    for (int b = 0; b < nb_; ++b) {
+      batch_constants(bc_[b], dt, len_flag(b), tmp);
+      for (int f = 0; f < kNumBatchConst; ++f) cst_[f * cap_ + b] = tmp[f];
+    }
+  }
+  udt_ = dt;
+
+  // Per owned atom: its bonds in slot order.
+  start_.assign(nlocal + 1, 0);
+  ent_.clear();
+  entslot_.clear();
+  for (int i = 0; i < nlocal; ++i) {
+    start_[i] = static_cast<int>(ent_.size());
+    const double* si = st[i] + kHead;
+    int n = 0;
+    for (int s = 0; s < maxb_; ++s) {
+      const double partner = si[kSlot * s];
+      if (partner == 0.0) break;
+      if (partner < 0.0) continue;
+      ++n;
+      const int id = bond_of[static_cast<size_t>(i) * maxb_ + s];
+      if (id < 0) continue;
+      ent_.push_back(2 * id + (tag[i] > static_cast<int>(partner) ? 1 : 0));
+      entslot_.push_back(static_cast<signed char>(s));
+    }
+    count[i] = n;
+  }
+  start_[nlocal] = static_cast<int>(ent_.size());
+
+  ++build_id_;
+  tag_local_.assign(tag, tag + nlocal);
+  for (int i = 0; i < nlocal; ++i) owned_build_[tag[i]] = build_id_;
+  list_nlocal_ = nlocal;
+  list_nghost_ = atom->nghost;
+  list_valid_ = true;
 }
 
 BondStats ParallelBonds::stats() const {

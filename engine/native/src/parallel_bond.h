@@ -18,6 +18,9 @@
 #include <string>
 #include <vector>
 
+#include <cstdint>
+
+#include "bond_batch.h"
 #include "bond_kernel.h"
 #include "lmptype.h"
 
@@ -64,6 +67,14 @@ class ParallelBonds {
   static void callback(void* ptr, LAMMPS_NS::bigint step, int nlocal, int* tag, double** x,
                        double** fext);
 
+  // Writes the bond list's state back to the per-atom arrays (state, stress ratios, per-atom ratio)
+  // and drops the list; the next force call rebuilds it. The driver calls this after every deck
+  // command, so between commands the per-atom arrays are always current.
+  void sync();
+  // Called by the rubble/sync fix before LIGGGHTS migrates atoms (pre_exchange): the per-atom
+  // state of every atom that may leave this rank is made current.
+  void pre_exchange();
+
   BondStats stats() const;                    // collective
   void flush(LAMMPS_NS::bigint step);         // collective: stats line and break events to files
   void dump_bonds(const char* path) const;    // collective: every bond, one line each, rank 0 writes
@@ -71,6 +82,13 @@ class ParallelBonds {
  private:
   void form();
   void compute(LAMMPS_NS::bigint step, double** fext);
+  void rebuild(LAMMPS_NS::bigint step);
+  void write_rows_by_tag();       // old list -> rows of the atoms owned now (after a migration/sort)
+  void write_row(int i);          // list -> row of owned atom i (by the list's local indices)
+  void write_rows_and_ratios();   // list -> every owned row, stress ratios, per-atom max ratio
+  double ratio_of(int b) const;   // exact stress ratio of bond b from its state
+  const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
+  void scalar_bond(int b, LAMMPS_NS::bigint step, bool increment, double dt);
   int nslots() const { return maxb_; }
   void ensure_ghost_cutoff();
 
@@ -94,8 +112,31 @@ class ParallelBonds {
   bool formed_ = false;
   bool formed_checked_ = false;
   LAMMPS_NS::bigint last_step_ = -1;
-  std::vector<double> load_;        // per (atom, slot): force and torque of that bond on the atom
   std::vector<BreakEvent> events_;  // break events of bonds whose lower-tag atom is owned here
+
+  // The compact bond list (see docs/native.md, "Implementation"): every bond with at least one
+  // owned end, once per rank; its state lives here between rebuilds.
+  bool list_valid_ = false;
+  int list_nlocal_ = -1, list_nghost_ = -1;
+  int nb_ = 0;
+  long cap_ = 0;                    // stride of the SoA arrays
+  std::vector<int> ia_, ib_;        // local indices of a (lower tag) and b
+  std::vector<int> ta_, tb_;        // their tags
+  std::vector<signed char> sa_, sb_;  // slot of the bond in a's / b's row (-1: not owned here)
+  std::vector<double> st_;          // state, st_[k * cap_ + b]
+  std::vector<double> out_;         // loads, out_[k * cap_ + b]: F, torque on a, torque on b
+  std::vector<double> cst_;         // per-bond batch constants (non-uniform lists)
+  std::vector<uint8_t> alive_, flag_;
+  std::vector<BondConst> bc_;       // per-bond constants (non-uniform lists)
+  BondConst uc_{};
+  bool uniform_ = true;
+  double ucst_[kNumBatchConst] = {};
+  double udt_ = -1.0;
+  std::vector<int> start_, ent_;    // per owned atom, its bonds in slot order: 2 * bond + (atom is b)
+  std::vector<signed char> entslot_;
+  std::vector<int> tag_local_;      // tags of the owned atoms at the last rebuild
+  std::vector<LAMMPS_NS::bigint> owned_build_;  // per tag: rebuild number when last owned here
+  LAMMPS_NS::bigint build_id_ = 0;
 };
 
 }  // namespace rubble

@@ -1,0 +1,81 @@
+// The bond kernel over a compact structure-of-arrays bond list, written so the compiler vectorizes
+// it (gathers of the atoms' x, v, omega; every branch of the per-bond kernel as a select).
+//
+// For every bond it does exactly the arithmetic of bond_step() (bond_kernel.h) with increment on,
+// in the same order, so its results are bit for bit those of bond_step() on the same inputs. The
+// rare cases that bond_step() handles with branches the batch does not take are *flagged* instead:
+// a spin angle |phi| >= 1e-2 (library cos/sin), an axis that turned so far that the carried vector
+// needs 1/sqrt(1 - t) (t >= 1e-4), a bond that reaches a strength (it breaks), and a bond longer
+// than its stretch limit. A flagged bond's state is left untouched and the caller re-runs it with
+// bond_step() itself. Flags depend only on the bond's own inputs, so every rank flags the same bonds.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "bond_kernel.h"
+
+namespace rubble {
+
+// Per-bond constants the batch needs, already multiplied by dt where bond_step() multiplies by dt
+// first (c.knA * dt * vn is evaluated as (c.knA * dt) * vn, so the product can be made once).
+enum BatchConstField {
+  kCLaFrac = 0,
+  kCKnAdt,
+  kCKtAdt,
+  kCKnIdt,
+  kCKtJdt,
+  kCInvArea,
+  kCROverI,
+  kCROverJ,
+  kCLenFlag,  // flag the bond when its length exceeds this (a little below the stretch limit)
+  kCCn,
+  kCCs,
+  kCCt,
+  kCCb,
+  kNumBatchConst
+};
+
+struct BatchIn {
+  int n = 0;
+  const int* ia = nullptr;       // local index of a (lower tag) and b
+  const int* ib = nullptr;
+  const double* x = nullptr;     // atom->x[0], v[0], omega[0]: 3 doubles per atom
+  const double* v = nullptr;
+  const double* w = nullptr;
+  const uint8_t* alive = nullptr;  // 0: broken bond, skipped (state stays, loads unused)
+  double* st = nullptr;          // state, SoA: st[k * stride + b], k = Fn, Fs0..2, Mt, Mb0..2
+  double* out = nullptr;         // loads, SoA: out[k * stride + b], k = F0..2, Ta0..2, Tb0..2
+  uint8_t* flag = nullptr;       // 1: bond needs bond_step() (state not advanced)
+  long stride = 0;
+  const double* cst = nullptr;   // per-bond constants cst[f * stride + b] (non-uniform lists)
+  double uc[kNumBatchConst] = {};  // the constants when every bond has the same ones
+  double dt = 0.0;
+  double sigma_max = 0.0, tau_max = 0.0;
+  bool tension_only = false;
+};
+
+inline void batch_constants(const BondConst& c, double dt, double len_flag, double* out) {
+  out[kCLaFrac] = c.la_frac;
+  out[kCKnAdt] = c.knA * dt;
+  out[kCKtAdt] = c.ktA * dt;
+  out[kCKnIdt] = c.knI * dt;
+  out[kCKtJdt] = c.ktJ * dt;
+  out[kCInvArea] = c.inv_area;
+  out[kCROverI] = c.r_over_i;
+  out[kCROverJ] = c.r_over_j;
+  out[kCLenFlag] = len_flag;
+  out[kCCn] = c.cn;
+  out[kCCs] = c.cs;
+  out[kCCt] = c.ct;
+  out[kCCb] = c.cb;
+}
+
+// Runs the batch over bonds [0, n); returns the number of flagged bonds. bond_batch() calls the
+// AVX-512 build of bond_batch.cpp when the CPU has it (and the build made one), else the baseline.
+int bond_batch(const BatchIn& in, bool uniform, bool damping);
+int bond_batch_base(const BatchIn& in, bool uniform, bool damping);
+int bond_batch_avx512(const BatchIn& in, bool uniform, bool damping);
+const char* bond_batch_isa();  // "avx512" or "baseline": what bond_batch() runs
+
+}  // namespace rubble

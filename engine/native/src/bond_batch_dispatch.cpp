@@ -1,0 +1,28 @@
+// Picks the build of the bond batch for this CPU (see bond_batch.cpp), once.
+#include "bond_batch.h"
+
+namespace rubble {
+
+namespace {
+bool use_avx512() {
+#if defined(RUBBLE_HAVE_AVX512_BATCH)
+  static const bool ok = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+                         __builtin_cpu_supports("avx512cd");
+  return ok;
+#else
+  return false;
+#endif
+}
+}  // namespace
+
+int bond_batch(const BatchIn& in, bool uniform, bool damping) {
+#if defined(RUBBLE_HAVE_AVX512_BATCH)
+  if (use_avx512()) return bond_batch_avx512(in, uniform, damping);
+#endif
+  return bond_batch_base(in, uniform, damping);
+}
+
+const char* bond_batch_isa() { return use_avx512() ? "avx512" : "baseline"; }
+
+}  // namespace rubble
