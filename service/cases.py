@@ -1,0 +1,446 @@
+"""What the API does with cases and sweeps: specs from requests, estimates, submission, cancel, reaping.
+
+No simulation runs here: a case is a row in the database and a message to the Celery queue; the
+worker (``worker/``) runs it. The estimate uses a documented throughput (``Settings.bonded_rate`` /
+``unbonded_rate`` particle-steps per second per rank).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import functools
+import itertools
+import logging
+import shutil
+import uuid
+from dataclasses import dataclass
+from typing import Any
+
+from celery import Celery  # type: ignore[import-untyped]
+from sqlalchemy import and_, select, update
+from sqlalchemy.orm import Session
+
+from engine import presets
+from engine.spec import (
+    CaseSpec,
+    Issue,
+    SpecError,
+    apply_overrides,
+    canonical_json,
+    derive,
+    parse_spec,
+    spec_hash,
+    validate,
+)
+from service import schemas
+from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, utcnow
+from service.procs import kill_processes_in
+from service.settings import Settings
+from worker.celery_app import TASK_NAME
+
+log = logging.getLogger("rubble.service")
+
+REFERENCE_MATRIX = ["T52", "T53", "T54", "T55", "T56", "T57", "T61", "T62", "T63", "T64", "T65", "T66"]
+REFERENCE_MATRIX += ["T70", "T71"]
+SENSITIVITY = ["T40", "T47"]
+START_OVERHEAD_S = 5.0  # scene, deck, MPI start and results collection of a small case, s
+
+
+class BrokerError(RuntimeError):
+    """The broker could not take the case."""
+
+
+def new_id() -> str:
+    return uuid.uuid4().hex[:16]
+
+
+# --- specs --------------------------------------------------------------------------------------------
+
+
+def _set_paths(data: dict[str, Any], overrides: dict[str, Any]) -> list[Issue]:
+    issues = []
+    for path, value in overrides.items():
+        keys = path.split(".")
+        node: Any = data
+        for k in keys[:-1]:
+            node = node.get(k) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or keys[-1] not in node:
+            issues.append(Issue(path, "no such field", "error"))
+            continue
+        node[keys[-1]] = value
+    return issues
+
+
+def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) -> CaseSpec:
+    """The spec a request describes; raises SpecError listing every problem with its field path."""
+    if (req.spec is None) == (req.preset is None):
+        raise SpecError([Issue("(root)", "give exactly one of 'spec' and 'preset'", "error")])
+    if req.preset is not None:
+        try:
+            spec = presets.preset(req.preset)
+        except KeyError as exc:
+            raise SpecError([Issue("preset", str(exc.args[0]), "error")]) from None
+    else:
+        assert req.spec is not None
+        spec = parse_spec(req.spec)
+    data = spec.model_dump(mode="json")
+    overrides = dict(req.overrides) if isinstance(req.overrides, dict) else {}
+    overrides.update(extra or {})
+    issues = _set_paths(data, overrides)
+    if req.name:
+        data["name"] = req.name
+    if issues:
+        raise SpecError(issues)
+    spec = parse_spec(data)
+    if isinstance(req.overrides, list) and req.overrides:
+        spec = apply_overrides(spec, list(req.overrides))
+    return spec
+
+
+@functools.lru_cache(maxsize=256)
+def _counts(canonical: str) -> tuple[int, int]:
+    from engine.scene.build import build_scene, estimated_bonds, sheet_particle_count
+
+    spec = parse_spec({"name": "x", **_json(canonical)})
+    particles = sheet_particle_count(spec)
+    if not spec.bonds.enabled:
+        return particles, 0
+    if particles <= 500_000:
+        return particles, estimated_bonds(build_scene(spec))
+    per = 6 if spec.sheet.layers == 1 else 12
+    return particles, per * particles // 2
+
+
+def _json(text: str) -> dict[str, Any]:
+    import json
+
+    out: dict[str, Any] = json.loads(text)
+    return out
+
+
+def estimate(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
+    """Particles, bonds, steps and the wall time from the documented rate; the run's time limit."""
+    der = derive(spec)
+    particles, bonds = _counts(canonical_json(spec))
+    rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
+    ranks = spec.numerics.ranks
+    work = float(particles) * der.steps
+    wall = START_OVERHEAD_S + work / (rate * ranks)
+    limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * wall))
+    return schemas.Estimate(
+        particles=particles,
+        bonds=bonds,
+        steps=der.steps,
+        ranks=ranks,
+        dt_s=der.dt_s,
+        particle_steps=work,
+        rate_particle_steps_per_s_per_rank=rate,
+        wall_s=wall,
+        time_limit_s=limit,
+    )
+
+
+def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
+    out = []
+    if est.particles > settings.max_particles:
+        out.append(
+            Issue(
+                "sheet.length_m",
+                f"{est.particles} particles exceed the limit of {settings.max_particles}",
+                "error",
+            )
+        )
+    if spec.numerics.ranks > settings.max_ranks:
+        out.append(
+            Issue(
+                "numerics.ranks", f"{spec.numerics.ranks} exceeds the limit of {settings.max_ranks}", "error"
+            )
+        )
+    if est.wall_s > settings.max_run_wall_s:
+        out.append(
+            Issue(
+                "numerics.duration_s",
+                f"estimated {est.wall_s:.0f} s of wall time exceeds the limit of "
+                f"{settings.max_run_wall_s:.0f} s",
+                "error",
+            )
+        )
+    return out
+
+
+def _issue(i: Issue) -> schemas.Issue:
+    return schemas.Issue(field=i.field, message=i.message, severity=i.severity)
+
+
+def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.ValidationReport:
+    try:
+        spec = resolve_spec(req)
+    except SpecError as exc:
+        return schemas.ValidationReport(valid=False, errors=[_issue(i) for i in exc.issues], warnings=[])
+    issues = validate(spec)
+    est = estimate(spec, settings)
+    issues += limit_issues(spec, est, settings)
+    errors = [_issue(i) for i in issues if i.severity == "error"]
+    return schemas.ValidationReport(
+        valid=not errors,
+        errors=errors,
+        warnings=[_issue(i) for i in issues if i.severity == "warning"],
+        spec=spec.model_dump(mode="json"),
+        derived=derive(spec).as_dict(),
+        spec_hash=spec_hash(spec),
+        estimate=est,
+    )
+
+
+def checked(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
+    """The estimate of a spec that may run; raises SpecError with its errors otherwise."""
+    issues = [i for i in validate(spec) if i.severity == "error"]
+    est = estimate(spec, settings)
+    issues += limit_issues(spec, est, settings)
+    if issues:
+        raise SpecError(issues)
+    return est
+
+
+# --- submission -------------------------------------------------------------------------------------
+
+
+def find_existing(s: Session, h: str) -> Case | None:
+    """The newest case with this spec hash that is queued, running or succeeded."""
+    q = (
+        select(Case)
+        .where(Case.spec_hash == h, Case.status.in_(("queued", "running", "succeeded")))
+        .order_by(Case.created_at.desc())
+        .limit(1)
+    )
+    return s.scalars(q).first()
+
+
+def enqueue(celery: Celery, settings: Settings, case_id: str, token: int, time_limit_s: float) -> str:
+    """Send the run task; ``token`` is the case's attempts count the task must find (duplicates skip)."""
+    task_id = uuid.uuid4().hex
+    try:
+        celery.send_task(
+            TASK_NAME,
+            args=[case_id, token],
+            task_id=task_id,
+            queue=settings.queue,
+            soft_time_limit=time_limit_s + 60,
+            time_limit=time_limit_s + 120,
+            retry=True,
+            retry_policy={"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5, "interval_max": 1},
+        )
+    except Exception as exc:  # kombu raises OperationalError and friends
+        raise BrokerError(f"the broker did not take the case: {exc}") from exc
+    return task_id
+
+
+@dataclass
+class Submitted:
+    case: Case
+    cached: bool
+
+
+def submit_spec(db: Database, settings: Settings, celery: Celery, spec: CaseSpec, force: bool) -> Submitted:
+    est = checked(spec, settings)
+    h = spec_hash(spec)
+    with db.session() as s:
+        if not force:
+            existing = find_existing(s, h)
+            if existing is not None:
+                return Submitted(existing, True)
+        case = Case(
+            id=new_id(),
+            name=spec.name,
+            preset=spec.preset,
+            spec=spec.model_dump(mode="json"),
+            spec_hash=h,
+            status="queued",
+            created_at=utcnow(),
+            attempts=0,
+            cancel_requested=False,
+            fraction=0.0,
+            step=0,
+            total_steps=est.steps,
+            sim_time_s=0.0,
+            estimate=est.model_dump(),
+            time_limit_s=est.time_limit_s,
+        )
+        s.add(case)
+    try:
+        task_id = enqueue(celery, settings, case.id, 0, est.time_limit_s)
+    except BrokerError as exc:
+        with db.session() as s:
+            s.execute(
+                update(Case)
+                .where(Case.id == case.id)
+                .values(status="failed", error=str(exc).splitlines()[0], finished_at=utcnow())
+            )
+        raise
+    with db.session() as s:
+        s.execute(update(Case).where(Case.id == case.id).values(task_id=task_id))
+        fresh = s.get(Case, case.id)
+        assert fresh is not None
+    return Submitted(fresh, False)
+
+
+def submit(db: Database, settings: Settings, celery: Celery, req: schemas.CaseRequest) -> Submitted:
+    return submit_spec(db, settings, celery, resolve_spec(req), req.force)
+
+
+def sweep_points(
+    req: schemas.SweepRequest,
+) -> list[tuple[dict[str, Any], schemas.CaseRequest, dict[str, Any]]]:
+    """Every (point, base request, the point's overrides) of a sweep, in order."""
+    if req.matrix is None and req.base is None:
+        raise SpecError([Issue("base", "give a base case, or matrix: reference", "error")])
+    keys = list(req.grid)
+    combos = list(itertools.product(*(req.grid[k] for k in keys))) if keys else [()]
+    if req.matrix is not None:
+        names = REFERENCE_MATRIX + (SENSITIVITY if req.matrix == "reference+sensitivity" else [])
+        base = req.base or schemas.CaseRequest(preset="T61")
+        bases = [({"preset": n}, base.model_copy(update={"preset": n, "spec": None})) for n in names]
+    else:
+        assert req.base is not None
+        bases = [({}, req.base)]
+    out = []
+    for label, b in bases:
+        for combo in combos:
+            extra = dict(zip(keys, combo))
+            out.append(({**label, **extra}, b, extra))
+    return out
+
+
+def submit_sweep(db: Database, settings: Settings, celery: Celery, req: schemas.SweepRequest) -> str:
+    points = sweep_points(req)
+    if len(points) > settings.max_sweep_points:
+        raise SpecError(
+            [Issue("grid", f"{len(points)} points exceed the limit of {settings.max_sweep_points}", "error")]
+        )
+    specs: list[CaseSpec] = []
+    issues: list[Issue] = []
+    for i, (point, base, extra) in enumerate(points):
+        try:
+            spec = resolve_spec(base, extra)
+            label = point.get("preset", req.name)
+            name = (f"{label}-{i}" if extra or not req.matrix else label)[:80]
+            spec = parse_spec({**spec.model_dump(mode="json"), "name": name})
+            checked(spec, settings)
+            specs.append(spec)
+        except SpecError as exc:
+            issues += [
+                Issue(f"points[{i}].{x.field}", f"{x.message} (point {point})", x.severity)
+                for x in exc.issues
+            ]
+    if issues:
+        raise SpecError(issues)
+    sweep_id = new_id()
+    with db.session() as s:
+        s.add(Sweep(id=sweep_id, name=req.name, created_at=utcnow(), request=req.model_dump(mode="json")))
+    for i, ((point, _, _), spec) in enumerate(zip(points, specs)):
+        sub = submit_spec(db, settings, celery, spec, req.force)
+        with db.session() as s:
+            s.add(SweepPoint(sweep_id=sweep_id, index=i, case_id=sub.case.id, point=point))
+    return sweep_id
+
+
+# --- cancel, delete -------------------------------------------------------------------------------
+
+
+def cancel(db: Database, celery: Celery, case_id: str) -> Case | None:
+    """Ask a case to stop: a queued one is cancelled at once, a running one by its worker within seconds."""
+    with db.session() as s:
+        case = s.get(Case, case_id)
+        if case is None:
+            return None
+        if case.status == "queued":
+            case.status = "cancelled"
+            case.cancel_requested = True
+            case.finished_at = utcnow()
+            case.note = "cancelled before it started"
+        elif case.status == "running":
+            case.cancel_requested = True
+        task_id = case.task_id
+    if task_id and case.status == "cancelled":
+        # Not terminate=True: that kills only the pool child and leaves mpirun; the worker's
+        # should_cancel ends the solver's whole session instead.
+        try:
+            celery.control.revoke(task_id)
+        except Exception as exc:  # the case is cancelled in the database either way
+            log.warning("revoke of %s failed: %s", task_id, exc)
+    return case
+
+
+def delete(db: Database, settings: Settings, case_id: str) -> bool | None:
+    """Delete a finished or queued-then-cancelled case and its folder; None if unknown, False if active."""
+    with db.session() as s:
+        case = s.get(Case, case_id)
+        if case is None:
+            return None
+        if case.status in ACTIVE:
+            return False
+        s.delete(case)
+    shutil.rmtree(settings.cases_dir / case_id, ignore_errors=True)
+    return True
+
+
+# --- lost workers ---------------------------------------------------------------------------------
+
+
+def reap(db: Database, settings: Settings, celery: Celery, now: dt.datetime | None = None) -> list[str]:
+    """Running cases whose heartbeat is stale: resume them on another worker, or fail them with the reason."""
+    now = now or utcnow()
+    cutoff = now - dt.timedelta(seconds=settings.stale_after_s)
+    with db.session() as s:
+        stale = s.scalars(
+            select(Case).where(and_(Case.status == "running", Case.heartbeat_at < cutoff))
+        ).all()
+        found = [
+            (c.id, c.attempts, c.worker, c.cancel_requested, c.time_limit_s, c.heartbeat_at) for c in stale
+        ]
+    changed = []
+    for case_id, attempts, worker, cancel_requested, limit_s, beat in found:
+        folder = settings.cases_dir / case_id
+        killed = kill_processes_in(folder)
+        last = aware(beat)
+        silent = (now - last).total_seconds() if last else settings.stale_after_s
+        lost = f"worker {worker} lost (no heartbeat for {silent:.0f} s)"
+        if killed:
+            lost += f"; ended {killed} solver processes it left"
+        guard = and_(Case.id == case_id, Case.status == "running", Case.attempts == attempts)
+        if cancel_requested:
+            values: dict[str, Any] = {"status": "cancelled", "finished_at": now, "note": lost}
+        elif attempts < settings.max_attempts:
+            values = {
+                "status": "queued",
+                "note": f"{lost}; resuming from its checkpoint (attempt {attempts + 1})",
+            }
+        else:
+            values = {
+                "status": "failed",
+                "finished_at": now,
+                "error": f"{lost}; gave up after {attempts} attempts",
+            }
+        with db.session() as s:
+            if s.execute(update(Case).where(guard).values(**values)).rowcount != 1:  # type: ignore[attr-defined]
+                continue
+        if values["status"] == "queued":
+            try:
+                task_id = enqueue(celery, settings, case_id, attempts, limit_s)
+            except BrokerError as exc:
+                with db.session() as s:
+                    s.execute(
+                        update(Case)
+                        .where(Case.id == case_id)
+                        .values(status="failed", finished_at=now, error=f"{lost}; {exc}".splitlines()[0])
+                    )
+            else:
+                with db.session() as s:
+                    s.execute(update(Case).where(Case.id == case_id).values(task_id=task_id))
+        log.warning("case %s: %s -> %s", case_id, lost, values["status"])
+        changed.append(case_id)
+    return changed
+
+
+def is_terminal(status: str) -> bool:
+    return status in TERMINAL

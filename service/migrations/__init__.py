@@ -1,0 +1,1 @@
+"""Alembic migrations of the job database (a package so that they install with rubble)."""

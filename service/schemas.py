@@ -1,0 +1,180 @@
+"""Request and response bodies of the REST API (pydantic); the case spec itself is engine.spec.CaseSpec."""
+
+from __future__ import annotations
+
+import datetime as dt
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+
+class FieldError(BaseModel):
+    field: str = Field(description="Dotted path of the field, e.g. spec.sheet.length_m.")
+    message: str
+
+
+class Problem(BaseModel):
+    """An error, as RFC 9457 problem details (media type application/problem+json)."""
+
+    type: str = "about:blank"
+    title: str
+    status: int
+    detail: str | None = None
+    instance: str | None = None
+    errors: list[FieldError] | None = Field(None, description="Each invalid field, for validation errors.")
+
+
+class CaseRequest(BaseModel):
+    """A case: a full ``spec``, or a ``preset`` name; ``overrides`` change either (dotted paths)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    spec: dict[str, Any] | None = Field(
+        None, description="A CaseSpec (GET /presets or rubble show for examples)."
+    )
+    preset: str | None = Field(None, description="A preset name, e.g. T61 (GET /presets).")
+    overrides: dict[str, Any] | list[str] = Field(
+        default_factory=dict,
+        description="{'sheet.length_m': 20} or ['sheet.length_m=20']; applied after spec or preset.",
+    )
+    name: str | None = Field(None, description="The case's name (not part of its identity).")
+    force: bool = Field(False, description="Run again even when an identical case exists.")
+
+
+class Estimate(BaseModel):
+    particles: int
+    bonds: int
+    steps: int
+    ranks: int
+    dt_s: float
+    particle_steps: float
+    rate_particle_steps_per_s_per_rank: float
+    wall_s: float = Field(description="Estimated wall time, s (particle-steps / (rate x ranks)).")
+    time_limit_s: float = Field(description="The run is ended after this long.")
+
+
+class Issue(BaseModel):
+    field: str
+    message: str
+    severity: Literal["error", "warning"]
+
+
+class ValidationReport(BaseModel):
+    valid: bool
+    errors: list[Issue]
+    warnings: list[Issue]
+    spec: dict[str, Any] | None = None
+    derived: dict[str, Any] | None = None
+    spec_hash: str | None = None
+    estimate: Estimate | None = None
+
+
+class Progress(BaseModel):
+    fraction: float
+    step: int
+    total_steps: int
+    sim_time_s: float
+    wall_s: float | None
+    eta_s: float | None
+
+
+class Case(BaseModel):
+    id: str
+    name: str
+    preset: str | None
+    status: Status
+    spec_hash: str
+    created_at: dt.datetime
+    started_at: dt.datetime | None
+    finished_at: dt.datetime | None
+    heartbeat_at: dt.datetime | None
+    worker: str | None
+    attempts: int
+    cancel_requested: bool
+    progress: Progress
+    estimate: Estimate | None
+    error: str | None = Field(description="Why it failed, one line.")
+    note: str | None = Field(description="What happened on the way (a resume, a cancel).")
+    final_metrics: dict[str, float] | None
+    cached: bool = Field(False, description="True when a submission returned this existing case.")
+    links: dict[str, str]
+    spec: dict[str, Any] | None = None
+
+
+class CaseList(BaseModel):
+    items: list[Case]
+    total: int
+    limit: int
+    offset: int
+    links: dict[str, str]
+
+
+class Artifact(BaseModel):
+    name: str
+    size: int
+    modified: dt.datetime
+    etag: str
+    href: str
+
+
+class ArtifactList(BaseModel):
+    items: list[Artifact]
+
+
+class Metrics(BaseModel):
+    case_id: str
+    units: dict[str, str]
+    series: dict[str, list[float]]
+
+
+class SweepRequest(BaseModel):
+    """A grid over a base case (every combination of ``grid``'s values), or the reference's test matrix."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field("sweep", min_length=1, max_length=80)
+    base: CaseRequest | None = Field(None, description="The case every point starts from.")
+    grid: dict[str, list[Any]] = Field(default_factory=dict, description="Dotted path -> values.")
+    matrix: Literal["reference", "reference+sensitivity"] | None = Field(
+        None,
+        description="'reference': every case of Table 2 (T52-T71); '+sensitivity' adds T40 and T47. "
+        "base.overrides apply to each (e.g. a shorter duration).",
+    )
+    force: bool = False
+
+
+class SweepPoint(BaseModel):
+    index: int
+    point: dict[str, Any]
+    case_id: str
+    status: Status
+    fraction: float
+
+
+class Sweep(BaseModel):
+    id: str
+    name: str
+    created_at: dt.datetime
+    total: int
+    counts: dict[str, int]
+    fraction: float = Field(description="Done fraction, weighted by each case's estimated wall time.")
+    eta_s: float | None
+    done: bool
+    points: list[SweepPoint]
+    links: dict[str, str]
+
+
+class Preset(BaseModel):
+    name: str
+    description: str
+    spec: dict[str, Any]
+
+
+class Health(BaseModel):
+    status: Literal["ok", "degraded"]
+    database: str
+    broker: str
+    workers: list[str]
+    version: str

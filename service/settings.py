@@ -1,0 +1,124 @@
+"""Settings of the service and the worker, from the environment (pydantic-settings).
+
+Every setting is read from ``RUBBLE_<NAME>`` (e.g. ``RUBBLE_DATA_DIR``); the database and broker URLs
+also from the plain ``DATABASE_URL`` and ``REDIS_URL`` that docker-compose sets. :func:`load_settings`
+validates them and raises :class:`SettingsError` with one line per problem.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from pydantic import AliasChoices, Field, ValidationError
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+# Documented throughput of the solver used for the wall-time estimate (particle-steps per second per MPI
+# rank; measured order of magnitude on one core, see docs/benchmarks/bond_cost.md and docs/service.md).
+BONDED_RATE = 2.5e6
+UNBONDED_RATE = 1.0e7
+
+
+class SettingsError(ValueError):
+    """Settings that cannot work; the message has one line per problem."""
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="RUBBLE_", extra="ignore")
+
+    data_dir: Path = Field(Path("data"), description="Case folders (data_dir/cases/ID) and the SQLite file.")
+    database_url: str | None = Field(
+        None,
+        validation_alias=AliasChoices("RUBBLE_DATABASE_URL", "DATABASE_URL"),
+        description="sqlite:///PATH or postgresql://USER@HOST/DB; default sqlite under data_dir.",
+    )
+    redis_url: str = Field(
+        "redis://127.0.0.1:6379/0",
+        validation_alias=AliasChoices("RUBBLE_REDIS_URL", "REDIS_URL"),
+        description="Celery broker.",
+    )
+    queue: str = Field("rubble", description="Celery queue the cases go to.")
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=1, le=65535)
+
+    # limits
+    max_particles: int = Field(2_000_000, gt=0, description="Largest sheet accepted, particles.")
+    max_ranks: int = Field(64, gt=0, description="Most MPI ranks a case may ask for.")
+    max_run_wall_s: float = Field(
+        48 * 3600.0, gt=0, description="Longest run allowed (estimated and enforced), s."
+    )
+    min_run_wall_s: float = Field(
+        600.0, gt=0, description="Smallest time limit given to a run, whatever its estimate, s."
+    )
+    budget_factor: float = Field(4.0, ge=1, description="A run's time limit is this times its estimate.")
+    max_sweep_points: int = Field(500, gt=0)
+    page_limit: int = Field(200, gt=0, description="Largest page of GET /cases.")
+
+    # rates for the estimate
+    bonded_rate: float = Field(BONDED_RATE, gt=0, description="Bonded particle-steps/s per rank.")
+    unbonded_rate: float = Field(UNBONDED_RATE, gt=0, description="Unbonded particle-steps/s per rank.")
+
+    # liveness
+    heartbeat_s: float = Field(
+        2.0, gt=0, description="A running case writes progress and a heartbeat this often."
+    )
+    stale_after_s: float = Field(60.0, gt=0, description="A running case whose heartbeat is older is lost.")
+    reap_interval_s: float = Field(5.0, gt=0, description="The API looks for lost cases this often.")
+    max_attempts: int = Field(3, ge=1, description="Runs of a case (the first and its resumes) at most.")
+
+    @property
+    def db_url(self) -> str:
+        """The SQLAlchemy URL (psycopg 3 for PostgreSQL)."""
+        url = self.database_url or f"sqlite:///{(self.data_dir / 'rubble.db').resolve()}"
+        for prefix in ("postgresql://", "postgres://"):
+            if url.startswith(prefix):
+                return "postgresql+psycopg://" + url[len(prefix) :]
+        return url
+
+    @property
+    def cases_dir(self) -> Path:
+        return self.data_dir / "cases"
+
+    def check(self) -> list[str]:
+        """Problems that stop the service from starting (empty when all is well)."""
+        problems: list[str] = []
+        try:
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+            if not os.access(self.data_dir, os.W_OK):
+                problems.append(f"data_dir {self.data_dir}: not writable (RUBBLE_DATA_DIR)")
+        except OSError as exc:
+            problems.append(f"data_dir {self.data_dir}: cannot create it: {exc.strerror} (RUBBLE_DATA_DIR)")
+        scheme = urlsplit(self.db_url).scheme
+        if scheme not in ("sqlite", "postgresql+psycopg"):
+            problems.append(
+                f"database URL {self.db_url!r}: use sqlite:///PATH or postgresql://USER@HOST/DB "
+                "(RUBBLE_DATABASE_URL or DATABASE_URL)"
+            )
+        if urlsplit(self.redis_url).scheme not in ("redis", "rediss"):
+            problems.append(
+                f"redis URL {self.redis_url!r}: use redis://HOST:PORT/DB (RUBBLE_REDIS_URL or REDIS_URL)"
+            )
+        if self.stale_after_s <= 2 * self.heartbeat_s:
+            problems.append(
+                f"stale_after_s {self.stale_after_s:g} must exceed twice heartbeat_s {self.heartbeat_s:g}"
+            )
+        if self.min_run_wall_s > self.max_run_wall_s:
+            problems.append("min_run_wall_s exceeds max_run_wall_s")
+        return problems
+
+
+def load_settings(**overrides: object) -> Settings:
+    """Settings from the environment (and ``overrides``), validated; raises :class:`SettingsError`."""
+    try:
+        settings = Settings(**overrides)  # type: ignore[arg-type]
+    except ValidationError as exc:
+        lines = []
+        for err in exc.errors():
+            name = ".".join(str(x) for x in err["loc"])
+            lines.append(f"RUBBLE_{name.upper()}: {err['msg']} (got {err.get('input')!r})")
+        raise SettingsError("\n".join(lines)) from None
+    problems = settings.check()
+    if problems:
+        raise SettingsError("\n".join(problems))
+    return settings

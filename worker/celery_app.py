@@ -1,0 +1,43 @@
+"""The Celery application, configured for long MPI runs.
+
+- ``task_acks_late``: a case's message is acknowledged when its run ends, not when it starts.
+- ``worker_prefetch_multiplier = 1`` and concurrency 1 by default: a worker holds one case at a time
+  (the case's MPI ranks use the cores).
+- ``visibility_timeout`` above the longest allowed run, so that Redis does not hand a running case to a
+  second worker; a lost worker is found by its stale heartbeat in the database instead (service.cases.reap).
+- ``worker_max_tasks_per_child = 1``: every run in a fresh process.
+- Soft and hard time limits per task from the case's budget (set by the API when it sends the task).
+- ``task_reject_on_worker_lost`` off: a run whose process died is resumed by the reaper, from its
+  checkpoint, under a new attempt token, never by a blind redelivery.
+"""
+
+from __future__ import annotations
+
+from celery import Celery  # type: ignore[import-untyped]
+
+from service.settings import Settings
+
+TASK_NAME = "rubble.run_case"
+
+
+def make_celery(settings: Settings) -> Celery:
+    app = Celery("rubble", broker=settings.redis_url, set_as_current=False)
+    app.conf.update(
+        task_acks_late=True,
+        task_reject_on_worker_lost=False,
+        worker_prefetch_multiplier=1,
+        worker_max_tasks_per_child=1,
+        worker_concurrency=1,
+        broker_transport_options={"visibility_timeout": int(settings.max_run_wall_s + 3600)},
+        broker_connection_retry_on_startup=True,
+        task_ignore_result=True,
+        task_store_errors_even_if_ignored=False,
+        task_default_queue=settings.queue,
+        task_time_limit=int(settings.max_run_wall_s + 300),
+        task_soft_time_limit=int(settings.max_run_wall_s + 240),
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+        accept_content=["json"],
+        task_serializer="json",
+    )
+    return app
