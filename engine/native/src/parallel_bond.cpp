@@ -500,10 +500,19 @@ void ParallelBonds::write_row(int i) {
 void ParallelBonds::write_rows_and_ratios() {
   if (!list_valid_) return;
   LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
+  // The list's local indices are those of its last rebuild; if a command run between sub-runs
+  // (`run N every M ...`) added, removed or sorted atoms since, write by tag instead.
+  bool same = nlocal >= list_nlocal_;
+  for (int i = 0; same && i < list_nlocal_; ++i) same = atom->tag[i] == tag_local_[i];
+  if (same) {
+    for (int i = 0; i < list_nlocal_; ++i) write_row(i);
+  } else {
+    write_rows_by_tag();
+  }
   double* ratio_atom = fix_ratio_->vector_atom;
   double** st = fix_state_->array_atom;
-  for (int i = 0; i < list_nlocal_ && i < atom->nlocal; ++i) {
-    write_row(i);
+  for (int i = 0; i < nlocal; ++i) {
     const double* si = st[i] + kHead;
     double rmax = 0.0;
     for (int s = 0; s < maxb_; ++s, si += kSlot) {
