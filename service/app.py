@@ -560,8 +560,11 @@ def create_app(
 
             redis.Redis.from_url(settings.redis_url, socket_timeout=2, socket_connect_timeout=2).ping()
             broker = "ok"
-            replies = celery.control.ping(timeout=1.0) or []
-            workers = sorted(name for r in replies for name in r)
+            # the workers that consume this service's queue (a ping would also count other queues')
+            replies = celery.control.inspect(timeout=1.0).active_queues() or {}
+            workers = sorted(
+                n for n, qs in replies.items() if any(q.get("name") == settings.queue for q in qs)
+            )
         except Exception as exc:
             broker = f"error: {str(exc).splitlines()[0]}"
         ok = db_state == "ok" and broker == "ok"

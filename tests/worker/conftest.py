@@ -1,0 +1,93 @@
+"""A real stack for the end-to-end tests: Redis on its own port, two Celery prefork worker processes,
+the API on uvicorn (HTTP on loopback), SQLite in a temporary data dir. Short heartbeats so that a lost
+worker is noticed within seconds."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from service import testing
+from service.settings import Settings, load_settings
+
+LIVENESS = {"heartbeat_s": 0.5, "stale_after_s": 4.0, "reap_interval_s": 0.5}
+
+
+@dataclass
+class Stack:
+    settings: Settings
+    env: dict[str, str]
+    api: testing.ApiServer
+    http: httpx.Client
+    celery: Any
+    logs: Path
+    workers: list[testing.WorkerProcess] = field(default_factory=list)
+
+    def start_worker(self, name: str) -> testing.WorkerProcess:
+        w = testing.WorkerProcess(self.env, name, self.logs / f"{name}.log")
+        self.workers.append(w)
+        w.wait_ready(self.celery)
+        return w
+
+
+def stack_env(settings: Settings, queue: str) -> dict[str, str]:
+    env = {
+        "RUBBLE_DATA_DIR": str(settings.data_dir),
+        "RUBBLE_DATABASE_URL": settings.db_url,
+        "RUBBLE_REDIS_URL": settings.redis_url,
+        "RUBBLE_QUEUE": queue,
+    }
+    env.update({f"RUBBLE_{k.upper()}": str(v) for k, v in LIVENESS.items()})
+    env.setdefault("RUBBLE_NATIVE", os.environ.get("RUBBLE_NATIVE", ""))
+    if not env["RUBBLE_NATIVE"]:
+        del env["RUBBLE_NATIVE"]
+    return env
+
+
+@pytest.fixture(scope="session")
+def redis_url() -> Iterator[str]:
+    with testing.redis_server() as url:
+        yield url
+
+
+def make_stack(
+    data_dir: Path, redis_url: str, database_url: str | None, workers: list[str]
+) -> Iterator[Stack]:
+    from service.app import create_app
+    from service.db import migrate
+
+    queue = f"rubble-test-{uuid.uuid4().hex[:8]}"
+    settings = load_settings(
+        data_dir=data_dir, database_url=database_url, redis_url=redis_url, queue=queue, **LIVENESS
+    )
+    migrate(settings.db_url)
+    app = create_app(settings)
+    logs = data_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    with testing.ApiServer(app) as api, httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http:
+        stack = Stack(settings, stack_env(settings, queue), api, http, app.state.celery, logs)
+        try:
+            for name in workers:
+                stack.start_worker(name)
+            yield stack
+        finally:
+            for w in stack.workers:
+                w.stop()
+
+
+@pytest.fixture(scope="session")
+def stack(tmp_path_factory: pytest.TempPathFactory, redis_url: str) -> Iterator[Stack]:
+    yield from make_stack(tmp_path_factory.mktemp("stack"), redis_url, None, ["w1", "w2"])
+
+
+@pytest.fixture(scope="session")
+def stack_factory() -> Any:
+    """make_stack(data_dir, redis_url, database_url, worker_names): a generator yielding a Stack."""
+    return make_stack

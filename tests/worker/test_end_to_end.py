@@ -1,0 +1,178 @@
+"""End to end over HTTP: the API, Redis and real prefork Celery workers running the tiny case in LIGGGHTS."""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from typing import Any
+
+import h5py
+import httpx
+import pytest
+
+from service.procs import processes_in
+from service.testing import tiny, wait_for
+
+pytestmark = pytest.mark.timeout(240)
+
+
+def case(http: httpx.Client, case_id: str) -> dict[str, Any]:
+    r = http.get(f"/cases/{case_id}")
+    r.raise_for_status()
+    out: dict[str, Any] = r.json()
+    return out
+
+
+def wait_until(http: httpx.Client, case_id: str, cond: Any, timeout_s: float, what: str) -> dict[str, Any]:
+    def check() -> dict[str, Any] | None:
+        c = case(http, case_id)
+        return c if cond(c) else None
+
+    out: dict[str, Any] = wait_for(check, timeout_s, what, 0.2)
+    return out
+
+
+def follow(http: httpx.Client, case_id: str) -> list[tuple[str, dict[str, Any]]]:
+    """Every server-sent event of a case until its `end` event."""
+    events = []
+    with http.stream("GET", f"/cases/{case_id}/events", params={"interval": 0.2}, timeout=120) as r:
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+        name, data = "message", []
+        for line in r.iter_lines():
+            if line.startswith("event:"):
+                name = line[6:].strip()
+            elif line.startswith("data:"):
+                data.append(line[5:].strip())
+            elif line == "" and data:
+                events.append((name, json.loads("\n".join(data))))
+                name, data = "message", []
+                if events[-1][0] == "end":
+                    break
+    return events
+
+
+def test_tiny_case_runs_and_serves_metrics_and_hdf5(stack: Any) -> None:
+    http = stack.http
+    r = http.post("/cases", json={"spec": tiny(1.0)})
+    assert r.status_code == 202, r.text
+    cid = r.json()["id"]
+    events = follow(http, cid)
+    assert events[-1][0] == "end"
+    final = case(http, cid)
+    assert final["status"] == "succeeded", final
+    statuses = [e[1]["status"] for e in events]
+    assert "running" in statuses or "queued" in statuses
+    assert final["attempts"] == 1 and final["worker"] and final["progress"]["fraction"] == 1.0
+    assert final["started_at"] <= final["finished_at"]
+    assert final["final_metrics"]["time_s"] == pytest.approx(1.0, abs=0.02)
+
+    m = http.get(f"/cases/{cid}/metrics").json()
+    assert set(m["series"]) >= {
+        "time",
+        "z_max",
+        "z_min",
+        "sum_abs_dz",
+        "broken_bonds",
+        "force_x",
+        "force_y",
+        "force_z",
+    }
+    assert len(m["series"]["time"]) >= 99 and m["units"]["z_max"] == "m"
+    csv = http.get(f"/cases/{cid}/metrics", params={"format": "csv"})
+    assert csv.headers["content-type"].startswith("text/csv")
+    lines = csv.text.splitlines()
+    assert lines[0].startswith("time (s),") and len(lines) == len(m["series"]["time"]) + 1
+
+    names = {a["name"] for a in http.get(f"/cases/{cid}/artifacts").json()["items"]}
+    assert {"results.h5", "in.case", "log.in.case", "cone.stl", "spec.json"} <= names
+    h5 = http.get(f"/cases/{cid}/artifacts/results.h5")
+    assert h5.status_code == 200 and h5.headers["content-type"] == "application/x-hdf5"
+    with h5py.File(io.BytesIO(h5.content), "r") as f:
+        assert f.attrs["particles"] == 149 and len(f["metrics/time"]) == len(m["series"]["time"])
+    head = http.get(f"/cases/{cid}/artifacts/results.h5", headers={"Range": "bytes=0-7"})
+    assert head.status_code == 206 and head.content == b"\x89HDF\r\n\x1a\n"
+    assert (
+        http.get(
+            f"/cases/{cid}/artifacts/results.h5", headers={"If-None-Match": h5.headers["etag"]}
+        ).status_code
+        == 304
+    )
+    assert "LIGGGHTS" in http.get(f"/cases/{cid}/artifacts/log").text
+
+    dup = http.post("/cases", json={"spec": {**tiny(1.0), "name": "same-physics"}})
+    assert dup.status_code == 200 and dup.json()["cached"] and dup.json()["id"] == cid
+
+
+def test_cancel_mid_run_ends_the_solver(stack: Any) -> None:
+    http = stack.http
+    cid = http.post("/cases", json={"spec": tiny(20.0)}).json()["id"]
+    wait_until(
+        http, cid, lambda c: c["status"] == "running" and c["progress"]["fraction"] > 0.02, 60, "progress"
+    )
+    folder = stack.settings.cases_dir / cid
+    assert processes_in(folder), "the solver should be running in the case folder"
+    t0 = time.monotonic()
+    r = http.post(f"/cases/{cid}/cancel")
+    assert r.status_code == 202
+    done = wait_until(http, cid, lambda c: c["status"] != "running", 20, "the cancel")
+    assert done["status"] == "cancelled", done
+    assert time.monotonic() - t0 < 15
+    wait_for(lambda: not processes_in(folder), 10, "no solver process left")
+    assert (folder / "log.in.case").is_file()
+
+
+def test_worker_killed_mid_run_is_resumed_from_its_checkpoint(stack: Any) -> None:
+    http = stack.http
+    spec = tiny(5.0, checkpoint_wall_s=1.0)
+    cid = http.post("/cases", json={"spec": spec}).json()["id"]
+    folder = stack.settings.cases_dir / cid
+    running = wait_until(
+        http,
+        cid,
+        lambda c: (
+            c["status"] == "running"
+            and c["progress"]["fraction"] > 0.3
+            and (folder / "checkpoint.restart").is_file()
+        ),
+        90,
+        "a checkpoint",
+    )
+    victim = next(w for w in stack.workers if w.name == running["worker"])
+    victim.kill()  # SIGKILL to the worker's main process and its pool child; the solver is in another session
+    stack.workers.remove(victim)
+    stack.start_worker(f"{victim.name.split('@')[0]}b")  # keep two workers for the other tests
+    done = wait_until(
+        http, cid, lambda c: c["status"] in ("succeeded", "failed", "cancelled"), 120, "the resumed run"
+    )
+    assert done["status"] == "succeeded", done
+    assert done["attempts"] == 2 and done["worker"] != running["worker"]
+    assert f"worker {running['worker']} lost" in done["note"] and "resum" in done["note"]
+    assert (folder / "in.resume.1").is_file()
+    assert done["final_metrics"]["time_s"] == pytest.approx(5.0, abs=0.02)
+    assert not processes_in(folder)
+
+
+def test_sweep_of_four_tiny_cases_completes(stack: Any) -> None:
+    http = stack.http
+    body = {
+        "name": "four",
+        "base": {"spec": tiny(0.5)},
+        "grid": {"bonds.sigma_max_pa": [7e4, 8e4], "bonds.enabled": [True, False]},
+    }
+    r = http.post("/sweeps", json=body)
+    assert r.status_code == 202, r.text
+    sid = r.json()["id"]
+    sw = wait_for(lambda: (s := http.get(f"/sweeps/{sid}").json())["done"] and s, 150, "the sweep", 0.5)
+    assert sw["counts"]["succeeded"] == 4, sw
+    assert sw["fraction"] == 1.0 and sw["eta_s"] is None
+    for p in sw["points"]:
+        c = case(http, p["case_id"])
+        assert c["spec"]["bonds"]["enabled"] == p["point"]["bonds.enabled"]
+        assert (c["final_metrics"]["broken_bonds"] == 0) or p["point"]["bonds.enabled"]
+
+
+def test_health_sees_the_workers(stack: Any) -> None:
+    h = stack.http.get("/health").json()
+    assert h["status"] == "ok" and h["database"] == "ok" and h["broker"] == "ok"
+    assert {w.name for w in stack.workers} <= set(h["workers"])

@@ -1,0 +1,169 @@
+"""The run task: claim a queued case, run it with engine.run.run_case in its folder, record the outcome.
+
+While the solver runs, a heartbeat thread writes the progress and a heartbeat to the database every
+``heartbeat_s`` and reads the case's cancel flag; ``should_cancel`` returns that flag, and the engine then
+ends the solver's whole process session. The claim and every later write carry the attempt number, so a
+worker that was declared lost (and whose case was handed to another) cannot overwrite the new attempt.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from sqlalchemy import and_, func, select, update
+
+from engine.run import RunProgress, can_resume
+from service.db import Case, Database, utcnow
+from service.settings import Settings
+
+log = logging.getLogger("rubble.worker")
+
+
+def one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:500]
+
+
+@dataclass
+class Beat:
+    """Progress shared between the run (writer) and the heartbeat thread (which flushes it)."""
+
+    progress: RunProgress | None = None
+    cancel: threading.Event = field(default_factory=threading.Event)
+    lost: threading.Event = field(default_factory=threading.Event)
+    stop: threading.Event = field(default_factory=threading.Event)
+
+
+def _progress_values(p: RunProgress | None) -> dict[str, Any]:
+    if p is None:
+        return {}
+    return {
+        "fraction": p.fraction,
+        "step": p.step,
+        "total_steps": p.total_steps,
+        "sim_time_s": p.time_s,
+        "wall_s": p.wall_s,
+        "eta_s": p.eta_s,
+    }
+
+
+def heartbeat(db: Database, case_id: str, attempt: int, beat: Beat, every_s: float) -> None:
+    guard = and_(Case.id == case_id, Case.status == "running", Case.attempts == attempt)
+    while not beat.stop.wait(every_s):
+        try:
+            with db.session() as s:
+                n = s.execute(
+                    update(Case).where(guard).values(heartbeat_at=utcnow(), **_progress_values(beat.progress))
+                ).rowcount  # type: ignore[attr-defined]
+                cancel = s.scalar(select(Case.cancel_requested).where(Case.id == case_id))
+            if n != 1:
+                log.warning("case %s: attempt %d no longer ours; ending the run", case_id, attempt)
+                beat.lost.set()
+            if cancel:
+                beat.cancel.set()
+        except Exception:
+            log.exception("heartbeat of case %s", case_id)
+
+
+def run(
+    db: Database, settings: Settings, case_id: str, token: int, hostname: str, task_id: str | None
+) -> str:
+    """Run case ``case_id`` if it is queued with ``attempts == token``; returns what became of it."""
+    from engine import native
+    from engine.run import RunError, run_case
+    from engine.spec import SpecError, parse_spec
+
+    now = utcnow()
+    with db.session() as s:
+        claimed = s.execute(
+            update(Case)
+            .where(Case.id == case_id, Case.status == "queued", Case.attempts == token)
+            .values(
+                status="running",
+                attempts=token + 1,
+                worker=hostname,
+                task_id=task_id,
+                heartbeat_at=now,
+                started_at=func.coalesce(Case.started_at, now),
+            )
+        ).rowcount  # type: ignore[attr-defined]
+        case = s.get(Case, case_id) if claimed == 1 else None
+    if case is None:
+        log.info("case %s (token %d): not queued under this token; skipped", case_id, token)
+        return "skipped"
+    attempt = token + 1
+    guard = and_(Case.id == case_id, Case.status == "running", Case.attempts == attempt)
+    folder = settings.cases_dir / case_id
+    resume = attempt > 1 and can_resume(folder)
+    beat = Beat()
+    if case.cancel_requested:
+        beat.cancel.set()
+    thread = threading.Thread(
+        target=heartbeat,
+        args=(db, case_id, attempt, beat, settings.heartbeat_s),
+        name="rubble-heartbeat",
+        daemon=True,
+    )
+    thread.start()
+
+    def on_progress(p: RunProgress) -> None:
+        beat.progress = p
+
+    def should_cancel() -> bool:
+        return beat.cancel.is_set() or beat.lost.is_set()
+
+    values: dict[str, Any]
+    t0 = time.monotonic()
+    try:
+        spec = parse_spec(case.spec)
+        summary = run_case(
+            spec,
+            folder,
+            on_progress=on_progress,
+            should_cancel=should_cancel,
+            resume=resume,
+            timeout_s=case.time_limit_s,
+        )
+        if summary.stopped:
+            values = {"status": "cancelled", "note": "stopped by a STOP file in its folder (checkpoint kept)"}
+        else:
+            values = {
+                "status": "succeeded",
+                "fraction": 1.0,
+                "step": summary.steps,
+                "total_steps": summary.steps,
+                "sim_time_s": summary.duration_s,
+                "eta_s": 0.0,
+                "final_metrics": summary.final_metrics,
+                "summary": summary.as_dict(),
+            }
+            if resume:
+                values["note"] = (case.note or "") + f"; resumed from its checkpoint on {hostname}"
+    except (RunError, native.NativeError, SpecError) as exc:
+        if beat.cancel.is_set():
+            values = {"status": "cancelled", "note": "cancelled on request; the solver was ended"}
+        else:
+            values = {"status": "failed", "error": one_line(exc)}
+    except BaseException as exc:  # SoftTimeLimitExceeded, a bug: record it, end what the run left
+        from service.procs import kill_processes_in
+
+        kill_processes_in(folder)
+        values = {"status": "failed", "error": f"{type(exc).__name__}: {one_line(exc)}"}
+        if not isinstance(exc, Exception):
+            raise
+    finally:
+        beat.stop.set()
+        thread.join(timeout=10)
+    if beat.lost.is_set() and not beat.cancel.is_set():
+        return "lost"
+    values.setdefault("wall_s", time.monotonic() - t0)
+    values["finished_at"] = utcnow()
+    values["heartbeat_at"] = utcnow()
+    with db.session() as s:
+        s.execute(update(Case).where(guard).values(**values))
+    log.info("case %s: %s", case_id, values["status"])
+    return str(values["status"])
