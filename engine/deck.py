@@ -285,21 +285,12 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         ]
         comment = f"Water: buoyancy of the submerged caps (waterline at z = {level:g} m in this frame)."
         if spec.water.drag and spec.water.viscosity_pa_s > 0:
-            r = der.radius_m
-            gamma = 3.0 * math.pi * spec.water.viscosity_pa_s * der.diameter_m
             comment += (
-                "\nStokes drag F = -3 pi mu d v times the submerged volume fraction"
-                " h^2 (3r - h) / (4 r^3), h = clamp(level - z + r, 0, 2r)."
+                "\nStokes drag on submerged particles (native): F = -3 pi mu d v phi,"
+                " T = -pi mu d^3 omega phi,\nphi = h^2 (3r - h) / (4 r^3) the submerged volume fraction,"
+                " h = clamp(level - z + r, 0, 2r)."
             )
-            lines += [
-                f"variable h_sub atom (({num(level + r)}-z)>0)*(({num(level + r)}-z)<{num(2 * r)})"
-                f"*({num(level + r)}-z)+(({num(level + r)}-z)>={num(2 * r)})*{num(2 * r)}",
-                f"variable f_sub atom v_h_sub*v_h_sub*({num(3 * r)}-v_h_sub)/{num(4 * r**3)}",
-                f"variable drag_x atom -{num(gamma)}*v_f_sub*vx",
-                f"variable drag_y atom -{num(gamma)}*v_f_sub*vy",
-                f"variable drag_z atom -{num(gamma)}*v_f_sub*vz",
-                "fix drag all addforce v_drag_x v_drag_y v_drag_z",
-            ]
+            lines.append(f"rubble_drag level {num(level)} viscosity {num(spec.water.viscosity_pa_s)}")
         d.add(comment, *lines)
     wall = "wall/gran model hertz/stiffness tangential history"
     cone_x0 = scene.cone_axis_x_m

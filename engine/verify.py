@@ -12,7 +12,8 @@ error, tolerance, pass. The cases (issue "Engine foundation"):
 3. ``cantilever``: a clamped chain of bonded spheres under a tip load deflects as an Euler-Bernoulli
    beam with E = kn d and the bond's I; pulled along its axis it stretches as P L / (E A).
 4. ``contact``: a sphere hitting a wall, two spheres hitting each other: restitution 0.01; a sphere
-   in water settles at the analytic draft (rho_ice 900, rho_water 1010).
+   in water settles at the analytic draft (rho_ice 900, rho_water 1010); a submerged sphere's speed
+   and spin decay at the Stokes rates.
 5. ``parallel``: a bonded sheet that fractures runs the same on 1 and 2 MPI ranks, and a run
    checkpointed and resumed equals an uninterrupted one.
 """
@@ -412,6 +413,38 @@ def case_contact(folder: Path) -> list[Check]:
     z = read_dump(water / "particles.dump")[-1]["z"][0]
     checks.append(
         Check("contact", "floating draft, rho 900 in 1010", draft, float(level - (z - R_M)), 0.01, "m")
+    )
+
+    # Stokes drag of a submerged sphere (no gravity, water level above it): v and omega decay at
+    # 3 pi mu d / m and pi mu d^3 / (0.4 m r^2). mu = 10 Pa s makes the decay measurable in 1 s.
+    drag = folder / "drag"
+    drag.mkdir(exist_ok=True)
+    mu, v0, w0 = 10.0, 0.5, 1.0
+    data = _write_data(
+        drag, np.array([(0.0, 0.0, 0.0)]), np.array([(v0, 0.0, 0.0)]), np.array([(0.0, 0.0, w0)])
+    )
+    dtd, t_end = 1e-4, 1.0
+    d = _deck("verify: Stokes drag", data, dtd)
+    d.add(
+        "A sphere under water (level z = 5 m), no gravity, native drag.",
+        "fix integrate all nve/sphere",
+        f"rubble_drag level 5 viscosity {dk.num(mu)}",
+    )
+    dk.dump_particles(d, int(t_end / dtd), "particles.dump")
+    d.add("Run 1 s.", f"run {int(t_end / dtd)}")
+    _run(drag, d)
+    last = read_dump(drag / "particles.dump")[-1]
+    rate_v = -math.log(float(last["vx"][0]) / v0) / t_end
+    rate_w = -math.log(float(last["omegaz"][0]) / w0) / t_end
+    m = physics.sphere_mass(D_M, RHO_ICE)
+    i_p = 0.4 * m * R_M**2
+    checks.append(
+        Check("contact", "Stokes drag decay 3 pi mu d / m", 3 * math.pi * mu * D_M / m, rate_v, 0.01, "1/s")
+    )
+    checks.append(
+        Check(
+            "contact", "rotational drag decay pi mu d^3 / I", math.pi * mu * D_M**3 / i_p, rate_w, 0.01, "1/s"
+        )
     )
     return checks
 

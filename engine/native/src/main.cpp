@@ -15,6 +15,7 @@
 //              [checkpoint_wall S]   a restart file at most every S seconds of wall time (and at
 //              [stopfile PATH]       the end), a clean stop with a checkpoint when PATH exists
 //              [bonds_every K bonds_prefix P]   per-bond files P.<step>.txt every K steps
+//   rubble_drag level Z viscosity MU [group G]   Stokes drag on submerged particles (water_drag.h)
 //   rubble_dump_bonds FILE           every bond now, one line each
 //   rubble_checkpoint FILE           a restart file now, written atomically
 //
@@ -38,6 +39,7 @@
 #include "lammps.h"
 #include "update.h"
 #include "parallel_bond.h"
+#include "water_drag.h"
 
 namespace {
 
@@ -61,7 +63,7 @@ bool file_exists(const std::string& p) {
 
 class Driver {
  public:
-  explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp) {}
+  explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp), drag_(lmp) {}
 
   void run_file(const char* path) {
     const int me = lmp_->comm->me;
@@ -115,7 +117,9 @@ class Driver {
     const std::string& cmd = words[0];
     std::vector<char*> args;
     for (size_t i = 1; i < words.size(); ++i) args.push_back(&words[i][0]);
-    if (cmd == "rubble_bonds") {
+    if (cmd == "rubble_drag") {
+      drag_.configure(static_cast<int>(args.size()), args.data());
+    } else if (cmd == "rubble_bonds") {
       bonds_.configure(static_cast<int>(args.size()), args.data());
     } else if (cmd == "rubble_run") {
       return rubble_run(words);
@@ -224,6 +228,7 @@ class Driver {
 
   LAMMPS_NS::LAMMPS* lmp_;
   rubble::ParallelBonds bonds_;
+  rubble::WaterDrag drag_;
 };
 
 }  // namespace
