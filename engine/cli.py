@@ -162,12 +162,249 @@ def _run(argv: Sequence[str]) -> int:
     return 0
 
 
+# --- the service (thin: each verb calls engine.client, service.serve or worker.main) ---------------
+
+
+def _serve(argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(
+        prog="rubble serve", description="Run the HTTP API (settings: RUBBLE_*)."
+    )
+    parser.add_argument("--host")
+    parser.add_argument("--port", type=int)
+    parser.add_argument("--redis", action="store_true", help="start redis-server if the broker is not up")
+    parser.add_argument("--worker", action="store_true", help="also start one worker process")
+    args = parser.parse_args(argv)
+    from service.serve import serve
+
+    return serve(args.host, args.port, start_redis=args.redis, start_worker=args.worker)
+
+
+def _worker(argv: Sequence[str]) -> int:
+    from worker.main import main as worker_main
+
+    return worker_main(argv)
+
+
+def _client_parser(prog: str, text: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description=text)
+    parser.add_argument("--url", help="the API (default $RUBBLE_URL or http://127.0.0.1:8000)")
+    return parser
+
+
+def _case_body(case: str, overrides: Sequence[str]) -> dict[str, object]:
+    """A request body: a spec file's content, or a preset name; overrides as PATH=VALUE strings."""
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(case)
+    body: dict[str, object] = {"overrides": list(overrides)}
+    if path.is_file():
+        body["spec"] = (
+            json.loads(path.read_text()) if path.suffix == ".json" else yaml.safe_load(path.read_text())
+        )
+    else:
+        body["preset"] = case
+    return body
+
+
+def _show_progress(c: dict[str, object]) -> None:
+    p = c["progress"]
+    assert isinstance(p, dict)
+    eta = f"ETA {p['eta_s']:6.0f} s" if p.get("eta_s") is not None else "ETA      ? s"
+    line = f"{_bar(float(p['fraction']))} {100 * float(p['fraction']):5.1f} %  {c['status']:9s} {eta}"
+    print(f"\r{line}", end="", file=sys.stderr, flush=True)
+
+
+def _client_call(fn: Callable[[], int]) -> int:
+    from engine.client import ApiError
+
+    try:
+        return fn()
+    except ApiError as exc:
+        print(f"rubble: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # httpx.ConnectError is an OSError too
+        print(f"rubble: cannot reach the API: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        if type(exc).__module__.startswith("httpx"):
+            print(f"rubble: cannot reach the API: {exc}", file=sys.stderr)
+            return 1
+        raise
+
+
+def _submit(argv: Sequence[str]) -> int:
+    from engine.client import RubbleClient
+
+    parser = _client_parser("rubble submit", "Submit a case to the service.")
+    parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    parser.add_argument("--name")
+    parser.add_argument("--force", action="store_true", help="run even if an identical case exists")
+    parser.add_argument("--wait", action="store_true", help="follow it to the end")
+    args = parser.parse_args(argv)
+
+    def go() -> int:
+        with RubbleClient(args.url) as c:
+            body = _case_body(args.case, args.overrides)
+            case = c.submit(name=args.name, force=args.force, **body)
+            print(
+                f"{case['id']}  {case['status']}" + ("  (existing identical case)" if case["cached"] else "")
+            )
+            if not args.wait:
+                return 0
+            final = c.wait(case["id"], on_update=_show_progress)
+            print(file=sys.stderr)
+            print(f"{final['id']}  {final['status']}" + (f": {final['error']}" if final.get("error") else ""))
+            return 0 if final["status"] == "succeeded" else 1
+
+    return _client_call(go)
+
+
+def _status(argv: Sequence[str]) -> int:
+    import json
+
+    from engine.client import RubbleClient
+
+    parser = _client_parser("rubble status", "A case's state, or the newest cases.")
+    parser.add_argument("case_id", nargs="?")
+    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--limit", type=int, default=20)
+    args = parser.parse_args(argv)
+
+    def go() -> int:
+        with RubbleClient(args.url) as c:
+            if args.case_id:
+                case = c.case(args.case_id)
+                if args.json:
+                    print(json.dumps(case, indent=2))
+                    return 0
+                p = case["progress"]
+                print(f"{case['id']}  {case['name']}  {case['status']}  {100 * p['fraction']:.1f} %")
+                print(f"  attempts {case['attempts']}  worker {case['worker']}  created {case['created_at']}")
+                for key in ("error", "note"):
+                    if case.get(key):
+                        print(f"  {key}: {case[key]}")
+                for k, v in (case.get("final_metrics") or {}).items():
+                    print(f"  {k:18s} {v:.6g}")
+                return 0
+            page = c.cases(limit=args.limit)
+            for case in page["items"]:
+                frac = 100 * case["progress"]["fraction"]
+                print(f"{case['id']}  {case['status']:9s} {frac:5.1f} %  {case['name']}")
+            print(f"({len(page['items'])} of {page['total']})")
+            return 0
+
+    return _client_call(go)
+
+
+def _wait(argv: Sequence[str]) -> int:
+    from engine.client import RubbleClient
+
+    parser = _client_parser("rubble wait", "Follow a case to its end with a progress bar.")
+    parser.add_argument("case_id")
+    parser.add_argument("--timeout", type=float)
+    args = parser.parse_args(argv)
+
+    def go() -> int:
+        with RubbleClient(args.url) as c:
+            final = c.wait(args.case_id, on_update=_show_progress, timeout_s=args.timeout)
+            print(file=sys.stderr)
+            print(f"{final['id']}  {final['status']}" + (f": {final['error']}" if final.get("error") else ""))
+            return 0 if final["status"] == "succeeded" else 1
+
+    return _client_call(go)
+
+
+def _fetch(argv: Sequence[str]) -> int:
+    from pathlib import Path
+
+    from engine.client import RubbleClient
+
+    parser = _client_parser(
+        "rubble fetch", "Download a case's files (default results.h5) or its metrics CSV."
+    )
+    parser.add_argument("case_id")
+    parser.add_argument("names", nargs="*", help="artifact names (results.h5, in.case, log, cone.stl, ...)")
+    parser.add_argument("--all", action="store_true", help="every file of the run folder")
+    parser.add_argument("--csv", action="store_true", help="the metrics as CSV")
+    parser.add_argument("--out", type=Path, default=Path("."), help="folder to write to")
+    args = parser.parse_args(argv)
+
+    def go() -> int:
+        with RubbleClient(args.url) as c:
+            out = args.out / args.case_id
+            if args.csv:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "metrics.csv").write_text(c.metrics_csv(args.case_id))
+                print(out / "metrics.csv")
+            names = [a["name"] for a in c.artifacts(args.case_id)] if args.all else list(args.names)
+            if not names and not args.csv:
+                names = ["results.h5"]
+            for name in names:
+                print(c.download(args.case_id, name, out / name))
+            return 0
+
+    return _client_call(go)
+
+
+def _sweep(argv: Sequence[str]) -> int:
+    import yaml
+
+    from engine.client import RubbleClient
+
+    parser = _client_parser("rubble sweep", "Submit a parameter grid, or the reference's test matrix.")
+    parser.add_argument("case", nargs="?", default="T61", help="the base case: a preset or a spec file")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    parser.add_argument("--grid", action="append", default=[], metavar="PATH=V1,V2,...")
+    parser.add_argument("--matrix", choices=["reference", "reference+sensitivity"])
+    parser.add_argument("--name", default="sweep")
+    parser.add_argument("--force", action="store_true")
+    parser.add_argument("--wait", action="store_true")
+    args = parser.parse_args(argv)
+    grid = {}
+    for item in args.grid:
+        path, _, values = item.partition("=")
+        grid[path.strip()] = [yaml.safe_load(v) for v in values.split(",") if v.strip()]
+
+    def go() -> int:
+        import time
+
+        with RubbleClient(args.url) as c:
+            sw = c.sweep(_case_body(args.case, args.overrides), grid, args.matrix, args.name, args.force)
+            print(f"sweep {sw['id']}: {sw['total']} cases")
+            if not args.wait:
+                return 0
+            while not sw["done"]:
+                time.sleep(2)
+                sw = c.sweep_status(sw["id"])
+                counts = " ".join(f"{k} {v}" for k, v in sw["counts"].items() if v)
+                print(
+                    f"\r{_bar(sw['fraction'])} {100 * sw['fraction']:5.1f} %  {counts}",
+                    end="",
+                    file=sys.stderr,
+                )
+            print(file=sys.stderr)
+            return 0 if sw["counts"]["succeeded"] == sw["total"] else 1
+
+    return _client_call(go)
+
+
 COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int], str]] = {
     "presets": (_presets, "list the reference's cases"),
     "show": (_show, "print a case's resolved spec and derived values"),
     "run": (_run, "run a case from a preset or a spec file"),
     "verify": (_verify, "run the verification cases of the bond and contact models"),
     "build-native": (_build_native, "build the native LIGGGHTS driver"),
+    "serve": (_serve, "run the HTTP API (--redis, --worker start those too)"),
+    "worker": (_worker, "run a worker that takes cases from the queue"),
+    "submit": (_submit, "submit a case to the service"),
+    "status": (_status, "a case's state, or the newest cases"),
+    "wait": (_wait, "follow a case to its end with a progress bar"),
+    "fetch": (_fetch, "download a case's results.h5, files or metrics CSV"),
+    "sweep": (_sweep, "submit a parameter grid or the reference's test matrix"),
 }
 
 

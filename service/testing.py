@@ -107,6 +107,22 @@ def redis_server(port: int | None = None) -> Iterator[str]:
                 proc.wait()
 
 
+def worker_env(settings: Any) -> dict[str, str]:
+    """The environment that gives a worker process the same settings as ``settings``."""
+    names = (
+        "data_dir",
+        "redis_url",
+        "queue",
+        "heartbeat_s",
+        "stale_after_s",
+        "reap_interval_s",
+        "max_attempts",
+    )
+    env = {f"RUBBLE_{n.upper()}": str(getattr(settings, n)) for n in names}
+    env["RUBBLE_DATABASE_URL"] = settings.db_url
+    return env
+
+
 class WorkerProcess:
     """``celery -A worker.app worker`` (prefork, concurrency 1) as a subprocess in a session of its own."""
 

@@ -4,7 +4,6 @@ worker is noticed within seconds."""
 
 from __future__ import annotations
 
-import os
 import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -37,20 +36,6 @@ class Stack:
         return w
 
 
-def stack_env(settings: Settings, queue: str) -> dict[str, str]:
-    env = {
-        "RUBBLE_DATA_DIR": str(settings.data_dir),
-        "RUBBLE_DATABASE_URL": settings.db_url,
-        "RUBBLE_REDIS_URL": settings.redis_url,
-        "RUBBLE_QUEUE": queue,
-    }
-    env.update({f"RUBBLE_{k.upper()}": str(v) for k, v in LIVENESS.items()})
-    env.setdefault("RUBBLE_NATIVE", os.environ.get("RUBBLE_NATIVE", ""))
-    if not env["RUBBLE_NATIVE"]:
-        del env["RUBBLE_NATIVE"]
-    return env
-
-
 @pytest.fixture(scope="session")
 def redis_url() -> Iterator[str]:
     with testing.redis_server() as url:
@@ -72,7 +57,7 @@ def make_stack(
     logs = data_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     with testing.ApiServer(app) as api, httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http:
-        stack = Stack(settings, stack_env(settings, queue), api, http, app.state.celery, logs)
+        stack = Stack(settings, testing.worker_env(settings), api, http, app.state.celery, logs)
         try:
             for name in workers:
                 stack.start_worker(name)

@@ -1,0 +1,49 @@
+"""``rubble serve``: the API on uvicorn, optionally with a private Redis and one worker process beside it."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from urllib.parse import urlsplit
+
+from service.settings import SettingsError, load_settings
+
+
+def serve(
+    host: str | None = None, port: int | None = None, start_redis: bool = False, start_worker: bool = False
+) -> int:
+    import uvicorn
+
+    from service import testing
+    from service.app import create_app
+
+    given = {k: v for k, v in {"host": host, "port": port}.items() if v is not None}
+    try:
+        settings = load_settings(**given)
+    except SettingsError as exc:
+        print("rubble serve: invalid settings:\n  " + str(exc).replace("\n", "\n  "), file=sys.stderr)
+        return 2
+    with contextlib.ExitStack() as stack:
+        url = urlsplit(settings.redis_url)
+        if (
+            start_redis
+            and url.hostname in ("127.0.0.1", "localhost")
+            and not testing.port_open(url.port or 6379)
+        ):
+            stack.enter_context(testing.redis_server(url.port or 6379))
+            print(f"rubble serve: started redis-server on port {url.port or 6379}", file=sys.stderr)
+        try:
+            app = create_app(settings)
+        except Exception as exc:
+            print(f"rubble serve: cannot start: {str(exc).splitlines()[0]}", file=sys.stderr)
+            return 2
+        if start_worker:
+            log = settings.data_dir / "worker.log"
+            w = testing.WorkerProcess(testing.worker_env(settings), "worker1", log)
+            stack.callback(w.stop)
+            print(f"rubble serve: started a worker ({w.name}), log in {log}", file=sys.stderr)
+        print(
+            f"rubble API on http://{settings.host}:{settings.port}/api/v1  (docs: /api/v1/docs)", flush=True
+        )
+        uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    return 0
