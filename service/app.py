@@ -277,9 +277,9 @@ def create_app(
         if sweep:
             conds.append(Case.id.in_(select(SweepPoint.case_id).where(SweepPoint.sweep_id == sweep)))
         if created_after:
-            conds.append(Case.created_at >= created_after)
+            conds.append(Case.created_at >= _utc(created_after))
         if created_before:
-            conds.append(Case.created_at < created_before)
+            conds.append(Case.created_at < _utc(created_before))
         with db.session() as s:
             total = s.scalar(select(func.count()).select_from(Case).where(*conds)) or 0
             rows = s.scalars(
@@ -598,6 +598,11 @@ def create_app(
 
     app.openapi = openapi  # type: ignore[method-assign]
     return app
+
+
+def _utc(t: dt.datetime) -> dt.datetime:
+    """Times are stored in UTC (SQLite keeps no offset): compare in UTC."""
+    return t.astimezone(dt.UTC) if t.tzinfo else t.replace(tzinfo=dt.UTC)
 
 
 def _read_metrics(path: Path) -> tuple[dict[str, list[float]], dict[str, str]]:

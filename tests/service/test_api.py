@@ -135,6 +135,10 @@ def test_list_paginates_and_filters(client: TestClient) -> None:
     future = (utcnow() + dt.timedelta(hours=1)).isoformat()
     assert client.get(f"{API}/cases", params={"created_after": future}).json()["total"] == 0
     assert client.get(f"{API}/cases", params={"created_before": future}).json()["total"] == 6
+    ahead = (utcnow() + dt.timedelta(minutes=30)).astimezone(dt.timezone(dt.timedelta(hours=-5))).isoformat()
+    assert client.get(f"{API}/cases", params={"created_after": ahead}).json()["total"] == 0
+    behind = (utcnow() - dt.timedelta(minutes=30)).astimezone(dt.timezone(dt.timedelta(hours=5))).isoformat()
+    assert client.get(f"{API}/cases", params={"created_after": behind}).json()["total"] == 6
     r = client.get(f"{API}/cases", params={"status": "sleeping"})
     assert r.status_code == 422 and r.json()["errors"][0]["field"].startswith("query.status")
 

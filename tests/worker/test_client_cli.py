@@ -1,4 +1,4 @@
-"""engine.client and the CLI verbs (submit, status, wait, fetch, sweep, serve, worker) against real services."""
+"""engine.client and the CLI verbs (submit, status, wait, fetch, sweep, serve, worker) on real services."""
 
 from __future__ import annotations
 
