@@ -10,14 +10,14 @@ export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
 
-# What `make run` starts. The demo is the verification suite until the service arrives
-# (issue 'Service and worker'); swap it with e.g. `make run RUN_CMD='$(BIN)/rubble serve'`.
-RUN_CMD ?= $(BIN)/rubble verify
+# What `make run` starts: the API, one worker and (when nothing listens on the broker's port) a
+# Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
+RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
 .PHONY: help setup test lint run bench clean
 
 help:
-	@echo "make run    install what is missing, then run the demo ($(RUN_CMD))"
+	@echo "make run    install what is missing, then serve the API + worker ($(RUN_CMD))"
 	@echo "make test   install what is missing, then ruff, mypy and pytest"
 	@echo "make setup  only install (apt packages, .venv, native build)"
 	@echo "make lint   ruff and mypy only"

@@ -1,5 +1,6 @@
-# Deployment sketch for the rubble service. The api and worker commands (`rubble serve`,
-# `rubble worker`) arrive with issue 'Service and worker'; until then only redis and db start cleanly.
+# The rubble service: redis (broker), db (PostgreSQL job store), api, and workers that scale out with
+# `docker-compose up --scale worker=N`; every job may use several MPI ranks (numerics.ranks).
+# Checked here with `docker-compose config` only: no Docker engine runs on the development machines.
 version: "3.8"
 
 x-rubble-env: &rubble-env
@@ -31,7 +32,9 @@ services:
       context: .
       dockerfile: Dockerfile
     command: rubble serve
-    environment: *rubble-env
+    environment:
+      <<: *rubble-env
+      RUBBLE_HOST: "0.0.0.0"
     ports:
       - "8000:8000"
     volumes:

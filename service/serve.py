@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import sys
+from types import FrameType
 from urllib.parse import urlsplit
 
 from service.settings import SettingsError, load_settings
+
+
+def _exit_on_sigterm(_sig: int, _frame: FrameType | None) -> None:
+    # uvicorn re-raises the signal it shut down on once it is done; as SystemExit it unwinds the
+    # ExitStack below, so the worker and the private Redis are stopped too (the default action of
+    # SIGTERM would end this process and leave them running).
+    raise SystemExit(0)
 
 
 def serve(
@@ -45,5 +54,7 @@ def serve(
         print(
             f"rubble API on http://{settings.host}:{settings.port}/api/v1  (docs: /api/v1/docs)", flush=True
         )
+        previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+        stack.callback(signal.signal, signal.SIGTERM, previous)
         uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
     return 0

@@ -7,10 +7,12 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import h5py
+import psutil
 import pytest
 
 from engine.cli import main
@@ -103,7 +105,20 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
             case = c.submit(spec=tiny(0.2))
             assert c.wait(case["id"], timeout_s=90)["status"] == "succeeded"
     finally:
-        proc.send_signal(signal.SIGINT)
+        # SIGTERM, as a service manager would stop it: the worker it started must stop with it
+        proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=60)
     assert f"rubble API on http://127.0.0.1:{port}/api/v1" in out
     assert proc.returncode == 0, out
+
+    def worker_left() -> list[psutil.Process]:
+        return [
+            p
+            for p in psutil.process_iter(["cmdline"])
+            if "rubble-test-serve" in " ".join(p.info["cmdline"] or [])
+        ]
+
+    deadline = time.monotonic() + 30
+    while worker_left() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert worker_left() == []
