@@ -101,26 +101,32 @@ def _solver_processes(folder: Path) -> list[psutil.Process]:
 
 
 def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path) -> None:
-    spec = tiny_spec(numerics__checkpoint_wall_s=0.2, numerics__ranks=2)
+    # 8 s simulated with frames every 0.25 s: long enough to be cancelled a third of the way in
+    spec = tiny_spec(
+        numerics__checkpoint_wall_s=0.2,
+        numerics__ranks=2,
+        numerics__duration_s=8,
+        numerics__output_interval_s=0.25,
+    )
     seen: list[RunProgress] = []
     with pytest.raises(RunError):
         run_case(
             spec,
             tmp_path,
             on_progress=seen.append,
-            should_cancel=lambda: bool(seen) and seen[-1].fraction >= 0.5,
+            should_cancel=lambda: bool(seen) and seen[-1].fraction >= 0.3,
         )
     deadline = time.monotonic() + 10
     while _solver_processes(tmp_path) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _solver_processes(tmp_path) == []
     step = native.restart_step(tmp_path / "checkpoint.restart")
-    assert 0 < step < 30_000
+    assert 0 < step < 80_000
     summary = run_case(spec, tmp_path, resume=True)
     assert summary.resumed
     with h5py.File(summary.results) as h:
-        assert h["frames/step"][:].tolist() == list(range(0, 30_001, 5000))
+        assert h["frames/step"][:].tolist() == list(range(0, 80_001, 2500))
         t = h["metrics/time"][:]
-        assert t[-1] == pytest.approx(3.0) and np.all(np.diff(t) > 0)
+        assert t[-1] == pytest.approx(8.0) and np.all(np.diff(t) > 0)
         cone_x = h["cone/position_m"][:, 0]
         assert np.diff(cone_x) == pytest.approx(0.005, rel=1e-6)  # the cone resumed where it was
