@@ -21,6 +21,7 @@ APT_PACKAGES=(
     cmake g++ make
     redis-server
     libegl1 libegl-mesa0
+    chromium
 )
 
 log() { printf 'setup: %s\n' "$*"; }
@@ -65,6 +66,16 @@ if [[ ! -f "$STAMP" || pyproject.toml -nt "$STAMP" ]]; then
     log "installing rubble and dev tools into $VENV (pip install -e '.[dev]')"
     "$VENV/bin/python" -m pip install -q -e '.[dev]'
     touch "$STAMP"
+fi
+
+# ------------------------------------------------------------------ 2b. web viewer libraries (npm)
+if [[ -f web/package.json ]]; then
+    if [[ ! -d web/node_modules || web/package.json -nt web/node_modules/.installed-stamp ]]; then
+        command -v npm >/dev/null 2>&1 || die "npm is needed for the web viewer's libraries (web/package.json)"
+        log "installing the web viewer's libraries (npm ci in web/)"
+        (cd web && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+        touch web/node_modules/.installed-stamp
+    fi
 fi
 
 # ------------------------------------------------------------------ 3. native bond model
