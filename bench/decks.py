@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
+from engine.physics import hertz_stiffness_coefficients
 from engine.scene.cone import cone_mesh, signed_distance_convex, write_stl
 from engine.scene.datafile import write_granular_data
 from engine.scene.hcp import hcp_sheet
@@ -125,44 +126,9 @@ def floating_base_z(
     return float(brentq(excess, waterline_z - top - r - 1e-9, waterline_z + r, xtol=1e-10))
 
 
-def _placeholder_coefficients(spec: SceneSpec) -> dict[str, tuple[float, float, float, float]]:
-    """Plausible ``hertz/stiffness`` ``(kn, kt, gamman, gammat)`` per pair ``"11"``, ``"12"``.
-
-    Matches LIGGGHTS' Hertz-Mindlin stiffnesses exactly (``kn = 4/3 Y*``, ``kt = 8 G*``) and its
-    damping at a reference overlap of ``1e-4 d``.
-    Only used when ``engine.physics`` is not importable.
-    """
-    E, nu = spec.youngs_modulus, spec.poisson
-    y_eff = E / (2.0 * (1.0 - nu * nu))
-    g_eff = E / (4.0 * (2.0 - nu) * (1.0 + nu))
-    kn = 4.0 / 3.0 * y_eff
-    kt = 8.0 * g_eff
-    ln_e = math.log(spec.restitution)
-    beta = ln_e / math.sqrt(ln_e * ln_e + math.pi * math.pi)
-    r = 0.5 * spec.diameter_m
-    m = spec.rho_ice * math.pi * spec.diameter_m**3 / 6.0
-    delta = 1e-4 * spec.diameter_m
-    out: dict[str, tuple[float, float, float, float]] = {}
-    for pair, (r_eff, m_eff) in {"11": (0.5 * r, 0.5 * m), "12": (r, m)}.items():
-        poly = math.sqrt(r_eff * delta)
-        sn = 2.0 * y_eff * poly
-        st = 8.0 * g_eff * poly
-        gn = -2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(sn * m_eff)
-        gt = -2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(st * m_eff)
-        out[pair] = (kn, kt, gn / (m_eff * poly), gt / (m_eff * poly))
-    return out
-
-
 def contact_coefficients(spec: SceneSpec) -> dict[str, tuple[float, float, float, float]]:
-    """``(kn, kt, gamman, gammat)`` for pairs ice-ice ``"11"`` and ice-cone/wall ``"12"``.
-
-    Uses ``engine.physics.hertz_stiffness_coefficients`` (restitution ``spec.restitution`` at an impact
-    speed equal to the cone speed) and falls back to :func:`_placeholder_coefficients` without it.
-    """
-    try:  # the engine's own derivation, when available
-        from engine.physics import hertz_stiffness_coefficients
-    except ImportError:
-        return _placeholder_coefficients(spec)
+    """``(kn, kt, gamman, gammat)`` for pairs ice-ice ``"11"`` and ice-cone/wall ``"12"``
+    (:func:`engine.physics.hertz_stiffness_coefficients`, restitution at the cone speed)."""
     r = 0.5 * spec.diameter_m
     m = spec.rho_ice * math.pi * spec.diameter_m**3 / 6.0
     out: dict[str, tuple[float, float, float, float]] = {}
