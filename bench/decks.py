@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
-from engine.physics import hertz_stiffness_coefficients
+from engine.physics import floating_offset, hertz_stiffness_coefficients
 from engine.scene.cone import cone_mesh, signed_distance_convex, write_stl
 from engine.scene.datafile import write_granular_data
 from engine.scene.hcp import hcp_sheet
@@ -97,12 +97,6 @@ class SceneFiles:
     """Pairs closer than 1.1 d: the bonds ``rubble_bonds ... cutoff 1.1`` forms at step 0."""
 
 
-def submerged_cap_volume(depth: NDArray[np.float64] | float, radius: float) -> NDArray[np.float64]:
-    """Submerged volume (m^3) of a sphere of ``radius`` (m) whose bottom is ``depth`` (m) under water."""
-    h = np.clip(np.asarray(depth, dtype=np.float64), 0.0, 2.0 * radius)
-    return math.pi * h * h * (3.0 * radius - h) / 3.0
-
-
 def floating_base_z(
     rel_z: NDArray[np.float64], diameter: float, rho_ice: float, rho_water: float, waterline_z: float
 ) -> float:
@@ -114,16 +108,7 @@ def floating_base_z(
         rho_ice, rho_water: densities (kg/m^3).
         waterline_z: water level (m).
     """
-    r = 0.5 * diameter
-    v = math.pi * diameter**3 / 6.0
-    weight = rel_z.size * v * rho_ice
-
-    def excess(base: float) -> float:
-        depth = waterline_z - (base + rel_z - r)
-        return float(submerged_cap_volume(depth, r).sum() * rho_water - weight)
-
-    top = float(rel_z.max())
-    return float(brentq(excess, waterline_z - top - r - 1e-9, waterline_z + r, xtol=1e-10))
+    return waterline_z + floating_offset(rel_z, 0.5 * diameter, rho_ice, rho_water)
 
 
 def contact_coefficients(spec: SceneSpec) -> dict[str, tuple[float, float, float, float]]:
