@@ -22,13 +22,14 @@ from celery import Celery  # type: ignore[import-untyped]
 from fastapi import APIRouter, FastAPI, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi.responses import JSONResponse, RedirectResponse, StreamingResponse
+from fastapi.staticfiles import StaticFiles
 from sqlalchemy import func, select, text
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from engine import __version__, presets
 from engine.spec import SpecError
-from service import artifacts, cases, schemas
+from service import artifacts, cases, frames, schemas
 from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, migrate
 from service.settings import Settings, load_settings
 from worker.celery_app import make_celery
@@ -578,6 +579,12 @@ def create_app(
         return JSONResponse(body.model_dump(), status_code=200 if ok else 503)
 
     app.include_router(api)
+    app.include_router(frames.router)
+    # the browser viewer (docs/viewer.md): web/ with its npm libraries in web/node_modules, at /ui
+    web_dir = Path(__file__).resolve().parent.parent / "web"
+    if web_dir.is_dir():
+        app.mount("/ui", StaticFiles(directory=web_dir, html=True), name="ui")
+        app.add_api_route("/", lambda: RedirectResponse("/ui/"), include_in_schema=False)
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:

@@ -1,0 +1,129 @@
+"""Particle frames of a finished case for the browser's 3D view (read from results.h5 with h5py).
+
+``GET /api/v1/cases/{id}/frames`` lists the frame times; ``GET /api/v1/cases/{id}/frames/{k}`` returns
+one frame: positions (flat x, y, z per particle, metres, z above the waterline), radii, intact bonds per
+particle, fragment labels and the cone (axis position at the waterline at that time and its geometry
+from the spec). JSON, with positions rounded to float32 precision; ``k`` may be negative (-1: the last).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
+
+from service.db import Case
+
+router = APIRouter(prefix="/api/v1")
+
+_CONE_KEYS = (
+    "slope_deg",
+    "upper_slope_deg",
+    "upper_start_m",
+    "waterline_diameter_m",
+    "depth_below_m",
+    "height_above_m",
+    "facets",
+    "meets",
+)
+
+
+def _problem(request: Request, status: int, title: str, detail: str) -> JSONResponse:
+    body = {"type": "about:blank", "title": title, "status": status, "detail": detail}
+    body["instance"] = request.url.path
+    return JSONResponse(body, status_code=status, media_type="application/problem+json")
+
+
+def _results(request: Request, case_id: str) -> Path | JSONResponse:
+    settings, db = request.app.state.settings, request.app.state.db
+    with db.session() as s:
+        c = s.get(Case, case_id)
+    if c is None:
+        return _problem(request, 404, "Not found", f"no case {case_id!r}")
+    path = Path(settings.cases_dir) / case_id / "results.h5"
+    if c.status != "succeeded" or not path.is_file():
+        return _problem(
+            request, 409, "No results yet", f"case {case_id} is {c.status}; frames come when it succeeds"
+        )
+    return path
+
+
+def _list(path: Path) -> dict[str, Any]:
+    import h5py
+
+    with h5py.File(path, "r") as h:
+        times = [float(t) for t in h["frames/time_s"][()]]
+        steps = [int(s) for s in h["frames/step"][()]]
+        n = int(h.attrs.get("particles", h["particles/id"].shape[0]))
+    return {"count": len(times), "time_s": times, "step": steps, "particles": n}
+
+
+def _cone_x(h: Any, t: float) -> float:
+    ct = h["cone/time_s"][()]
+    cx = h["cone/position_m"][:, 0]
+    if len(ct) == 0:
+        return 0.0
+    return float(np.interp(t, ct, cx))
+
+
+def _frame(path: Path, k: int) -> dict[str, Any] | None:
+    import h5py
+
+    with h5py.File(path, "r") as h:
+        nf = h["frames/time_s"].shape[0]
+        if k < 0:
+            k += nf
+        if not 0 <= k < nf:
+            return None
+        t = float(h["frames/time_s"][k])
+        pos = np.asarray(h["frames/position_m"][k], dtype=np.float32)
+        radius = np.asarray(h["particles/radius_m"][()], dtype=np.float32)
+        bond_count = np.asarray(h["frames/bond_count"][k], dtype=np.int64)
+        fragment = np.asarray(h["frames/fragment"][k], dtype=np.int64)
+        spec = json.loads(h.attrs["spec"])
+        cone = {key: spec.get("cone", {}).get(key) for key in _CONE_KEYS}
+        cone["position_m"] = [_cone_x(h, t), 0.0, 0.0]
+    return {
+        "index": k,
+        "count": nf,
+        "time_s": t,
+        "particles": int(pos.shape[0]),
+        "position_m": [round(float(v), 4) for v in pos.reshape(-1)],
+        "radius_m": [round(float(v), 5) for v in radius],
+        "bond_count": bond_count.tolist(),
+        "fragment": fragment.tolist(),
+        "fragments": int(len(np.unique(fragment))) if fragment.size else 0,
+        "cone": cone,
+    }
+
+
+@router.get(
+    "/cases/{case_id}/frames",
+    operation_id="listCaseFrames",
+    summary="The particle frames of a finished case: their times and steps",
+)
+async def list_frames(case_id: str, request: Request) -> Any:
+    path = await run_in_threadpool(_results, request, case_id)
+    if isinstance(path, JSONResponse):
+        return path
+    return await run_in_threadpool(_list, path)
+
+
+@router.get(
+    "/cases/{case_id}/frames/{k}",
+    operation_id="getCaseFrame",
+    summary="One particle frame (positions, radius, bond_count, fragment, the cone) for the 3D view",
+)
+async def get_frame(case_id: str, k: int, request: Request) -> Any:
+    path = await run_in_threadpool(_results, request, case_id)
+    if isinstance(path, JSONResponse):
+        return path
+    frame = await run_in_threadpool(_frame, path, k)
+    if frame is None:
+        return _problem(request, 404, "Not found", f"case {case_id} has no frame {k}")
+    return frame
