@@ -1,0 +1,379 @@
+// rubble viewer: a hash-routed single page (#/cases, #/submit, #/case/ID, #/compare?ids=A,B, #/sweep/ID).
+import { api, API, h, fmt, duration, badge, bar, setBar, METRICS } from "./api.js";
+import { metricPlots, COLOURS } from "./plots.js";
+
+const app = document.getElementById("app");
+let cleanup = [];
+const onLeave = (fn) => cleanup.push(fn);
+
+function route() {
+  cleanup.forEach((fn) => { try { fn(); } catch (e) { console.error(e); } });
+  cleanup = [];
+  const [path, qs] = (location.hash.slice(1) || "/cases").split("?");
+  const params = new URLSearchParams(qs || "");
+  const parts = path.split("/").filter(Boolean);
+  document.querySelectorAll("header nav a").forEach((a) => a.classList.toggle("active", a.dataset.nav === parts[0]));
+  app.replaceChildren();
+  const page = { cases: casesPage, submit: submitPage, case: casePage, compare: comparePage, sweep: sweepPage }[parts[0]];
+  (page || casesPage)(parts.slice(1), params).catch((e) => app.append(h("p", { class: "error" }, String(e.message || e))));
+}
+window.addEventListener("hashchange", route);
+
+function every(ms, fn) { const t = setInterval(fn, ms); onLeave(() => clearInterval(t)); }
+
+// ---------------------------------------------------------------------------------------- cases list
+async function casesPage(_, params) {
+  const status = params.get("status") || "", preset = params.get("preset") || "";
+  const presets = await api("/presets");
+  const sel = (name, values, cur) => h("select", { name, onchange: applyFilters },
+    ...values.map(([v, l]) => h("option", { value: v, selected: v === cur }, l)));
+  function applyFilters() {
+    const q = new URLSearchParams();
+    const s = filt.querySelector("[name=status]").value, p = filt.querySelector("[name=preset]").value;
+    if (s) q.set("status", s); if (p) q.set("preset", p);
+    location.hash = "#/cases" + (q.toString() ? "?" + q : "");
+  }
+  const filt = h("div", { class: "filters" },
+    h("label", {}, "status", sel("status", [["", "any"], ...["queued", "running", "succeeded", "failed", "cancelled"].map((s) => [s, s])], status)),
+    h("label", {}, "preset", sel("preset", [["", "any"], ...presets.map((p) => [p.name, p.name])], preset)),
+    h("button", { id: "compare-selected", onclick: () => {
+      const ids = [...app.querySelectorAll("input.pick:checked")].map((c) => c.value);
+      location.hash = "#/compare?ids=" + ids.join(",");
+    } }, "Compare selected"),
+    h("a", { href: "#/submit" }, "+ new case"),
+    h("span", { class: "muted", id: "total" }));
+  const tbody = h("tbody");
+  app.append(h("h1", {}, "Cases"), filt, h("table", { id: "cases" },
+    h("thead", {}, h("tr", {}, h("th", {}, ""), h("th", {}, "case"), h("th", {}, "preset"), h("th", {}, "status"),
+      h("th", {}, "progress"), h("th", { class: "num" }, "ETA"), h("th", { class: "num" }, "z_max (m)"),
+      h("th", { class: "num" }, "z_min (m)"), h("th", { class: "num" }, "Σ|Δz| (m)"), h("th", { class: "num" }, "broken bonds"),
+      h("th", { class: "num" }, "peak Fx (N)"), h("th", {}, "created"))), tbody));
+  const checked = new Set();
+  async function load() {
+    const q = new URLSearchParams({ limit: "100" });
+    if (status) q.set("status", status); if (preset) q.set("preset", preset);
+    const list = await api("/cases?" + q);
+    app.querySelector("#total").textContent = `${list.total} case(s)`;
+    app.querySelectorAll("input.pick:checked").forEach((c) => checked.add(c.value));
+    tbody.replaceChildren(...list.items.map((c) => {
+      const fm = c.final_metrics || {};
+      return h("tr", { "data-id": c.id, "data-status": c.status },
+        h("td", {}, h("input", { type: "checkbox", class: "pick", value: c.id, checked: checked.has(c.id),
+          onchange: (e) => { if (!e.target.checked) checked.delete(c.id); } })),
+        h("td", {}, h("a", { href: `#/case/${c.id}` }, c.name), h("div", { class: "muted" }, c.id)),
+        h("td", {}, c.preset || "–"), h("td", {}, badge(c.status)),
+        h("td", {}, bar(c.status === "succeeded" ? 1 : c.progress.fraction), " ",
+          h("span", { class: "muted" }, `${Math.round(100 * (c.status === "succeeded" ? 1 : c.progress.fraction))} %`)),
+        h("td", { class: "num" }, c.status === "running" ? duration(c.progress.eta_s) : "–"),
+        h("td", { class: "num" }, fmt(fm.z_max_m)), h("td", { class: "num" }, fmt(fm.z_min_m)),
+        h("td", { class: "num" }, fmt(fm.sum_abs_dz_m)), h("td", { class: "num" }, fmt(fm.broken_bonds)),
+        h("td", { class: "num" }, fmt(fm.peak_force_x_n)),
+        h("td", { class: "muted" }, new Date(c.created_at).toLocaleString()));
+    }));
+  }
+  await load();
+  every(2000, load);
+}
+
+function presetSummary(sp) {
+  const upper = sp.cone.upper_slope_deg ? `/${sp.cone.upper_slope_deg}°` : "";
+  return `${sp.bonds.enabled ? "bonded" : "unbonded"}, ${sp.sheet.thickness_m} m × ${sp.sheet.layers} layer(s), ` +
+    `${sp.sheet.length_m}×${sp.sheet.width_m} m, cone ${sp.cone.slope_deg}°${upper}, ${sp.numerics.duration_s} s`;
+}
+
+// ---------------------------------------------------------------------------------------- submit
+async function submitPage(_, params) {
+  const presets = await api("/presets");
+  let base = null, baseKind = "preset", basePreset = params.get("preset") || "T61";
+  const form = h("div", { class: "fields", id: "fields" });
+  const report = h("div", { class: "card report", id: "report" }, h("span", { class: "muted" }, "Validating…"));
+  const nameIn = h("input", { type: "text", name: "name", placeholder: "(the preset's name)", size: 30 });
+  const presetSel = h("select", { name: "preset", onchange: () => usePreset(presetSel.value) },
+    ...presets.map((p) => h("option", { value: p.name, selected: p.name === basePreset }, `${p.name} — ${p.description || presetSummary(p.spec)}`)));
+  const specText = h("textarea", { name: "spec-json", rows: 4, cols: 60, placeholder: "…or paste a whole spec (JSON) and press Load" });
+  const submitBtn = h("button", { class: "primary", id: "submit", onclick: submit }, "Queue the case");
+  const result = h("div", { id: "submit-result" });
+  app.append(h("h1", {}, "Submit a case"),
+    h("div", { class: "card row" }, h("label", {}, "preset", presetSel), h("label", {}, "name", nameIn)),
+    h("div", { class: "card row" }, specText, h("button", { id: "load-spec", onclick: loadSpec }, "Load spec")),
+    h("div", { class: "grid2", style: { gridTemplateColumns: "minmax(0,2fr) minmax(0,1fr)" } }, form,
+      h("div", {}, report, h("div", { class: "row" }, submitBtn), result)));
+
+  function usePreset(name) {
+    baseKind = "preset"; basePreset = name;
+    base = presets.find((p) => p.name === name).spec;
+    renderFields(base);
+  }
+  function loadSpec() {
+    try { base = JSON.parse(specText.value); } catch (e) { result.replaceChildren(h("p", { class: "error" }, "not JSON: " + e.message)); return; }
+    baseKind = "spec"; renderFields(base);
+  }
+  function renderFields(spec) {
+    form.replaceChildren();
+    for (const [section, vals] of Object.entries(spec)) {
+      if (!vals || typeof vals !== "object" || Array.isArray(vals)) continue;
+      const fs = h("fieldset", {}, h("legend", {}, section));
+      for (const [k, v] of Object.entries(vals)) {
+        const path = `${section}.${k}`;
+        const input = typeof v === "boolean"
+          ? h("input", { type: "checkbox", checked: v, "data-path": path, "data-kind": "bool", onchange: changed })
+          : h("input", { type: "text", value: v === null ? "" : String(v), placeholder: v === null ? "(none)" : "",
+              "data-path": path, "data-kind": typeof v === "number" || v === null ? "number" : "string", oninput: changed });
+        fs.append(h("div", { class: "field", "data-field": path }, h("label", { for: path }, k), input, h("span", { class: "msg" })));
+      }
+      form.append(fs);
+    }
+    validate();
+  }
+  function values() {
+    const spec = structuredClone(base), overrides = {};
+    for (const inp of form.querySelectorAll("input[data-path]")) {
+      const [sec, key] = inp.dataset.path.split(".");
+      let v;
+      if (inp.dataset.kind === "bool") v = inp.checked;
+      else if (inp.dataset.kind === "number") v = inp.value.trim() === "" ? null : (isNaN(Number(inp.value)) ? inp.value : Number(inp.value));
+      else v = inp.value;
+      const changedV = JSON.stringify(v) !== JSON.stringify(base[sec][key]);
+      inp.closest(".field").classList.toggle("changed", changedV);
+      if (changedV) overrides[inp.dataset.path] = v;
+      spec[sec][key] = v;
+    }
+    return { spec, overrides };
+  }
+  function body() {
+    const { spec, overrides } = values();
+    const b = baseKind === "preset" ? { preset: basePreset, overrides } : { spec };
+    if (nameIn.value.trim()) b.name = nameIn.value.trim();
+    return b;
+  }
+  let timer = null;
+  function changed() { clearTimeout(timer); timer = setTimeout(validate, 300); }
+  let seq = 0;
+  async function validate() {
+    const my = ++seq;
+    let rep;
+    try { rep = await api("/cases:validate", { json: body() }); }
+    catch (e) { rep = { valid: false, errors: (e.body && e.body.errors || [{ field: "(request)", message: e.message }]).map((x) => ({ ...x, severity: "error" })), warnings: [] }; }
+    if (my !== seq) return;
+    form.querySelectorAll(".field").forEach((f) => { f.classList.remove("err", "warn"); f.querySelector(".msg").textContent = ""; });
+    const unplaced = [];
+    for (const is of [...rep.errors, ...rep.warnings]) {
+      const field = is.field.replace(/^spec\./, "").replace(/^overrides\./, "");
+      const f = form.querySelector(`.field[data-field="${CSS.escape(field)}"]`);
+      if (f) { f.classList.add(is.severity === "error" ? "err" : "warn"); f.querySelector(".msg").textContent = is.message; }
+      else unplaced.push(is);
+    }
+    const est = rep.estimate;
+    report.replaceChildren(...[
+      h("h2", { style: { marginTop: 0 } }, rep.valid ? "✓ valid" : "✗ invalid"),
+      ...unplaced.map((is) => h("div", { class: is.severity === "error" ? "err" : "warn" }, `${is.field}: ${is.message}`)),
+      rep.warnings.length ? h("div", { class: "warn" }, `${rep.warnings.length} warning(s)`) : null,
+      rep.errors.length ? h("div", { class: "err" }, `${rep.errors.length} error(s)`) : null,
+      est ? h("div", { id: "estimate" }, h("h2", {}, "Cost estimate"), h("dl", { class: "kv" },
+        h("dt", {}, "particles"), h("dd", {}, fmt(est.particles)), h("dt", {}, "bonds"), h("dd", {}, fmt(est.bonds)),
+        h("dt", {}, "steps"), h("dd", {}, fmt(est.steps)), h("dt", {}, "ranks"), h("dd", {}, est.ranks),
+        h("dt", {}, "particle-steps"), h("dd", {}, fmt(est.particle_steps)),
+        h("dt", {}, "estimated wall time"), h("dd", { "data-wall": est.wall_s }, duration(est.wall_s)),
+        h("dt", {}, "time limit"), h("dd", {}, duration(est.time_limit_s)))) : null,
+      rep.derived ? h("details", {}, h("summary", {}, "derived values"),
+        h("dl", { class: "kv" }, ...Object.entries(rep.derived).flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v, 4))]))) : null,
+    ].filter(Boolean));
+    submitBtn.disabled = !rep.valid;
+  }
+  async function submit() {
+    submitBtn.disabled = true;
+    try {
+      const c = await api("/cases", { json: body() });
+      result.replaceChildren(h("p", {}, c.cached ? "An identical case exists: " : "Queued: ", h("a", { href: `#/case/${c.id}` }, c.id)));
+      location.hash = `#/case/${c.id}`;
+    } catch (e) {
+      result.replaceChildren(h("p", { class: "error" }, e.message));
+      submitBtn.disabled = false;
+    }
+  }
+  usePreset(presets.some((p) => p.name === basePreset) ? basePreset : presets[0].name);
+}
+
+// ---------------------------------------------------------------------------------------- case page
+async function casePage([id]) {
+  let c = await api(`/cases/${id}`);
+  const head = h("div", { class: "card", id: "case-head" });
+  const plots = h("div", { class: "plots", id: "plots" }, h("p", { class: "muted" }, "Plots appear when the case has succeeded."));
+  const log = h("pre", { class: "log", id: "log" }, "…");
+  const previews = h("div", { class: "card preview", id: "previews" });
+  const view = h("div", { class: "card", id: "view" }, h("p", { class: "muted" }, "The 3D view appears when the case has succeeded."));
+  const downloads = h("div", { class: "card", id: "downloads" });
+  app.append(h("h1", {}, `Case ${c.name} `, h("span", { class: "muted" }, id)), head,
+    h("h2", {}, "Metrics"), plots, h("h2", {}, "3D view"), view,
+    h("h2", {}, "Previews"), previews, h("h2", {}, "Log (tail)"), log, h("h2", {}, "Downloads"), downloads);
+  const bigBar = bar(0, true);
+  function renderHead() {
+    const p = c.progress, frac = c.status === "succeeded" ? 1 : p.fraction;
+    setBar(bigBar, frac);
+    head.replaceChildren(
+      h("div", { class: "row" }, badge(c.status), h("span", { id: "pct" }, `${Math.round(100 * frac)} %`),
+        c.status === "running" ? h("span", {}, `ETA ${duration(p.eta_s)}`) : null,
+        ["queued", "running"].includes(c.status) ? h("button", { onclick: async () => { c = await api(`/cases/${id}/cancel`, { method: "POST" }); renderHead(); } }, "Cancel") : null,
+        h("a", { href: `#/compare?ids=${id}` }, "compare…")),
+      h("div", { style: { margin: "8px 0" } }, bigBar),
+      h("dl", { class: "kv" },
+        h("dt", {}, "preset"), h("dd", {}, c.preset || "–"),
+        h("dt", {}, "simulated"), h("dd", {}, `${fmt(p.sim_time_s)} s of ${fmt(c.spec?.numerics?.duration_s ?? (p.total_steps * (c.spec?.numerics?.dt_s || 0)))} s (step ${fmt(p.step)} / ${fmt(p.total_steps)})`),
+        h("dt", {}, "wall"), h("dd", {}, duration(p.wall_s)),
+        h("dt", {}, "estimate"), h("dd", {}, c.estimate ? `${fmt(c.estimate.particles)} particles, ${fmt(c.estimate.bonds)} bonds, ~${duration(c.estimate.wall_s)}` : "–"),
+        h("dt", {}, "worker"), h("dd", {}, c.worker || "–"),
+        h("dt", {}, "attempts"), h("dd", {}, c.attempts),
+        c.error ? [h("dt", {}, "error"), h("dd", { class: "error" }, c.error)] : null,
+        c.note ? [h("dt", {}, "note"), h("dd", {}, c.note)] : null,
+        c.final_metrics ? [h("dt", {}, "final"), h("dd", {}, Object.entries(c.final_metrics).map(([k, v]) => `${k} ${fmt(v)}`).join(" · "))] : null));
+  }
+  renderHead();
+  let loaded = false;
+  async function onDone() {
+    if (loaded || c.status !== "succeeded") return;
+    loaded = true;
+    const m = await api(`/cases/${id}/metrics`);
+    metricPlots(plots, [{ label: c.name, metrics: m }]);
+    await show3d(view, id);
+  }
+  async function refreshFiles() {
+    try {
+      const r = await fetch(`${API}/cases/${id}/artifacts/log`, { headers: { Range: "bytes=-6000" } });
+      log.textContent = r.ok ? (await r.text()).split("\n").slice(-40).join("\n") : "(no log yet)";
+      log.scrollTop = log.scrollHeight;
+    } catch { log.textContent = "(no log yet)"; }
+    const arts = (await api(`/cases/${id}/artifacts`)).items;
+    downloads.replaceChildren(h("ul", {},
+      c.status === "succeeded" ? h("li", {}, h("a", { href: `${API}/cases/${id}/metrics?format=csv` }, "metrics.csv")) : null,
+      ...arts.map((a) => h("li", {}, h("a", { href: a.href, download: a.name }, a.name), h("span", { class: "muted" }, ` ${fmt(a.size)} B`)))));
+    showPreviews(previews, arts);
+  }
+  // live: server-sent events, polling as a fallback
+  if (!["succeeded", "failed", "cancelled"].includes(c.status)) {
+    const es = new EventSource(`${API}/cases/${id}/events`);
+    onLeave(() => es.close());
+    const onEvent = (e) => { c = { ...c, ...JSON.parse(e.data), spec: c.spec }; renderHead(); };
+    es.addEventListener("progress", onEvent);
+    es.addEventListener("end", (e) => { onEvent(e); es.close(); refreshFiles(); onDone(); });
+    es.onerror = () => { es.close(); every(2000, async () => { c = await api(`/cases/${id}`); renderHead(); onDone(); }); };
+    every(3000, refreshFiles);
+  }
+  await refreshFiles();
+  await onDone();
+}
+
+function showPreviews(el, arts) {
+  const pngs = arts.filter((a) => /\.png$/i.test(a.name))
+    .sort((a, b) => (parseInt(a.name.match(/\d+/)?.[0] ?? "0") - parseInt(b.name.match(/\d+/)?.[0] ?? "0")) || a.name.localeCompare(b.name));
+  const key = pngs.map((a) => a.name + a.etag).join();
+  if (el.dataset.key === key) return;
+  el.dataset.key = key;
+  if (!pngs.length) { el.replaceChildren(h("p", { class: "muted", id: "no-previews" }, "No preview images in the case folder (yet).")); return; }
+  const img = h("img", { id: "preview-img", src: pngs[0].href, alt: pngs[0].name });
+  const label = h("span", {}, pngs[0].name);
+  const slider = h("input", { type: "range", id: "preview-slider", min: 0, max: pngs.length - 1, value: 0,
+    oninput: () => { const a = pngs[+slider.value]; img.src = a.href; label.textContent = a.name; } });
+  el.replaceChildren(h("div", { class: "row" }, "frame", slider, label), img);
+}
+
+async function show3d(el, id) {
+  const list = await api(`/cases/${id}/frames`);
+  if (!list.count) { el.replaceChildren(h("p", { class: "muted" }, "No frames.")); return; }
+  const { FrameView } = await import("./view3d.js");
+  const canvas = h("canvas", { id: "view3d" });
+  const info = h("span", { class: "muted", id: "frame-info" });
+  const slider = h("input", { type: "range", id: "frame-slider", min: 0, max: list.count - 1, value: list.count - 1, oninput: load });
+  const mode = h("select", { id: "colour-mode", onchange: load },
+    h("option", { value: "height" }, "colour: height"), h("option", { value: "fragment" }, "colour: fragment"),
+    h("option", { value: "bonds" }, "colour: intact bonds"));
+  el.replaceChildren(h("div", { class: "row", style: { marginBottom: "6px" } }, "frame", slider, info, mode,
+    h("span", { class: "muted" }, "drag to orbit, wheel to zoom")), canvas);
+  const fv = new FrameView(canvas);
+  window.rubbleView = fv;
+  const cache = new Map();
+  let seq = 0;
+  async function load() {
+    const k = +slider.value, my = ++seq;
+    if (!cache.has(k)) cache.set(k, await api(`/cases/${id}/frames/${k}`));
+    if (my !== seq) return;
+    const fr = cache.get(k);
+    const r = fv.show(fr, mode.value);
+    info.textContent = `t = ${fmt(fr.time_s)} s · ${fr.particles} particles · ${fr.fragments} fragments · z ${fmt(r.zmin)}…${fmt(r.zmax)} m`;
+    canvas.dataset.frame = String(k);
+  }
+  await load();
+}
+
+// ---------------------------------------------------------------------------------------- compare
+async function comparePage(_, params) {
+  const ids = (params.get("ids") || "").split(",").filter(Boolean);
+  const done = await api("/cases?status=succeeded&limit=200");
+  const picker = h("div", { class: "card" }, h("p", { class: "muted" }, "Pick succeeded cases to overlay (e.g. T52 vs T61, T56 vs T65):"),
+    h("div", { class: "row" }, ...done.items.map((c) => h("label", {}, h("input", { type: "checkbox", class: "cmp", value: c.id, checked: ids.includes(c.id) }), `${c.name} (${c.preset || c.id.slice(0, 6)})`))),
+    h("div", { style: { marginTop: "8px" } }, h("button", { class: "primary", id: "compare-go", onclick: () => {
+      location.hash = "#/compare?ids=" + [...picker.querySelectorAll("input.cmp:checked")].map((c) => c.value).join(",");
+    } }, "Overlay")));
+  const plots = h("div", { class: "plots", id: "plots" });
+  const legend = h("div", { class: "row", id: "legend" });
+  app.append(h("h1", {}, "Compare cases"), picker, legend, plots);
+  if (!ids.length) return;
+  const cases = await Promise.all(ids.map(async (cid) => {
+    const c = await api(`/cases/${cid}`);
+    const metrics = await api(`/cases/${cid}/metrics`);
+    return { label: `${c.name}${c.preset && c.preset !== c.name ? " (" + c.preset + ")" : ""} ${cid.slice(0, 6)}`, metrics, id: cid };
+  }));
+  legend.replaceChildren(...cases.map((c, i) => h("span", {}, h("span", { class: "legend-swatch", style: { background: COLOURS[i % COLOURS.length] } }), h("a", { href: `#/case/${c.id}` }, c.label))));
+  metricPlots(plots, cases);
+}
+
+// ---------------------------------------------------------------------------------------- sweep
+async function sweepPage([sid], params) {
+  const input = h("input", { type: "text", id: "sweep-id", value: sid || "", placeholder: "sweep id", size: 24 });
+  const metric = h("select", { id: "sweep-metric", onchange: () => render() },
+    ...Object.entries({ z_max_m: "z_max (m)", z_min_m: "z_min (m)", sum_abs_dz_m: "Σ|Δz| (m)", broken_bonds: "broken bonds", peak_force_x_n: "peak Fx (N)", fragments: "fragments", pile_height_m: "pile height (m)" })
+      .map(([k, l]) => h("option", { value: k, selected: k === (params.get("metric") || "z_max_m") }, l)));
+  const out = h("div", { id: "sweep" });
+  app.append(h("h1", {}, "Sweep"), h("div", { class: "card row" }, input,
+    h("button", { onclick: () => { location.hash = `#/sweep/${input.value.trim()}`; } }, "Show"), h("label", {}, "metric", metric)), out);
+  if (!sid) { out.append(h("p", { class: "muted" }, "Enter the id a POST /api/v1/sweeps returned (rubble sweep prints it).")); return; }
+  let sw = null;
+  const finals = new Map();
+  async function load() {
+    sw = await api(`/sweeps/${sid}`);
+    for (const p of sw.points) if (p.status === "succeeded" && !finals.has(p.case_id)) finals.set(p.case_id, (await api(`/cases/${p.case_id}`)).final_metrics || {});
+    render();
+  }
+  function render() {
+    if (!sw) return;
+    const keys = [...new Set(sw.points.flatMap((p) => Object.keys(p.point)))];
+    const cell = (p) => h("td", { class: "cell", "data-status": p.status }, badge(p.status), h("br"),
+      p.status === "succeeded" ? h("b", {}, fmt(finals.get(p.case_id)?.[metric.value])) : bar(p.fraction),
+      h("br"), h("a", { href: `#/case/${p.case_id}`, class: "muted" }, p.case_id.slice(0, 8)));
+    let table;
+    if (keys.length === 2) { // a 2-D grid: rows x columns
+      const [kr, kc] = keys;
+      const rv = [...new Set(sw.points.map((p) => JSON.stringify(p.point[kr])))], cv = [...new Set(sw.points.map((p) => JSON.stringify(p.point[kc])))];
+      table = h("table", { class: "sweepgrid" }, h("tr", {}, h("th", {}, `${kr} \\ ${kc}`), ...cv.map((v) => h("th", {}, v))),
+        ...rv.map((r) => h("tr", {}, h("th", {}, r), ...cv.map((cc) => {
+          const p = sw.points.find((q) => JSON.stringify(q.point[kr]) === r && JSON.stringify(q.point[kc]) === cc);
+          return p ? cell(p) : h("td", {});
+        }))));
+    } else {
+      table = h("table", { class: "sweepgrid" }, h("tr", {}, h("th", {}, "#"), ...keys.map((k) => h("th", {}, k)), h("th", {}, "case")),
+        ...sw.points.map((p) => h("tr", {}, h("td", {}, p.index), ...keys.map((k) => h("td", {}, JSON.stringify(p.point[k]))), cell(p))));
+    }
+    out.replaceChildren(h("div", { class: "card row" }, h("b", {}, sw.name), bar(sw.fraction), `${Math.round(100 * sw.fraction)} %`,
+      Object.entries(sw.counts).filter(([, n]) => n).map(([s, n]) => h("span", {}, badge(s), ` ${n}`)),
+      sw.eta_s ? h("span", {}, `ETA ${duration(sw.eta_s)}`) : null,
+      h("a", { href: "#/compare?ids=" + sw.points.filter((p) => p.status === "succeeded").map((p) => p.case_id).join(",") }, "overlay the succeeded cases")), table);
+  }
+  await load();
+  every(3000, () => { if (!sw || !sw.done) load(); });
+}
+
+async function health() {
+  try { const r = await fetch(`${API}/health`); const b = await r.json(); document.getElementById("health").textContent = `${b.status} · ${b.workers.length} worker(s)`; }
+  catch { document.getElementById("health").textContent = "API unreachable"; }
+}
+health(); setInterval(health, 15000);
+route();
