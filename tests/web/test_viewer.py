@@ -1,0 +1,177 @@
+"""The browser viewer against the real stack: a tiny case submitted from the form runs to 100 %, its
+plots and 3D view draw, previews appear, the compare page overlays two cases, the sweep page shows its
+grid. Screenshots go to RUBBLE_VIEWER_SHOTS (or a pytest temporary folder)."""
+
+from __future__ import annotations
+
+import json
+import struct
+import zlib
+from pathlib import Path
+from typing import Any
+
+from service import testing
+from service.testing import tiny
+
+from .conftest import WebStack
+
+TIMEOUT_MS = 60_000
+
+
+def png(width: int, height: int, rgb: tuple[int, int, int]) -> bytes:
+    """A plain RGB PNG of one colour (a stand-in for the renderer's previews)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    row = b"\x00" + bytes(rgb) * width
+    raw = zlib.compress(row * height)
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", raw) + chunk(b"IEND", b"")
+
+
+def shot(page: Any, stack: WebStack, name: str) -> Path:
+    path = stack.shots / f"{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    return path
+
+
+def wait_succeeded(stack: WebStack, case_id: str, timeout_s: float = 60) -> dict[str, Any]:
+    def done() -> dict[str, Any] | None:
+        c: dict[str, Any] = stack.http.get(f"/cases/{case_id}").json()
+        assert c["status"] not in ("failed", "cancelled"), c
+        return c if c["status"] == "succeeded" else None
+
+    result: dict[str, Any] = testing.wait_for(done, timeout_s, f"case {case_id}", every_s=0.3)
+    return result
+
+
+def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
+    stack = web_stack
+    ui = stack.url + "/ui/"
+    # a second case for the compare page, queued behind nothing: it runs while the form is filled
+    other = stack.http.post("/cases", json={"spec": tiny(0.6), "name": "web-other"}).json()
+
+    # --- submit from the form: load a spec, see a field error, fix it, see the estimate, queue it
+    page.goto(ui + "#/submit")
+    page.wait_for_selector("#estimate")  # the default preset's validation report
+    page.fill("textarea[name=spec-json]", json.dumps(tiny(1.2)))
+    page.click("#load-spec")
+    page.fill("input[name=name]", "web-form")
+    page.fill("input[data-path='sheet.length_m']", "-3")
+    page.wait_for_selector(".field.err[data-field='sheet.length_m'] .msg:not(:empty)")
+    assert page.is_disabled("#submit")
+    shot(page, stack, "submit-invalid")
+    page.fill("input[data-path='sheet.length_m']", "14")
+    page.wait_for_function(
+        "() => !document.querySelector('#submit').disabled && !document.querySelector('.field.err')"
+    )
+    est = page.text_content("#estimate")
+    assert est is not None and "149" in est  # the tiny case's particles
+    shot(page, stack, "submit")
+    page.click("#submit")
+    page.wait_for_url("**#/case/*")
+    case_id = page.url.rsplit("/", 1)[1]
+    c = stack.http.get(f"/cases/{case_id}").json()
+    assert c["name"] == "web-form" and c["spec"]["numerics"]["duration_s"] == 1.2
+
+    # --- the case page follows it live to 100 %, then draws the plots and the 3D frame
+    page.wait_for_selector("#case-head [data-status=running], #case-head [data-status=succeeded]")
+    at_100 = "() => document.querySelector('#pct')?.textContent === '100 %'"
+    page.wait_for_function(at_100, timeout=TIMEOUT_MS)
+    page.wait_for_selector("#case-head [data-status=succeeded]", timeout=TIMEOUT_MS)
+    page.wait_for_selector("#plots .plot canvas", timeout=TIMEOUT_MS)
+    metrics = page.eval_on_selector_all(
+        "#plots .plot", "els => els.map(e => [e.dataset.metric, +e.dataset.points])"
+    )
+    assert {m for m, _ in metrics} >= {"z_max", "z_min", "sum_abs_dz", "broken_bonds", "force_x"}
+    assert all(n > 50 for _, n in metrics), metrics  # force_interval 0.01 s over 1.2 s
+    page.wait_for_selector("canvas#view3d[data-frame]", timeout=TIMEOUT_MS)
+    drawn = page.evaluate("() => window.rubbleView.nonBackgroundFraction()")
+    assert drawn > 0.02, drawn
+    page.select_option("#colour-mode", "fragment")
+    page.fill("#frame-slider", "0")
+    page.wait_for_function("() => document.querySelector('canvas#view3d').dataset.frame === '0'")
+    assert page.evaluate("() => window.rubbleView.nonBackgroundFraction()") > 0.02
+    page.wait_for_selector("#no-previews")
+    log = page.text_content("#log")
+    assert log is not None and "Loop time" in log
+    assert page.locator("#downloads a", has_text="results.h5").count() == 1
+    shot(page, stack, "case")
+
+    # previews written into the case folder later appear with a frame slider
+    folder = stack.settings.cases_dir / case_id
+    for k, colour in enumerate([(200, 40, 40), (40, 160, 60), (40, 60, 200)]):
+        (folder / f"preview_{k:04d}.png").write_bytes(png(64, 48, colour))
+    page.reload()
+    page.wait_for_selector("#preview-slider")
+    assert page.get_attribute("#preview-slider", "max") == "2"
+    page.fill("#preview-slider", "2")
+    src = page.get_attribute("#preview-img", "src")
+    assert src is not None and src.endswith("preview_0002.png")
+    assert page.evaluate("() => document.querySelector('#preview-img').naturalWidth") in (0, 64)
+
+    # --- the cases list: both cases, 100 %, metrics, the status filter
+    wait_succeeded(stack, other["id"])
+    page.goto(ui + "#/cases?status=succeeded")
+    page.wait_for_selector(f"tr[data-id='{case_id}'][data-status=succeeded]")
+    page.wait_for_selector(f"tr[data-id='{other['id']}']")
+    assert page.get_attribute(f"tr[data-id='{case_id}'] .bar", "data-pct") == "100"
+    shot(page, stack, "cases")
+
+    # --- compare: pick both from the list, overlay
+    page.check(f"tr[data-id='{case_id}'] input.pick")
+    page.check(f"tr[data-id='{other['id']}'] input.pick")
+    page.click("#compare-selected")
+    page.wait_for_selector("#legend a >> nth=1")
+    page.wait_for_selector("#plots .plot canvas")
+    series = page.eval_on_selector_all(
+        "#plots .plot[data-metric=z_max] .u-legend .u-series", "els => els.length"
+    )
+    assert series == 3  # time + two cases
+    shot(page, stack, "compare")
+
+    # --- sweep: the grid with each point's status and metric
+    sw = stack.http.post(
+        "/sweeps",
+        json={"name": "web-sweep", "base": {"spec": tiny(0.3)}, "grid": {"cone.slope_deg": [45, 52]}},
+    ).json()
+    page.goto(ui + f"#/sweep/{sw['id']}")
+    page.wait_for_selector(".sweepgrid td.cell")
+    for p in sw["points"]:
+        wait_succeeded(stack, p["case_id"])
+    page.wait_for_function(
+        "() => document.querySelectorAll('.sweepgrid td.cell[data-status=succeeded] b').length === 2",
+        timeout=TIMEOUT_MS,
+    )
+    shot(page, stack, "sweep")
+    assert not page.errors, page.errors
+
+
+def test_frames_endpoint(web_stack: WebStack) -> None:
+    stack = web_stack
+    c = stack.http.post("/cases", json={"spec": tiny(0.5), "name": "web-frames"}).json()
+    assert stack.http.get(f"/cases/{c['id']}/frames").status_code in (409, 200)
+    wait_succeeded(stack, c["id"])
+    frames = stack.http.get(f"/cases/{c['id']}/frames").json()
+    assert frames["count"] == len(frames["time_s"]) >= 2 and frames["particles"] == 149
+    last = stack.http.get(f"/cases/{c['id']}/frames/-1").json()
+    assert last["index"] == frames["count"] - 1 and last["time_s"] == frames["time_s"][-1]
+    assert len(last["position_m"]) == 3 * 149 and len(last["radius_m"]) == 149
+    assert len(last["bond_count"]) == len(last["fragment"]) == 149 and max(last["bond_count"]) <= 12
+    assert last["cone"]["waterline_diameter_m"] == 4 and len(last["cone"]["position_m"]) == 3
+    r = stack.http.get(f"/cases/{c['id']}/frames/99")
+    assert r.status_code == 404 and r.headers["content-type"].startswith("application/problem+json")
+    assert stack.http.get("/cases/nope/frames").status_code == 404
+    # the viewer and its libraries are served, / redirects to it
+    with _client(stack.url) as h:
+        assert h.get("/").headers["location"] == "/ui/"
+        assert "importmap" in h.get("/ui/").text
+        assert h.get("/ui/node_modules/three/build/three.module.js").status_code == 200
+        assert h.get("/ui/node_modules/uplot/dist/uPlot.esm.js").status_code == 200
+
+
+def _client(url: str) -> Any:
+    import httpx
+
+    return httpx.Client(base_url=url, follow_redirects=False, timeout=10)
