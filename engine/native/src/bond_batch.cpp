@@ -8,9 +8,15 @@
 // linked in place of a baseline one.
 #include "bond_batch.h"
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 namespace rubble {
 
 namespace {
+
+constexpr int kBlock = 128;
 
 template <bool kUniform, bool kDamping, bool kTension>
 __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
@@ -32,16 +38,52 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = in.uc[k];
   int nflag = 0;
 
+  // Blocks of kBlock bonds: first the atoms' x, v, omega are copied into contiguous per-block
+  // arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors. Splitting
+  // the loads off keeps the arithmetic loop's register pressure down; the values are the same.
+  alignas(64) double g[18][kBlock];
+  for (int b0 = 0; b0 < n; b0 += kBlock) {
+  const int m = n - b0 < kBlock ? n - b0 : kBlock;
+#if defined(__AVX512F__)
+  // Hardware gathers (GCC emulates the loop below with scalar loads).
+  for (int j = 0; j < m; j += 8) {
+    const __mmask8 k = m - j >= 8 ? static_cast<__mmask8>(0xff) : static_cast<__mmask8>((1u << (m - j)) - 1u);
+    const __m256i three = _mm256_set1_epi32(3);
+    const __m256i a3 = _mm256_mullo_epi32(_mm256_maskz_loadu_epi32(k, ia + b0 + j), three);
+    const __m256i b3 = _mm256_mullo_epi32(_mm256_maskz_loadu_epi32(k, ib + b0 + j), three);
+    const __m512d z = _mm512_setzero_pd();
+    const double* const base[3] = {X, Vv, Ww};
+    for (int q = 0; q < 3; ++q) {
+      const double* P = base[q];
+      _mm512_store_pd(&g[6 * q + 0][j], _mm512_mask_i32gather_pd(z, k, a3, P, 8));
+      _mm512_store_pd(&g[6 * q + 1][j], _mm512_mask_i32gather_pd(z, k, a3, P + 1, 8));
+      _mm512_store_pd(&g[6 * q + 2][j], _mm512_mask_i32gather_pd(z, k, a3, P + 2, 8));
+      _mm512_store_pd(&g[6 * q + 3][j], _mm512_mask_i32gather_pd(z, k, b3, P, 8));
+      _mm512_store_pd(&g[6 * q + 4][j], _mm512_mask_i32gather_pd(z, k, b3, P + 1, 8));
+      _mm512_store_pd(&g[6 * q + 5][j], _mm512_mask_i32gather_pd(z, k, b3, P + 2, 8));
+    }
+  }
+#else
+  for (int j = 0; j < m; ++j) {
+    const int a3 = 3 * ia[b0 + j], b3 = 3 * ib[b0 + j];
+    g[0][j] = X[a3]; g[1][j] = X[a3 + 1]; g[2][j] = X[a3 + 2];
+    g[3][j] = X[b3]; g[4][j] = X[b3 + 1]; g[5][j] = X[b3 + 2];
+    g[6][j] = Vv[a3]; g[7][j] = Vv[a3 + 1]; g[8][j] = Vv[a3 + 2];
+    g[9][j] = Vv[b3]; g[10][j] = Vv[b3 + 1]; g[11][j] = Vv[b3 + 2];
+    g[12][j] = Ww[a3]; g[13][j] = Ww[a3 + 1]; g[14][j] = Ww[a3 + 2];
+    g[15][j] = Ww[b3]; g[16][j] = Ww[b3 + 1]; g[17][j] = Ww[b3 + 2];
+  }
+#endif
 #pragma omp simd reduction(+ : nflag)
-  for (int b = 0; b < n; ++b) {
+  for (int j = 0; j < m; ++j) {
+    const int b = b0 + j;
 #define RUBBLE_C(f) (kUniform ? u0[f] : cst[(f) * S + b])
-    const int a3 = 3 * ia[b], b3 = 3 * ib[b];
-    const double xa0 = X[a3], xa1 = X[a3 + 1], xa2 = X[a3 + 2];
-    const double xb0 = X[b3], xb1 = X[b3 + 1], xb2 = X[b3 + 2];
-    const double va0 = Vv[a3], va1 = Vv[a3 + 1], va2 = Vv[a3 + 2];
-    const double vb0 = Vv[b3], vb1 = Vv[b3 + 1], vb2 = Vv[b3 + 2];
-    const double wa0 = Ww[a3], wa1 = Ww[a3 + 1], wa2 = Ww[a3 + 2];
-    const double wb0 = Ww[b3], wb1 = Ww[b3 + 1], wb2 = Ww[b3 + 2];
+    const double xa0 = g[0][j], xa1 = g[1][j], xa2 = g[2][j];
+    const double xb0 = g[3][j], xb1 = g[4][j], xb2 = g[5][j];
+    const double va0 = g[6][j], va1 = g[7][j], va2 = g[8][j];
+    const double vb0 = g[9][j], vb1 = g[10][j], vb2 = g[11][j];
+    const double wa0 = g[12][j], wa1 = g[13][j], wa2 = g[14][j];
+    const double wb0 = g[15][j], wb1 = g[16][j], wb2 = g[17][j];
 
     const double d0 = xb0 - xa0, d1 = xb1 - xa1, d2 = xb2 - xa2;
     const double L = __builtin_sqrt(d0 * d0 + d1 * d1 + d2 * d2);
@@ -119,12 +161,16 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     M1 += knI * Ws1;
     M2 += knI * Ws2;
 
-    // Exact stresses (reference eqs. 2, 3) and the break test; a break is done by bond_step().
+    // bond_step()'s gate to the exact stresses (reference eqs. 2, 3): the 1-norm bound, the same
+    // expressions. A bond under it cannot break in bond_step(); one at or above it is flagged and
+    // bond_step() computes the exact stresses and decides (two square roots saved per bond).
     const double fn_term = kTension ? fn : __builtin_fabs(fn);
     const double mt_term = __builtin_fabs(mt) * RUBBLE_C(kCROverJ);
-    const double sigma = fn_term * RUBBLE_C(kCInvArea) + __builtin_sqrt(M0 * M0 + M1 * M1 + M2 * M2) * RUBBLE_C(kCROverI);
-    const double tau = __builtin_sqrt(F0 * F0 + F1 * F1 + F2 * F2) * RUBBLE_C(kCInvArea) + mt_term;
-    rare |= (sigma >= smax) | (tau >= tmax) | (L > RUBBLE_C(kCLenFlag));
+    const double fsn1 = __builtin_fabs(F0) + __builtin_fabs(F1) + __builtin_fabs(F2);
+    const double mbn1 = __builtin_fabs(M0) + __builtin_fabs(M1) + __builtin_fabs(M2);
+    const double sigma_bound = fn_term * RUBBLE_C(kCInvArea) + mbn1 * RUBBLE_C(kCROverI);
+    const double tau_bound = fsn1 * RUBBLE_C(kCInvArea) + mt_term;
+    rare |= (sigma_bound >= smax) | (tau_bound >= tmax) | (L > RUBBLE_C(kCLenFlag));
 
     const int live = alive[b] != 0;
     const int fl = live & rare;
@@ -164,6 +210,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     out[7 * S + b] = tb1 - H1;
     out[8 * S + b] = tb2 - H2;
 #undef RUBBLE_C
+  }
   }
   return nflag;
 }
