@@ -306,7 +306,15 @@ def frame_image(
         pts.point_data["fragment"] = pts.point_data["fragment"] % 20
     pl = plotter(size)
     bar: Any = (
-        dict(title=c["title"], color="black", position_x=0.3, position_y=0.02, width=0.4, height=0.08)
+        dict(
+            title=c["title"],
+            color="black",
+            position_x=0.3,
+            position_y=0.02,
+            width=0.4,
+            height=0.08,
+            fmt="%.2f",
+        )
         if scalar_bar
         else None
     )
@@ -344,6 +352,7 @@ def bond_image(run: Run, i: int, view: str = "oblique", size: tuple[int, int] = 
             lighting=False,
             scalar_bar_args=dict(
                 title="bond stress ratio",
+                fmt="%.2f",
                 color="black",
                 position_x=0.55,
                 position_y=0.02,
