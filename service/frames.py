@@ -4,6 +4,10 @@
 one frame: positions (flat x, y, z per particle, metres, z above the waterline), radii, intact bonds per
 particle, fragment labels and the cone (axis position at the waterline at that time and its geometry
 from the spec). JSON, with positions rounded to float32 precision; ``k`` may be negative (-1: the last).
+
+``GET /api/v1/cases/{id}/previews`` lists the images the renderer wrote to the case's ``previews/``
+folder (PNG, GIF) and ``GET /api/v1/cases/{id}/previews/{name}`` serves one (ETag, Range, 304 as for
+artifacts); the artifacts endpoints only serve the top of the case folder.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 
+from service import artifacts
 from service.db import Case
 
 router = APIRouter(prefix="/api/v1")
@@ -39,13 +44,17 @@ def _problem(request: Request, status: int, title: str, detail: str) -> JSONResp
     return JSONResponse(body, status_code=status, media_type="application/problem+json")
 
 
+def _case(request: Request, case_id: str) -> Case | None:
+    with request.app.state.db.session() as s:
+        c: Case | None = s.get(Case, case_id)
+    return c
+
+
 def _results(request: Request, case_id: str) -> Path | JSONResponse:
-    settings, db = request.app.state.settings, request.app.state.db
-    with db.session() as s:
-        c = s.get(Case, case_id)
+    c = _case(request, case_id)
     if c is None:
         return _problem(request, 404, "Not found", f"no case {case_id!r}")
-    path = Path(settings.cases_dir) / case_id / "results.h5"
+    path = Path(request.app.state.settings.cases_dir) / case_id / "results.h5"
     if c.status != "succeeded" or not path.is_file():
         return _problem(
             request, 409, "No results yet", f"case {case_id} is {c.status}; frames come when it succeeds"
@@ -127,3 +136,47 @@ async def get_frame(case_id: str, k: int, request: Request) -> Any:
     if frame is None:
         return _problem(request, 404, "Not found", f"case {case_id} has no frame {k}")
     return frame
+
+
+PREVIEW_SUFFIXES = (".png", ".gif", ".jpg", ".jpeg", ".webp")
+
+
+@router.get(
+    "/cases/{case_id}/previews",
+    operation_id="listCasePreviews",
+    summary="The preview images of a case (its previews/ folder): name, size, modified, ETag, href",
+)
+def list_previews(case_id: str, request: Request) -> Any:
+    if _case(request, case_id) is None:
+        return _problem(request, 404, "Not found", f"no case {case_id!r}")
+    folder = Path(request.app.state.settings.cases_dir) / case_id / "previews"
+    items = [
+        {
+            "name": p.name,
+            "size": p.stat().st_size,
+            "modified": artifacts.modified_of(p).isoformat(),
+            "etag": artifacts.etag_of(p),
+            "href": f"/api/v1/cases/{case_id}/previews/{p.name}",
+        }
+        for p in artifacts.listing(folder)
+        if p.suffix.lower() in PREVIEW_SUFFIXES
+    ]
+    return {"items": items}
+
+
+@router.get(
+    "/cases/{case_id}/previews/{name}",
+    operation_id="getCasePreview",
+    summary="One preview image of a case (ETag, Range, 304)",
+)
+def get_preview(case_id: str, name: str, request: Request) -> Any:
+    if _case(request, case_id) is None:
+        return _problem(request, 404, "Not found", f"no case {case_id!r}")
+    folder = Path(request.app.state.settings.cases_dir) / case_id / "previews"
+    if name in artifacts.ALIASES or not name.lower().endswith(PREVIEW_SUFFIXES):
+        return _problem(request, 404, "Not found", f"no preview {name!r}")
+    try:
+        path = artifacts.resolve(folder, name)
+    except artifacts.ArtifactError as exc:
+        return _problem(request, exc.status, "Not found", exc.detail)
+    return artifacts.serve(request, path)

@@ -242,11 +242,12 @@ async function casePage([id]) {
       log.textContent = r.ok ? (await r.text()).split("\n").slice(-40).join("\n") : "(no log yet)";
       log.scrollTop = log.scrollHeight;
     } catch { log.textContent = "(no log yet)"; }
-    const arts = (await api(`/cases/${id}/artifacts`)).items;
+    const [arts, prevs] = await Promise.all([api(`/cases/${id}/artifacts`), api(`/cases/${id}/previews`).catch(() => ({ items: [] }))]).then(([a, p]) => [a.items, p.items]);
     downloads.replaceChildren(h("ul", {},
       c.status === "succeeded" ? h("li", {}, h("a", { href: `${API}/cases/${id}/metrics?format=csv` }, "metrics.csv")) : null,
-      ...arts.map((a) => h("li", {}, h("a", { href: a.href, download: a.name }, a.name), h("span", { class: "muted" }, ` ${fmt(a.size)} B`)))));
-    showPreviews(previews, arts);
+      ...arts.map((a) => h("li", {}, h("a", { href: a.href, download: a.name }, a.name), h("span", { class: "muted" }, ` ${fmt(a.size)} B`))),
+      prevs.length ? h("li", {}, `previews/: ${prevs.length} image(s) — `, ...prevs.filter((a) => !/\d+\.png$/i.test(a.name)).map((a) => h("a", { href: a.href, download: a.name, style: { marginRight: "8px" } }, a.name))) : null));
+    showPreviews(previews, [...prevs, ...arts].filter((a) => /\.(png|gif|jpe?g|webp)$/i.test(a.name)));
   }
   // live: server-sent events, polling as a fallback
   if (!["succeeded", "failed", "cancelled"].includes(c.status)) {
@@ -262,18 +263,36 @@ async function casePage([id]) {
   await onDone();
 }
 
-function showPreviews(el, arts) {
-  const pngs = arts.filter((a) => /\.png$/i.test(a.name))
-    .sort((a, b) => (parseInt(a.name.match(/\d+/)?.[0] ?? "0") - parseInt(b.name.match(/\d+/)?.[0] ?? "0")) || a.name.localeCompare(b.name));
-  const key = pngs.map((a) => a.name + a.etag).join();
+// Preview images: the renderer's previews/ folder (GET /previews) and any image at the top of the case
+// folder (GET /artifacts). Numbered files (oblique_height_0003.png) form series with a frame slider;
+// the rest (contact_sheet.png, timelapse.gif) are shown as they are.
+function showPreviews(el, images) {
+  const key = images.map((a) => a.href + a.etag).join();
   if (el.dataset.key === key) return;
   el.dataset.key = key;
-  if (!pngs.length) { el.replaceChildren(h("p", { class: "muted", id: "no-previews" }, "No preview images in the case folder (yet).")); return; }
-  const img = h("img", { id: "preview-img", src: pngs[0].href, alt: pngs[0].name });
-  const label = h("span", {}, pngs[0].name);
-  const slider = h("input", { type: "range", id: "preview-slider", min: 0, max: pngs.length - 1, value: 0,
-    oninput: () => { const a = pngs[+slider.value]; img.src = a.href; label.textContent = a.name; } });
-  el.replaceChildren(h("div", { class: "row" }, "frame", slider, label), img);
+  if (!images.length) { el.replaceChildren(h("p", { class: "muted", id: "no-previews" }, "No preview images in the case folder (yet).")); return; }
+  const series = new Map(), stills = [];
+  for (const a of images) {
+    const m = a.name.match(/^(.*?)[_-]?(\d+)\.(png|jpe?g|webp)$/i);
+    if (m) { const k = m[1] || "frame"; if (!series.has(k)) series.set(k, []); series.get(k).push({ ...a, k: +m[2] }); }
+    else stills.push(a);
+  }
+  for (const list of series.values()) list.sort((a, b) => a.k - b.k);
+  const parts = [];
+  if (series.size) {
+    const names = [...series.keys()].sort();
+    const pick = h("select", { id: "preview-series", onchange: () => { slider.max = series.get(pick.value).length - 1; slider.value = Math.min(+slider.value, +slider.max); showOne(); } },
+      ...names.map((n) => h("option", { value: n }, n)));
+    const img = h("img", { id: "preview-img" });
+    const label = h("span", { class: "muted" });
+    const slider = h("input", { type: "range", id: "preview-slider", min: 0, max: series.get(names[0]).length - 1, value: 0, oninput: () => showOne() });
+    function showOne() { const a = series.get(pick.value)[+slider.value]; img.src = a.href; img.alt = a.name; label.textContent = a.name; }
+    parts.push(h("div", { class: "row", style: { marginBottom: "6px" } }, names.length > 1 ? pick : null, "frame", slider, label), img);
+    showOne();
+  }
+  if (stills.length) parts.push(h("div", { class: "row", style: { marginTop: "8px", alignItems: "flex-start" } },
+    ...stills.map((a) => h("figure", { style: { margin: 0, maxWidth: "48%" } }, h("a", { href: a.href, target: "_blank" }, h("img", { src: a.href, alt: a.name, class: "still" })), h("figcaption", { class: "muted" }, a.name)))));
+  el.replaceChildren(...parts);
 }
 
 async function show3d(el, id) {
@@ -313,6 +332,12 @@ async function comparePage(_, params) {
     h("div", { style: { marginTop: "8px" } }, h("button", { class: "primary", id: "compare-go", onclick: () => {
       location.hash = "#/compare?ids=" + [...picker.querySelectorAll("input.cmp:checked")].map((c) => c.value).join(",");
     } }, "Overlay")));
+  // the reference's pairs (Figures 3-5): the newest succeeded case of each preset
+  const newest = (preset) => done.items.find((c) => c.preset === preset);
+  const pairs = [["T52", "T61"], ["T56", "T65"], ["T53", "T62"], ["T61", "T70"]];
+  picker.append(h("div", { class: "row", style: { marginTop: "8px" } }, h("span", { class: "muted" }, "reference pairs:"),
+    ...pairs.map(([a, b]) => h("button", { disabled: !(newest(a) && newest(b)), title: newest(a) && newest(b) ? "" : "run both presets first",
+      onclick: () => { location.hash = `#/compare?ids=${newest(a).id},${newest(b).id}`; } }, `${a} vs ${b}`))));
   const plots = h("div", { class: "plots", id: "plots" });
   const legend = h("div", { class: "row", id: "legend" });
   app.append(h("h1", {}, "Compare cases"), picker, legend, plots);

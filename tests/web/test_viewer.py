@@ -99,17 +99,32 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     assert page.locator("#downloads a", has_text="results.h5").count() == 1
     shot(page, stack, "case")
 
-    # previews written into the case folder later appear with a frame slider
-    folder = stack.settings.cases_dir / case_id
+    # previews the renderer writes later (previews/VIEW_COLOUR_K.png, contact_sheet.png) appear, with a
+    # series picker and a frame slider
+    prev = stack.settings.cases_dir / case_id / "previews"
+    prev.mkdir()
     for k, colour in enumerate([(200, 40, 40), (40, 160, 60), (40, 60, 200)]):
-        (folder / f"preview_{k:04d}.png").write_bytes(png(64, 48, colour))
+        (prev / f"oblique_height_{k:04d}.png").write_bytes(png(64, 48, colour))
+    for k in range(2):
+        (prev / f"top_fragment_{k:04d}.png").write_bytes(png(64, 48, (90, 90, 90)))
+    (prev / "contact_sheet.png").write_bytes(png(128, 48, (250, 200, 0)))
+    (prev / "notes.txt").write_text("not an image")
+    listed = stack.http.get(f"/cases/{case_id}/previews").json()["items"]
+    assert sorted(a["name"] for a in listed)[0] == "contact_sheet.png" and len(listed) == 6
+    assert stack.http.get(listed[0]["href"].removeprefix("/api/v1")).content.startswith(b"\x89PNG")
+    assert stack.http.get(f"/cases/{case_id}/previews/notes.txt").status_code == 404
+    assert stack.http.get(f"/cases/{case_id}/previews/..%2Fresults.h5").status_code == 404
     page.reload()
     page.wait_for_selector("#preview-slider")
     assert page.get_attribute("#preview-slider", "max") == "2"
     page.fill("#preview-slider", "2")
     src = page.get_attribute("#preview-img", "src")
-    assert src is not None and src.endswith("preview_0002.png")
-    assert page.evaluate("() => document.querySelector('#preview-img').naturalWidth") in (0, 64)
+    assert src is not None and src.endswith("/previews/oblique_height_0002.png")
+    page.wait_for_function("() => document.querySelector('#preview-img').naturalWidth === 64")
+    page.select_option("#preview-series", "top_fragment")
+    assert page.get_attribute("#preview-slider", "max") == "1"
+    page.wait_for_selector("img.still[alt='contact_sheet.png']")
+    page.locator("#previews").screenshot(path=str(stack.shots / "previews.png"))
 
     # --- the cases list: both cases, 100 %, metrics, the status filter
     wait_succeeded(stack, other["id"])
