@@ -19,6 +19,7 @@ from sqlalchemy import and_, func, select, update
 from engine.run import RunProgress, can_resume
 from service.db import Case, Database, utcnow
 from service.settings import Settings
+from worker import render  # registers the task rubble.render_case on the worker's app
 
 log = logging.getLogger("rubble.worker")
 
@@ -166,4 +167,9 @@ def run(
     with db.session() as s:
         s.execute(update(Case).where(guard).values(**values))
     log.info("case %s: %s", case_id, values["status"])
+    if values["status"] == "succeeded":
+        try:  # previews and VTK files, a task of their own (worker/render.py); never fails the case
+            render.enqueue_render(settings, case_id)
+        except Exception:
+            log.exception("case %s: render not queued", case_id)
     return str(values["status"])

@@ -165,3 +165,59 @@ def test_failures_are_reported_not_raised(
     assert out["failed"] == {"previews/timelapse.gif": "RuntimeError: no GIF today"}
     assert "previews/oblique_height_0000.png" in out["written"]
     assert "previews/contact_sheet.png" in out["written"]
+
+
+# --- the worker's render task (worker/render.py) ------------------------------------------------------
+
+
+def test_render_task_is_registered_on_the_worker_app() -> None:
+    from worker.app import app
+    from worker.render import RENDER_TASK_NAME
+
+    app.loader.import_default_modules()
+    assert RENDER_TASK_NAME in app.tasks and "rubble.run_case" in app.tasks
+
+
+def test_render_task_writes_its_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    from service.settings import load_settings
+    from worker import render as task
+
+    settings = load_settings(data_dir=tmp_path / "data")
+    seen: list[Path] = []
+
+    def fake(folder: Path) -> dict[str, Any]:
+        seen.append(folder)
+        return {"written": ["previews/x.png"], "failed": {"vtk": "OSError: full"}, "wall_s": 0.1}
+
+    monkeypatch.setattr(render, "render_case", fake)
+    (settings.cases_dir / "c1").mkdir(parents=True)
+    out = task.render_folder_of(settings, "c1")
+    assert seen == [settings.cases_dir / "c1"] and out["failed"] == {"vtk": "OSError: full"}
+    assert json.loads((settings.cases_dir / "c1" / "render.json").read_text()) == out
+
+
+def test_enqueue_render_sends_on_the_run_queue(tmp_path: Path) -> None:
+    import json
+
+    import redis
+
+    from service import testing
+    from service.settings import load_settings
+    from worker.render import RENDER_TASK_NAME, enqueue_render
+
+    with testing.redis_server() as url:
+        settings = load_settings(data_dir=tmp_path / "data", redis_url=url, queue="rubble-render-test")
+        task_id = enqueue_render(settings, "c1")
+        assert task_id
+        r = redis.Redis.from_url(url)
+        messages = r.lrange("rubble-render-test", 0, -1)
+        assert len(messages) == 1
+        msg = json.loads(messages[0])
+        assert msg["headers"]["task"] == RENDER_TASK_NAME and msg["headers"]["id"] == task_id
+    # no broker: logged and None, never raised
+    settings = load_settings(
+        data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{testing.free_port()}/0"
+    )
+    assert enqueue_render(settings, "c1") is None

@@ -1,0 +1,83 @@
+"""The render task: previews, time-lapse, contact sheet and VTK files of a case that succeeded.
+
+``rubble.render_case`` goes on the run task's queue once a case has succeeded (``enqueue_render``, called
+by worker.tasks.run after it has recorded the success). It runs engine.render.render_case in the case's
+folder, which never raises: what it wrote and what failed go to the log and to ``render.json`` in the
+case folder. The case's status is never touched, so a failed render never fails a case. The task is a
+Celery shared task: it is registered on the worker's app as soon as this module is imported (worker.tasks
+imports it).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from typing import Any
+
+from celery import shared_task  # type: ignore[import-untyped]
+
+from service.settings import Settings
+
+log = logging.getLogger("rubble.worker")
+
+RENDER_TASK_NAME = "rubble.render_case"
+RENDER_SOFT_LIMIT_S = 1800
+RENDER_LIMIT_S = 1900
+RETRY = {"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5, "interval_max": 1}
+
+
+@shared_task(
+    name=RENDER_TASK_NAME,
+    ignore_result=True,
+    acks_late=False,
+    soft_time_limit=RENDER_SOFT_LIMIT_S,
+    time_limit=RENDER_LIMIT_S,
+)
+def render_case_task(case_id: str) -> dict[str, Any]:
+    """Render case ``case_id``'s folder (the full report goes to render.json); returns a summary."""
+    from service.settings import load_settings
+
+    report = render_folder_of(load_settings(), case_id)
+    return {"written": len(report["written"]), "failed": report["failed"], "wall_s": report["wall_s"]}
+
+
+def render_folder_of(settings: Settings, case_id: str) -> dict[str, Any]:
+    from engine.render import render_case
+
+    folder = settings.cases_dir / case_id
+    report = render_case(folder)
+    try:
+        (folder / "render.json").write_text(json.dumps(report, indent=1) + "\n")
+    except OSError as exc:
+        log.warning("case %s: render.json not written: %s", case_id, exc)
+    log.info(
+        "case %s: rendered %d files (%d failed) in %.1f s",
+        case_id,
+        len(report["written"]),
+        len(report["failed"]),
+        report["wall_s"],
+    )
+    return report
+
+
+def enqueue_render(settings: Settings, case_id: str) -> str | None:
+    """Send ``rubble.render_case`` for ``case_id`` on the run queue: its task id, or None (logged)."""
+    try:
+        from worker.celery_app import make_celery
+
+        app = make_celery(settings)
+        try:
+            result = app.send_task(
+                RENDER_TASK_NAME,
+                args=[case_id],
+                queue=settings.queue,
+                retry=True,
+                retry_policy=RETRY,
+            )
+        finally:
+            app.close()
+        log.info("case %s: render task %s queued", case_id, result.id)
+        return str(result.id)
+    except Exception:
+        log.exception("case %s: the render task was not queued (the case stands)", case_id)
+        return None
