@@ -40,6 +40,7 @@ BACKGROUND = "white"
 PREVIEW_SIZE = (1024, 768)
 GIF_SIZE = (640, 480)
 TILE_SIZE = (480, 360)
+GIF_MAX_FRAMES = 60
 OBLIQUE_AZIMUTH_DEG = -55.0  # camera direction from the focal point, from +x towards +y
 OBLIQUE_ELEVATION_DEG = 30.0
 
@@ -160,7 +161,13 @@ def particles(run: Run, i: int) -> pv.PolyData:
     return pts
 
 
-def spheres(pts: pv.PolyData, resolution: int = 12) -> pv.PolyData:
+def sphere_resolution(n: int) -> int:
+    """Facets around a glyph sphere: fewer for big sheets (18k particles at 12 facets take ~3 s a frame)."""
+    return 12 if n <= 3000 else 8 if n <= 12000 else 6
+
+
+def spheres(pts: pv.PolyData, resolution: int | None = None) -> pv.PolyData:
+    resolution = resolution or sphere_resolution(pts.n_points)
     ball = pv.Sphere(radius=0.5, theta_resolution=resolution, phi_resolution=max(6, resolution * 2 // 3))
     return pts.glyph(scale="diameter", geom=ball, orient=False)
 
@@ -340,7 +347,11 @@ def bond_image(run: Run, i: int, view: str = "oblique", size: tuple[int, int] = 
     i = range(run.frames)[i]
     lines, broken = bonds(run, i)
     pl = plotter(size)
-    pl.add_mesh(spheres(particles(run, i), 8), color="lightgrey", opacity=0.15)
+    pl.add_mesh(
+        spheres(particles(run, i), min(8, sphere_resolution(run.position.shape[1]))),
+        color="lightgrey",
+        opacity=0.15,
+    )
     if lines.n_cells:
         pl.add_mesh(
             lines,
@@ -390,13 +401,24 @@ def _write_png(path: Path, img: np.ndarray) -> Path:
     return path
 
 
+def timelapse_indices(frames: int, max_frames: int = GIF_MAX_FRAMES) -> list[int]:
+    """Every frame, or ``max_frames`` evenly spaced ones (first and last included) when there are more."""
+    return list(range(frames)) if frames <= max_frames else contact_indices(frames, max_frames)
+
+
 def write_timelapse(
-    run: Run, path: Path, size: tuple[int, int] = GIF_SIZE, frame_ms: int = 300, colour: str = "height"
+    run: Run,
+    path: Path,
+    size: tuple[int, int] = GIF_SIZE,
+    frame_ms: int = 300,
+    colour: str = "height",
+    max_frames: int = GIF_MAX_FRAMES,
 ) -> Path:
-    """An animated GIF of every frame (oblique view), looping."""
+    """An animated GIF (oblique view, looping) of every frame, at most ``max_frames`` of them."""
     import imageio.v3 as iio
 
-    imgs = np.stack([frame_image(run, i, "oblique", colour, size) for i in range(run.frames)])
+    idx = timelapse_indices(run.frames, max_frames)
+    imgs = np.stack([frame_image(run, i, "oblique", colour, size) for i in idx])
     path.parent.mkdir(parents=True, exist_ok=True)
     iio.imwrite(path, imgs, extension=".gif", duration=frame_ms, loop=0)
     return path

@@ -112,7 +112,9 @@ def test_timelapse_and_contact_sheet(case: Path, report: dict[str, Any], run: re
     import imageio.v3 as iio
 
     gif = iio.imread(case / "previews" / "timelapse.gif", index=None)
-    assert gif.shape[0] == run.frames
+    assert gif.shape[0] == run.frames == len(render.timelapse_indices(run.frames))
+    long = render.timelapse_indices(201)
+    assert len(long) == render.GIF_MAX_FRAMES and long[0] == 0 and long[-1] == 200
     assert gif.shape[1:3] == (SMALL[1], SMALL[0])
     sheet = iio.imread(case / "previews" / "contact_sheet.png")
     n = len(render.contact_indices(run.frames))
