@@ -36,12 +36,15 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   const double smax = in.sigma_max, tmax = in.tau_max;
   double u0[kNumBatchConst];
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = in.uc[k];
-  int nflag = 0;
+  long nflag = 0;
 
   // Blocks of kBlock bonds: first the atoms' x, v, omega are copied into contiguous per-block
   // arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors. Splitting
   // the loads off keeps the arithmetic loop's register pressure down; the values are the same.
   alignas(64) double g[18][kBlock];
+  // alive and flag as 64-bit per-block copies: a byte array in the arithmetic loop would make GCC
+  // vectorize it 64 bonds at a time (8 vectors per value), which spills most of the registers.
+  alignas(64) long live64[kBlock], flag64[kBlock];
   for (int b0 = 0; b0 < n; b0 += kBlock) {
   const int m = n - b0 < kBlock ? n - b0 : kBlock;
 #if defined(__AVX512F__)
@@ -74,6 +77,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     g[15][j] = Ww[b3]; g[16][j] = Ww[b3 + 1]; g[17][j] = Ww[b3 + 2];
   }
 #endif
+  for (int j = 0; j < m; ++j) live64[j] = alive[b0 + j] != 0;
 #pragma omp simd reduction(+ : nflag)
   for (int j = 0; j < m; ++j) {
     const int b = b0 + j;
@@ -109,7 +113,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const double p2 = phi * phi;
     const double cs = 1.0 - p2 * (0.5 - p2 * (1.0 / 24.0 - p2 / 720.0));
     const double sn = phi * (1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 / 5040.0)));
-    int rare = !(__builtin_fabs(phi) < 1e-2);
+    long rare = !(__builtin_fabs(phi) < 1e-2);
 
     const double fn_old = st[0 * S + b], mt_old = st[4 * S + b];
     const double fs0 = st[1 * S + b], fs1 = st[2 * S + b], fs2 = st[3 * S + b];
@@ -172,10 +176,10 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const double tau_bound = fsn1 * RUBBLE_C(kCInvArea) + mt_term;
     rare |= (sigma_bound >= smax) | (tau_bound >= tmax) | (L > RUBBLE_C(kCLenFlag));
 
-    const int live = alive[b] != 0;
-    const int fl = live & rare;
+    const long live = live64[j];
+    const long fl = live & rare;
     const bool keep = (live & (rare ^ 1)) != 0;
-    flag[b] = static_cast<uint8_t>(fl);
+    flag64[j] = fl;
     nflag += fl;
     st[0 * S + b] = keep ? fn : fn_old;
     st[1 * S + b] = keep ? F0 : fs0;
@@ -211,8 +215,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     out[8 * S + b] = tb2 - H2;
 #undef RUBBLE_C
   }
+  for (int j = 0; j < m; ++j) flag[b0 + j] = static_cast<uint8_t>(flag64[j]);
   }
-  return nflag;
+  return static_cast<int>(nflag);
 }
 
 }  // namespace
