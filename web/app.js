@@ -228,6 +228,13 @@ async function casePage([id]) {
         c.final_metrics ? [h("dt", {}, "final"), h("dd", {}, Object.entries(c.final_metrics).map(([k, v]) => `${k} ${fmt(v)}`).join(" · "))] : null));
   }
   renderHead();
+  function placeholders() {
+    if (!["failed", "cancelled"].includes(c.status)) return;
+    const why = `No metrics: the case ${c.status}${c.error ? " (" + c.error + ")" : ""}; its folder's files are below.`;
+    plots.replaceChildren(h("p", { class: "muted" }, why));
+    view.replaceChildren(h("p", { class: "muted" }, "No 3D view: results.h5 is written when a case succeeds."));
+  }
+  placeholders();
   let loaded = false;
   async function onDone() {
     if (loaded || c.status !== "succeeded") return;
@@ -255,7 +262,7 @@ async function casePage([id]) {
     onLeave(() => es.close());
     const onEvent = (e) => { c = { ...c, ...JSON.parse(e.data), spec: c.spec }; renderHead(); };
     es.addEventListener("progress", onEvent);
-    es.addEventListener("end", (e) => { onEvent(e); es.close(); refreshFiles(); onDone(); });
+    es.addEventListener("end", (e) => { onEvent(e); es.close(); placeholders(); refreshFiles(); onDone(); });
     es.onerror = () => { es.close(); every(2000, async () => { c = await api(`/cases/${id}`); renderHead(); onDone(); }); };
     every(3000, refreshFiles);
   }
