@@ -105,6 +105,13 @@ class Run:
         z1 = max(float(self.position[:, :, 2].max()) + r, c0[5])
         return (x0, x1, y0, y1, z0, z1)
 
+    def side_bounds(self) -> tuple[float, float, float, float, float, float]:
+        """bounds() cut in x to the cone's reach: its last position plus max(10 m, 2 base widths) ahead."""
+        b = self.bounds()
+        c = self.cone0.bounds
+        ahead = self.cone_at(self.frames - 1).bounds[1] + max(10.0, 2.0 * (c[1] - c[0]))
+        return (b[0], min(b[1], ahead), *b[2:])
+
 
 def load(folder: Path | str) -> Run:
     import h5py
@@ -213,6 +220,8 @@ def _camera(pl: Any, run: Run, view: str) -> None:
         pl.reset_camera(bounds=b)
         pl.camera.zoom(1.25)
     elif view == "side":
+        b = run.side_bounds()
+        centre = np.array([(b[0] + b[1]) / 2, (b[2] + b[3]) / 2, (b[4] + b[5]) / 2])
         pl.enable_parallel_projection()
         pl.camera.focal_point = tuple(centre)
         pl.camera.position = tuple(centre - np.array([0.0, 100.0, 0.0]))
@@ -226,7 +235,7 @@ def _camera(pl: Any, run: Run, view: str) -> None:
 
 
 def _decorations(pl: Any, run: Run, i: int, view: str, size: tuple[int, int]) -> None:
-    b = run.bounds()
+    b = run.side_bounds() if view == "side" else run.bounds()
     margin = 0.1 * max(b[1] - b[0], b[3] - b[2])
     water = pv.Plane(
         center=((b[0] + b[1]) / 2, (b[2] + b[3]) / 2, 0.0),

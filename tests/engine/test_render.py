@@ -223,3 +223,14 @@ def test_enqueue_render_sends_on_the_run_queue(tmp_path: Path) -> None:
         data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{testing.free_port()}/0"
     )
     assert enqueue_render(settings, "c1") is None
+
+
+def test_side_view_is_cut_to_the_cone_reach_on_long_sheets(run: render.Run) -> None:
+    import dataclasses
+
+    long = dataclasses.replace(run, position=run.position * np.array([5.0, 1.0, 1.0]))
+    c = run.cone0.bounds
+    reach = run.cone_at(run.frames - 1).bounds[1] + max(10.0, 2 * (c[1] - c[0]))
+    assert long.bounds()[1] > 60 and long.side_bounds()[1] == pytest.approx(reach)
+    assert run.side_bounds() == run.bounds()  # the tiny sheet is within reach
+    assert non_white(render.frame_image(long, -1, "side", "height", SMALL)).mean() > 0.05
