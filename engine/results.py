@@ -168,6 +168,7 @@ def collect(folder: Path, scene: Scene) -> Path:
     if has_bonds and spec.outputs.bond_frames and nb:
         ratio = np.full((len(frames), nb), np.nan, dtype=np.float32)
         by_step = dict(_frame_files(folder, "bonds"))
+        by_step.setdefault(0, folder / "bonds_initial.txt")  # the bonds as formed, at step 0
         for k, st in enumerate(steps):
             bond_file = by_step.get(int(st))
             if bond_file is None:
@@ -181,6 +182,9 @@ def collect(folder: Path, scene: Scene) -> Path:
             ]
             sel = np.array(idx) >= 0
             ratio[k, np.array(idx)[sel]] = np.asarray(t["ratio"])[sel]
+        broken = bonds["broken_step"]
+        for k, st in enumerate(steps):
+            ratio[k, (broken >= 0) & (broken <= st)] = np.nan  # a broken bond carries no stress
 
     out = folder / "results.h5"
     tmp = folder / "results.h5.tmp"

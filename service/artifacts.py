@@ -17,7 +17,10 @@ from fastapi import Request, Response
 from fastapi.responses import StreamingResponse
 
 NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,127}$")
-ALIASES = {"log": "the newest LIGGGHTS log (log.in.case, or log.in.resume.K after a resume)"}
+ALIASES = {
+    "log": "the newest LIGGGHTS log (log.in.case, or log.in.resume.K after a resume)",
+    "vtk.zip": "the ParaView files (vtk/*.vtp, *.pvd), zipped on first request",
+}
 TYPES = {".h5": "application/x-hdf5", ".stl": "model/stl", ".json": "application/json"}
 CHUNK = 1 << 16
 
@@ -42,6 +45,11 @@ def resolve(folder: Path, name: str) -> Path:
         if not logs:
             raise ArtifactError(404, "this case has no log yet")
         return logs[-1]
+    if name == "vtk.zip" and not (folder / name).is_file() and (folder / "results.h5").is_file():
+        # On demand: the render module zips (and if needed writes) the VTK files of a finished run.
+        from engine.render import zip_vtk
+
+        zip_vtk(folder)
     if not NAME.match(name):
         raise ArtifactError(404, f"no artifact {name!r}")
     path = (folder / name).resolve()

@@ -130,3 +130,16 @@ def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path
         assert t[-1] == pytest.approx(8.0) and np.all(np.diff(t) > 0)
         cone_x = h["cone/position_m"][:, 0]
         assert np.diff(cone_x) == pytest.approx(0.005, rel=1e-6)  # the cone resumed where it was
+
+
+def test_bond_ratio_frames(bonded_run) -> None:
+    summary, _ = bonded_run
+    with h5py.File(summary.results) as h:
+        ratio = h["frames/bond_ratio"][:]
+        steps = h["frames/step"][:]
+        broken = h["bonds/broken_step"][:]
+        assert np.isfinite(ratio[0]).all() and (ratio[0] < 1e-6).all()  # formed at rest, unloaded
+        last = ratio[-1]
+        gone = (broken >= 0) & (broken <= steps[-1])
+        assert gone.any() and np.isnan(last[gone]).all() and np.isfinite(last[~gone]).all()
+        assert (last[~gone] < 1.0).all()  # an intact bond is below its strength

@@ -194,6 +194,24 @@ def test_artifacts_etag_range_304_and_no_traversal(client: TestClient, settings:
     assert client.get(f"{API}/cases/{case['id']}/artifacts/../../secret.txt").status_code == 404
 
 
+def test_vtk_zip_is_made_on_first_request(client: TestClient, settings: Settings) -> None:
+    import io
+    import zipfile
+
+    case = submit(client, {"spec": tiny()}).json()
+    folder = settings.cases_dir / case["id"]
+    (folder / "vtk").mkdir(parents=True)
+    (folder / "vtk" / "particles.pvd").write_text("<VTKFile/>")
+    (folder / "vtk" / "particles_0000.vtp").write_text("<VTKFile/>")
+    url = f"{API}/cases/{case['id']}/artifacts/vtk.zip"
+    assert client.get(url).status_code == 404  # no finished run yet
+    (folder / "results.h5").write_bytes(b"")
+    r = client.get(url)
+    assert r.status_code == 200
+    names = zipfile.ZipFile(io.BytesIO(r.content)).namelist()
+    assert names == ["vtk/particles.pvd", "vtk/particles_0000.vtp"]
+
+
 def test_presets_and_health(client: TestClient) -> None:
     presets = client.get(f"{API}/presets").json()
     assert [p["name"] for p in presets][:2] == ["T52", "T53"] and len(presets) == 16
