@@ -71,6 +71,11 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     shot(page, stack, "submit")
     page.click("#submit")
     page.wait_for_url("**#/case/*")
+    # a two-point sweep queued behind it, for the sweep page at the end
+    sw = stack.http.post(
+        "/sweeps",
+        json={"name": "web-sweep", "base": {"spec": tiny(0.3)}, "grid": {"cone.slope_deg": [45, 52]}},
+    ).json()
     case_id = page.url.rsplit("/", 1)[1]
     c = stack.http.get(f"/cases/{case_id}").json()
     assert c["name"] == "web-form" and c["spec"]["numerics"]["duration_s"] == 1.2
@@ -147,10 +152,6 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     shot(page, stack, "compare")
 
     # --- sweep: the grid with each point's status and metric
-    sw = stack.http.post(
-        "/sweeps",
-        json={"name": "web-sweep", "base": {"spec": tiny(0.3)}, "grid": {"cone.slope_deg": [45, 52]}},
-    ).json()
     page.goto(ui + f"#/sweep/{sw['id']}")
     page.wait_for_selector(".sweepgrid td.cell")
     for p in sw["points"]:
@@ -165,8 +166,9 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
 
 def test_frames_endpoint(web_stack: WebStack) -> None:
     stack = web_stack
-    c = stack.http.post("/cases", json={"spec": tiny(0.5), "name": "web-frames"}).json()
-    assert stack.http.get(f"/cases/{c['id']}/frames").status_code in (409, 200)
+    done = stack.http.get("/cases", params={"status": "succeeded"}).json()["items"]
+    done = [c for c in done if c["final_metrics"]["time_s"] >= 0.5]  # two frames or more
+    c = done[0] if done else stack.http.post("/cases", json={"spec": tiny(0.5), "name": "web-frames"}).json()
     wait_succeeded(stack, c["id"])
     frames = stack.http.get(f"/cases/{c['id']}/frames").json()
     assert frames["count"] == len(frames["time_s"]) >= 2 and frames["particles"] == 149
