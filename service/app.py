@@ -581,8 +581,10 @@ def create_app(
     app.include_router(api)
     app.include_router(frames.router)
     # the browser viewer (docs/viewer.md): web/ with its npm libraries in web/node_modules, at /ui
-    web_dir = Path(__file__).resolve().parent.parent / "web"
-    if web_dir.is_dir():
+    # (next to the package in a checkout; in the working directory for a non-editable install)
+    web_dirs = (Path(__file__).resolve().parent.parent / "web", Path("web"))
+    web_dir = next((d for d in web_dirs if (d / "index.html").is_file()), None)
+    if web_dir is not None:
         app.mount("/ui", StaticFiles(directory=web_dir, html=True), name="ui")
         app.add_api_route("/", lambda: RedirectResponse("/ui/"), include_in_schema=False)
 

@@ -408,4 +408,5 @@ async function health() {
   catch { document.getElementById("health").textContent = "API unreachable"; }
 }
 health(); setInterval(health, 15000);
+window.rubbleReady = true;
 route();

@@ -192,3 +192,11 @@ def _client(url: str) -> Any:
     import httpx
 
     return httpx.Client(base_url=url, follow_redirects=False, timeout=10)
+
+
+def test_missing_libraries_are_explained(web_stack: WebStack, page: Any) -> None:
+    page.route("**/node_modules/**", lambda route: route.abort())
+    page.goto(web_stack.url + "/ui/#/cases")
+    page.wait_for_selector("#app .error", timeout=10_000)
+    text = page.text_content("#app .error")
+    assert text is not None and "npm ci" in text
