@@ -287,7 +287,8 @@ function showPreviews(el, images) {
   for (const list of series.values()) list.sort((a, b) => a.k - b.k);
   const parts = [];
   if (series.size) {
-    const names = [...series.keys()].sort();
+    const rank = (n) => (n.startsWith("oblique") ? 0 : n.startsWith("bonds") ? 2 : 1);
+    const names = [...series.keys()].sort((a, b) => rank(a) - rank(b) || a.localeCompare(b));
     const pick = h("select", { id: "preview-series", onchange: () => { slider.max = series.get(pick.value).length - 1; slider.value = Math.min(+slider.value, +slider.max); showOne(); } },
       ...names.map((n) => h("option", { value: n }, n)));
     const img = h("img", { id: "preview-img" });

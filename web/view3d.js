@@ -109,7 +109,7 @@ export class FrameView {
     box.getCenter(ctr); box.getSize(size);
     const d = Math.max(size.x, size.y, 5);
     this.controls.target.copy(ctr);
-    this.camera.position.set(ctr.x - 0.9 * d, ctr.y - 1.1 * d, ctr.z + 0.8 * d);
+    this.camera.position.set(ctr.x - 0.55 * d, ctr.y - 0.75 * d, ctr.z + 0.5 * d);
     this.camera.near = d / 200; this.camera.far = d * 50; this.camera.updateProjectionMatrix();
     this.controls.update();
     this.framed = true;
