@@ -6,13 +6,15 @@ ENV DEBIAN_FRONTEND=noninteractive \
     OMPI_ALLOW_RUN_AS_ROOT=1 \
     OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 \
     OMPI_MCA_rmaps_base_oversubscribe=1 \
+    VTK_DEFAULT_OPENGL_WINDOW=vtkEGLRenderWindow \
+    RUBBLE_NATIVE=/app/build/native/rubble-liggghts \
     PATH=/opt/venv/bin:$PATH
 
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
         liggghts libliggghts-dev libopenmpi-dev openmpi-bin \
         cmake g++ make redis-server libegl1 libegl-mesa0 \
-        python3 python3-venv python3-dev ca-certificates \
+        python3 python3-venv python3-dev ca-certificates nodejs npm \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app
@@ -24,7 +26,8 @@ RUN python3 -m venv /opt/venv \
  && if [ -f engine/native/CMakeLists.txt ]; then \
         cmake -S engine/native -B build/native -DCMAKE_BUILD_TYPE=Release \
      && cmake --build build/native -j"$(nproc)"; \
-    fi
+    fi \
+ && (cd web && npm ci --no-audit --no-fund)
 
 VOLUME /data
 EXPOSE 8000
