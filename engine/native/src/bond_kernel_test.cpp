@@ -113,7 +113,7 @@ int main() {
     q.sigma_max = 9e4;
     q.tau_max = 9e4;
     q.damping = 0.05;
-    const int na = 40, nb = na - 1;
+    const int na = 300, nb = na - 1;  // two full blocks of the batch (128) and a partial one
     std::vector<double> x(3 * na), v(3 * na), w(3 * na);
     unsigned seed = 12345;
     auto rnd = [&]() {

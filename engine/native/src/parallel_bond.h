@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <cstdint>
+#include <new>
 
 #include "bond_batch.h"
 #include "bond_kernel.h"
@@ -123,9 +124,22 @@ class ParallelBonds {
   std::vector<int> ia_, ib_;        // local indices of a (lower tag) and b
   std::vector<int> ta_, tb_;        // their tags
   std::vector<signed char> sa_, sb_;  // slot of the bond in a's / b's row (-1: not owned here)
-  std::vector<double> st_;          // state, st_[k * cap_ + b]
-  std::vector<double> out_;         // loads, out_[k * cap_ + b]: F, torque on a, torque on b
-  std::vector<double> cst_;         // per-bond batch constants (non-uniform lists)
+  // 64-byte aligned (with cap_ a multiple of 8 every row is): the batch's vector loads and
+  // stores then never straddle cache lines.
+  template <class T>
+  struct Aligned64 {
+    using value_type = T;
+    Aligned64() = default;
+    template <class U>
+    Aligned64(const Aligned64<U>&) {}
+    T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+    void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
+    bool operator==(const Aligned64&) const { return true; }
+    bool operator!=(const Aligned64&) const { return false; }
+  };
+  std::vector<double, Aligned64<double>> st_;   // state, st_[k * cap_ + b]
+  std::vector<double, Aligned64<double>> out_;  // loads, out_[k * cap_ + b]: F, torque on a, torque on b
+  std::vector<double, Aligned64<double>> cst_;  // per-bond batch constants (non-uniform lists)
   std::vector<uint8_t> alive_, flag_;
   std::vector<BondConst> bc_;       // per-bond constants (non-uniform lists)
   BondConst uc_{};
