@@ -31,6 +31,8 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
+# The viewer tests keep their screenshots here (a test artifact, not committed).
+test: export RUBBLE_VIEWER_SHOTS ?= $(CURDIR)/tests/artifacts/viewer
 test: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
