@@ -5,7 +5,14 @@
 // picks the second when the CPU has AVX-512. Both give the same bits (IEEE add, mul, div and sqrt
 // are correctly rounded whatever the vector width). This file must stay free of inline functions
 // with external linkage (no <cmath> calls: builtins only), so the AVX-512 copy can never be
-// linked in place of a baseline one.
+// linked in place of a baseline one. The <immintrin.h> intrinsics (AVX-512 build only) are
+// always-inline builtins, so they do not break that rule.
+//
+// Layout for speed: bonds go in blocks of kBlock; the atoms' x, v, omega are first gathered into
+// per-block arrays in bond order (hardware gathers in the AVX-512 build), then the arithmetic loop
+// reads only contiguous data. Every value in that loop is 64 bits wide (alive and flag go through
+// 64-bit per-block copies), so GCC vectorizes it 8 bonds per iteration: one byte-sized array in the
+// loop makes it pick 64 bonds per iteration (8 zmm registers per value) and spill most of them.
 #include "bond_batch.h"
 
 #if defined(__AVX512F__)

@@ -5,9 +5,9 @@
 // in the same order, so its results are bit for bit those of bond_step() on the same inputs. The
 // rare cases that bond_step() handles with branches the batch does not take are *flagged* instead:
 // a spin angle |phi| >= 1e-2 (library cos/sin), an axis that turned so far that the carried vector
-// needs 1/sqrt(1 - t) (t >= 1e-4), a bond that reaches a strength (it breaks), and a bond longer
-// than its stretch limit. A flagged bond's state is left untouched and the caller re-runs it with
-// bond_step() itself. Flags depend only on the bond's own inputs, so every rank flags the same bonds.
+// needs 1/sqrt(1 - t) (t >= 1e-4), a bond at or above bond_step()'s gate to the exact stresses
+// (its 1-norm bound reaches a strength: it may break), and a bond longer than its stretch limit.
+// A flagged bond's state is left untouched and the caller re-runs it with bond_step() itself. Flags depend only on the bond's own inputs, so every rank flags the same bonds.
 #pragma once
 
 #include <cmath>
