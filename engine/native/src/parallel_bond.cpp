@@ -810,6 +810,28 @@ BondStats ParallelBonds::stats() const {
   return out;
 }
 
+namespace {
+
+// Every rank's rows, concatenated on rank 0 in rank order (empty elsewhere).
+std::vector<double> gather_to_root(const std::vector<double>& mine, MPI_Comm world, int me, int nprocs) {
+  int n = static_cast<int>(mine.size());
+  std::vector<int> counts(nprocs), displs(nprocs);
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  if (me == 0) {
+    int tot = 0;
+    for (int p = 0; p < nprocs; ++p) {
+      displs[p] = tot;
+      tot += counts[p];
+    }
+    all.resize(tot);
+  }
+  MPI_Gatherv(mine.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+  return all;
+}
+
+}  // namespace
+
 void ParallelBonds::flush(bigint step) {
   const BondStats s = stats();
   MPI_Comm world = lmp_->world;
@@ -831,19 +853,7 @@ void ParallelBonds::flush(bigint step) {
     mine.insert(mine.end(), row, row + kW);
   }
   events_.clear();
-  int n = static_cast<int>(mine.size());
-  std::vector<int> counts(nprocs), displs(nprocs);
-  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
-  std::vector<double> all;
-  if (me == 0) {
-    int tot = 0;
-    for (int p = 0; p < nprocs; ++p) {
-      displs[p] = tot;
-      tot += counts[p];
-    }
-    all.resize(tot);
-  }
-  MPI_Gatherv(mine.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+  const std::vector<double> all = gather_to_root(mine, world, me, nprocs);
   if (me == 0 && breaks_fp_ && !all.empty()) {
     const size_t ne = all.size() / kW;
     std::vector<size_t> order(ne);
@@ -891,19 +901,7 @@ void ParallelBonds::dump_bonds(const char* path) const {
   }
   MPI_Comm world = lmp_->world;
   const int me = lmp_->comm->me, nprocs = lmp_->comm->nprocs;
-  int n = static_cast<int>(mine.size());
-  std::vector<int> counts(nprocs), displs(nprocs);
-  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
-  std::vector<double> all;
-  if (me == 0) {
-    int tot = 0;
-    for (int p = 0; p < nprocs; ++p) {
-      displs[p] = tot;
-      tot += counts[p];
-    }
-    all.resize(tot);
-  }
-  MPI_Gatherv(mine.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0, world);
+  const std::vector<double> all = gather_to_root(mine, world, me, nprocs);
   if (me != 0) return;
   const size_t nb = all.size() / kW;
   std::vector<size_t> order(nb);
