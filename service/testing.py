@@ -18,31 +18,17 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from engine import examples
+
 REPO = Path(__file__).resolve().parent.parent
 
-# A tiny case (149 particles, 398 bonds, dt 1e-4 s): about 2 s of wall time per simulated second.
-TINY_SPEC: dict[str, Any] = {
-    "name": "tiny",
-    "sheet": {"length_m": 14, "width_m": 10, "thickness_m": 1.0, "layers": 1, "gap_to_cone_m": 0.2},
-    "cone": {
-        "waterline_diameter_m": 4,
-        "depth_below_m": 2,
-        "height_above_m": 4,
-        "upper_slope_deg": None,
-        "upper_start_m": None,
-    },
-    "bonds": {"sigma_max_pa": 9.0e4},
-    "numerics": {"dt_s": 1.0e-4, "duration_s": 1, "output_interval_s": 0.5, "force_interval_s": 0.01},
-}
+# The tiny example case (engine.examples): 149 particles, 398 bonds, dt 1e-4 s.
+TINY_SPEC: dict[str, Any] = examples.TINY
 
 
 def tiny(duration_s: float = 1.0, **numerics: Any) -> dict[str, Any]:
     """The tiny case's spec with another simulated time (and other numerics)."""
-    import copy
-
-    spec = copy.deepcopy(TINY_SPEC)
-    spec["numerics"].update(duration_s=duration_s, **numerics)
-    return spec
+    return examples.tiny_case(duration_s, **numerics)
 
 
 def free_port() -> int:

@@ -4,22 +4,11 @@ from pathlib import Path
 
 import pytest
 
+from engine import examples
 from engine import spec as sp
 from engine.run import RunSummary, run_case
 
-TINY = {
-    "name": "tiny",
-    "sheet": {"length_m": 14, "width_m": 10, "thickness_m": 1.0, "layers": 1, "gap_to_cone_m": 0.2},
-    "cone": {
-        "waterline_diameter_m": 4,
-        "depth_below_m": 2,
-        "height_above_m": 4,
-        "upper_slope_deg": None,
-        "upper_start_m": None,
-    },
-    "bonds": {"sigma_max_pa": 9.0e4},
-    "numerics": {"dt_s": 1.0e-4, "duration_s": 3, "output_interval_s": 0.5, "force_interval_s": 0.01},
-}
+TINY = examples.tiny_case(duration_s=3)
 
 
 def tiny_spec(**changes: object) -> sp.CaseSpec:
