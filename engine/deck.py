@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 from engine import physics
 
 if TYPE_CHECKING:
+    from engine.guards import GuardLimits
     from engine.scene.build import Scene, SceneFiles
 
 ICE_TYPE = 1
@@ -246,6 +247,8 @@ class RunPlan:
     segment: int = 0
     """0 for a fresh run, k for the k-th resume: names the metrics file of this part of the run."""
     bond_frames: bool = True
+    guard: GuardLimits | None = None
+    """Run-time guards (engine.guards); None runs without them."""
 
 
 def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
@@ -307,6 +310,15 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         f"fix wall_far all {wall} primitive type {STRUCTURE_TYPE} xplane {num(scene.far_wall_x_m)}",
     )
     d.add("Integrate translation and rotation.", "fix integrate all nve/sphere")
+    if plan.guard is not None:
+        g = plan.guard
+        d.add(
+            f"Guards (engine/guards.py): every {g.every} steps, stop on non-finite values, particles\n"
+            f"outside the box, a speed above {g.speed_max_m_s:.3g} m/s or a kinetic energy above "
+            f"{g.energy_max_j:.3g} J.",
+            f"fix guard all rubble/guard every {int(g.every)} speed {num(g.speed_max_m_s)} "
+            f"energy {num(g.energy_max_j)}",
+        )
     if spec.bonds.enabled:
         bonds(
             d,
@@ -320,6 +332,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 damping=spec.bonds.damping,
                 cutoff=spec.bonds.cutoff,
                 ratio_every=plan.frame_every,
+                max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,
         )

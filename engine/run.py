@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from engine import deck as dk
-from engine import native
+from engine import guards, native
 from engine.scene.build import Scene, build_scene, estimated_bonds, write_scene
 from engine.spec import CaseSpec, SpecError, canonical_json, spec_hash, validate
 
@@ -95,6 +95,7 @@ def plan_for(scene: Scene, resume: bool = False, segment: int = 0) -> dk.RunPlan
         resume=resume,
         segment=segment,
         bond_frames=spec.outputs.bond_frames,
+        guard=guards.limits_for(spec, scene.n_particles, der),
     )
 
 
@@ -144,6 +145,17 @@ def _prepare_resume(spec: CaseSpec, folder: Path) -> tuple[Scene, dk.RunPlan, Pa
     return scene, plan, deck_path, step
 
 
+def _collect_partial(folder: Path, scene: Scene, reason: str) -> None:
+    """After a failure: keep what was written as results.h5 (up to the failure) and the reason."""
+    (folder / "failure.txt").write_text(reason + "\n")
+    from engine import results
+
+    try:
+        results.collect(folder, scene)
+    except Exception as exc:  # noqa: BLE001 - partial outputs may be unreadable; the reason matters more
+        (folder / "failure.txt").write_text(f"{reason}\n(partial results not collected: {exc})\n")
+
+
 def can_resume(folder: Path) -> bool:
     return (folder / "checkpoint.restart").is_file() and (folder / "spec.json").is_file()
 
@@ -170,7 +182,22 @@ def run_case(
         scene, plan, deck_path = prepare(spec, folder)
     der = scene.derived
 
+    monitor = (
+        guards.BreakMonitor(
+            folder / "breaks.txt",
+            [folder / f"metrics.{k}.txt" for k in range(plan.segment + 1)],
+            spec.bonds.sigma_max_pa,
+            der.tau_max_pa,
+            spec.numerics.force_interval_s,
+            der.dt_s,
+        )
+        if spec.bonds.enabled
+        else None
+    )
+
     def progress(p: native.Progress) -> None:
+        if monitor is not None:
+            monitor.check()  # after every chunk: the break log is complete up to this step
         if on_progress is None:
             return
         frac = p.step / plan.total_steps if plan.total_steps else 1.0
@@ -181,17 +208,28 @@ def run_case(
             RunProgress(p.step, plan.total_steps, p.time_s, spec.numerics.duration_s, frac, p.wall_s, eta)
         )
 
+    def cancel() -> bool:
+        if monitor is not None and monitor.reason:
+            return True
+        return bool(should_cancel and should_cancel())
+
     result = native.launch(
         deck_path,
         ranks=spec.numerics.ranks,
         cwd=folder,
         log_name=f"log.{deck_path.name}",
         on_progress=progress,
-        should_cancel=should_cancel,
+        should_cancel=cancel,
         timeout_s=timeout_s,
     )
+    if monitor is not None and monitor.reason:
+        reason = guards.explain(monitor.reason, der)
+        _collect_partial(folder, scene, reason)
+        raise RunError(reason)
     if not result.ok:
-        raise RunError(native.failure_reason(result))
+        reason = guards.explain(native.failure_reason(result), der)
+        _collect_partial(folder, scene, reason)
+        raise RunError(reason)
     results_path = None
     final: dict[str, float] = {}
     if collect and not result.stopped:

@@ -25,7 +25,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from engine import __version__, physics
+from engine import __version__, physics, timestep
 
 SPEC_VERSION = 1
 
@@ -45,6 +45,14 @@ class Sheet(_Model):
     gap_to_cone_m: float = Field(
         0.5, ge=0, le=100, description="Clearance between the cone's waterline edge and the sheet's front, m."
     )
+    jitter_m: float = Field(
+        0.0,
+        ge=0,
+        le=1e-3,
+        description="Each particle moved horizontally by a random amount up to this, m (perturbed initial "
+        "conditions for ensembles); 0 = the exact lattice.",
+    )
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Seed of the jitter's random numbers.")
 
 
 class Particles(_Model):
@@ -163,32 +171,67 @@ class Derived:
     tau_max_pa: float
     dt_s: float
     dt_bounds_s: dict[str, float]
+    dt_governing: str
+    dt_auto_s: float
     steps: int
 
     def as_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
 
-AUTO_DT_SAFETY = 0.5
-"""'auto' takes this fraction of the smallest bound (refined in the accuracy issue)."""
+AUTO_DT_SAFETY = timestep.AUTO_DT_SAFETY
+"""'auto' takes this fraction of the smallest critical step (engine.timestep, docs/timestep.md)."""
+
+
+def impact_speed(spec: CaseSpec) -> float:
+    """Impact speed, m/s, for the contact bound: the cone's speed or a fall from the cone's top,
+    whichever is faster (ice that rode up comes down on the pile)."""
+    fall = math.sqrt(2.0 * physics.GRAVITY_M_S2 * spec.cone.height_above_m)
+    return max(spec.motion.cone_speed_m_s, fall)
 
 
 def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
-    """Stable time-step bounds, s, that apply to the scene (more in the accuracy issue)."""
+    """Critical time steps, s, of every limit that applies to the scene (engine.timestep).
+
+    Keys: ``p_wave`` (reference eq. 4), ``rayleigh``, ``hertz_contact`` (at :func:`impact_speed`),
+    with bonds ``bond_axial`` and ``bond_lattice`` (the bonded lattice's highest mode, rotations
+    included), with water ``buoyancy`` and, with drag, ``drag``.
+    """
     p = spec.particles
     d = physics.particle_diameter(spec.sheet.thickness_m, spec.sheet.layers)
+    r = d / 2
+    m = physics.sphere_mass(d, p.density_kg_m3)
+    e, nu, rho = p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3
+    restitution = min(p.restitution, spec.cone.restitution)
+    v_imp = impact_speed(spec)
     bounds = {
-        "p_wave": physics.p_wave_timestep(d, p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3),
-        "rayleigh": physics.rayleigh_timestep(d / 2, p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3),
+        "p_wave": physics.p_wave_timestep(d, e, nu, rho),
+        "rayleigh": physics.rayleigh_timestep(r, e, nu, rho),
+        # the sphere-cone contact (R* = r, M* = m) is the stiffer per unit mass of the two
+        "hertz_contact": min(
+            timestep.hertz_timestep(e, nu, p.restitution, r / 2, m / 2, v_imp),
+            timestep.hertz_timestep(e, nu, restitution, r, m, v_imp),
+        ),
     }
     if spec.bonds.enabled:
-        kn = spec.bonds.kn_pa_m or physics.bond_stiffness_per_area(p.youngs_modulus_pa, d)
-        area = physics.bond_section(d / 2, d / 2, spec.bonds.radius_multiplier).area_m2
-        m = physics.sphere_mass(d, p.density_kg_m3)
-        # 2 sqrt(m / k) for one spring; a particle sits on up to 12 (HCP), the shear-rotation mode of
-        # a pair is sqrt(7) stiffer (see engine/verify.py, case stiffness).
-        bounds["bond"] = 2.0 * math.sqrt(m / (12 * 7 * kn * area))
+        b = spec.bonds
+        kn = b.kn_pa_m or physics.bond_stiffness_per_area(e, d)
+        kt = b.kt_pa_m or kn
+        rb = b.radius_multiplier * r
+        bounds["bond_axial"] = timestep.bond_axial_timestep(spec.sheet.layers, m, kn, rb)
+        bounds["bond_lattice"] = timestep.bond_lattice_timestep(
+            spec.sheet.layers, m, kn, kt, rb, r, cutoff=b.cutoff, damping=b.damping
+        )
+    if spec.water.enabled:
+        bounds["buoyancy"] = timestep.buoyancy_timestep(r, m, spec.water.density_kg_m3)
+        if spec.water.drag and spec.water.viscosity_pa_s > 0:
+            bounds["drag"] = timestep.drag_timestep(d, m, spec.water.viscosity_pa_s)
     return bounds
+
+
+def governing_bound(bounds: dict[str, float]) -> str:
+    """The name of the smallest bound."""
+    return min(bounds, key=lambda k: bounds[k])
 
 
 def derive(spec: CaseSpec) -> Derived:
@@ -197,7 +240,8 @@ def derive(spec: CaseSpec) -> Derived:
     kn = spec.bonds.kn_pa_m or physics.bond_stiffness_per_area(p.youngs_modulus_pa, d)
     kt = spec.bonds.kt_pa_m or kn
     bounds = timestep_bounds(spec)
-    dt = AUTO_DT_SAFETY * min(bounds.values()) if spec.numerics.dt_s == "auto" else float(spec.numerics.dt_s)
+    dt_auto = AUTO_DT_SAFETY * min(bounds.values())
+    dt = dt_auto if spec.numerics.dt_s == "auto" else float(spec.numerics.dt_s)
     return Derived(
         diameter_m=d,
         radius_m=d / 2,
@@ -208,6 +252,8 @@ def derive(spec: CaseSpec) -> Derived:
         tau_max_pa=spec.bonds.tau_max_pa or spec.bonds.sigma_max_pa,
         dt_s=dt,
         dt_bounds_s=bounds,
+        dt_governing=governing_bound(bounds),
+        dt_auto_s=dt_auto,
         steps=int(round(spec.numerics.duration_s / dt)),
     )
 
@@ -271,6 +317,16 @@ def validate(spec: CaseSpec) -> list[Issue]:
                 "warning",
             )
         )
+    if s.jitter_m > 1e-4 * der.diameter_m:
+        # two neighbours pushed together overlap by up to 2 jitter: their contact force must stay far
+        # below the bonds' strength, or the perturbation itself breaks the sheet
+        issues.append(
+            Issue(
+                "sheet.jitter_m",
+                f"{s.jitter_m:g} m is more than 1e-4 of the particle diameter {der.diameter_m:.3g} m",
+                "error",
+            )
+        )
     if c.upper_slope_deg is not None:
         if c.upper_slope_deg <= c.slope_deg:
             issues.append(
@@ -297,13 +353,13 @@ def validate(spec: CaseSpec) -> list[Issue]:
                 "warning",
             )
         )
-    dt_min_bound = min(der.dt_bounds_s.values())
-    if der.dt_s > dt_min_bound:
-        which = min(der.dt_bounds_s, key=lambda k: der.dt_bounds_s[k])
+    which = der.dt_governing
+    if der.dt_s > der.dt_bounds_s[which]:
         issues.append(
             Issue(
                 "numerics.dt_s",
-                f"{der.dt_s:.3g} s is above the {which} bound {dt_min_bound:.3g} s",
+                f"{der.dt_s:.3g} s is above the {which} critical step {der.dt_bounds_s[which]:.3g} s: "
+                f"the run will likely go unstable and be stopped ('auto' gives {der.dt_auto_s:.3g} s)",
                 "warning",
             )
         )

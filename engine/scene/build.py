@@ -81,6 +81,10 @@ def build_scene(spec: CaseSpec) -> Scene:
     # At its floating height (also without water, so a dry case starts from the same place).
     shift = physics.floating_offset(rel[:, 2], r, spec.particles.density_kg_m3, spec.water.density_kg_m3)
     pos = rel + np.array([0.0, 0.0, shift + WATER_LEVEL_Z_M])
+    if s.jitter_m > 0:
+        # Horizontal only: the sheet stays at its floating height (bonds form at the jittered lengths).
+        rng = np.random.default_rng(s.seed)
+        pos[:, :2] += rng.uniform(-s.jitter_m, s.jitter_m, size=(pos.shape[0], 2))
 
     cone = cone_mesh(
         waterline_diameter_m=c.waterline_diameter_m,

@@ -87,12 +87,15 @@ def test_progress_reports_fraction_and_eta(tiny_spec, tmp_path: Path) -> None:
 
 
 def test_a_failed_run_says_why(tiny_spec, tmp_path: Path) -> None:
-    # a time step 50x too large: particles fly apart and the bond model stops the run
+    # a time step 50x too large: the guard stops the run within its first steps, with one line
     spec = tiny_spec(numerics__dt_s=5e-3, sheet__gap_to_cone_m=0.01)
     with pytest.raises(RunError) as exc:
         run_case(spec, tmp_path)
-    assert str(exc.value).startswith("LIGGGHTS:")
+    reason = str(exc.value)
+    assert reason.startswith("numerical instability: particle ") and "\n" not in reason
+    assert "try numerics.dt_s = 'auto'" in reason
     assert (tmp_path / "log.in.case").is_file()
+    assert (tmp_path / "failure.txt").read_text().strip() == reason
 
 
 def _solver_processes(folder: Path) -> list[psutil.Process]:

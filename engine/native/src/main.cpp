@@ -19,6 +19,8 @@
 //   rubble_dump_bonds FILE           every bond now, one line each
 //   rubble_checkpoint FILE           a restart file now, written atomically
 //
+// The driver also adds the fix style `rubble/guard` (run_guard.h): numerical-instability guards.
+//
 // A deck that has no rubble_ lines runs exactly as it would with `liggghts -in deck`.
 #include <mpi.h>
 
@@ -39,6 +41,7 @@
 #include "lammps.h"
 #include "update.h"
 #include "parallel_bond.h"
+#include "run_guard.h"
 #include "water_drag.h"
 
 namespace {
@@ -63,7 +66,9 @@ bool file_exists(const std::string& p) {
 
 class Driver {
  public:
-  explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp), drag_(lmp) {}
+  explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp), drag_(lmp) {
+    rubble::register_guard_style(lmp);
+  }
 
   void run_file(const char* path) {
     const int me = lmp_->comm->me;
