@@ -1,0 +1,130 @@
+"""Run-time guards: limits, the wording of their reasons, the break monitor, and real unstable runs."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from engine import guards, presets
+from engine import spec as sp
+from engine.run import RunError, run_case
+
+
+def test_limits_are_the_physical_budget() -> None:
+    spec = presets.preset("T61")
+    der = sp.derive(spec)
+    lim = guards.limits_for(spec, 1000, der)
+    height = spec.cone.height_above_m + spec.cone.depth_below_m
+    assert lim.speed_max_m_s == pytest.approx(2 * 0.5 + math.sqrt(2 * 9.81 * height) + 1)
+    mass = 1000 * der.particle_mass_kg
+    assert lim.energy_max_j == pytest.approx(mass * 9.81 * height + 0.5 * mass * 1.0**2)
+
+
+def _derived(dt: object) -> sp.Derived:
+    return sp.derive(sp.apply_overrides(presets.preset("T61"), [f"numerics.dt_s={dt}"]))
+
+
+@pytest.mark.parametrize(
+    ("raw", "start"),
+    [
+        (
+            "LIGGGHTS: rubble guard: particle 7 moves faster than the scene allows (40 m/s, limit 19 m/s) at "
+            "step 20, t = 0.04 s, at x = (1, 2, 3) m; time step 0.002 s",
+            "numerical instability: particle 7 moves faster",
+        ),
+        ("LIGGGHTS: Lost atoms: original 149 current 140", "numerical instability: particles left the box"),
+        (
+            "LIGGGHTS: rubble_bonds: bond 3-4 stretched by 0.7 (r_a + r_b) at step 80, beyond max_stretch = "
+            "0.5: unstable time step? try a smaller dt",
+            "numerical instability: bond 3-4 stretched by 0.7",
+        ),
+        (
+            "LIGGGHTS: rubble_bonds: bond partner 9 of atom 8 is beyond the ghost cutoff at step 5 "
+            "(particles "
+            "flew apart: unstable time step?)",
+            "numerical instability: bond partner 9 of atom 8",
+        ),
+    ],
+)
+def test_every_guard_reads_as_one_line_with_a_time_step_to_try(raw: str, start: str) -> None:
+    assert guards.is_instability(raw)
+    text = guards.explain(raw, _derived(2e-3))
+    assert text.startswith(start) and "\n" not in text
+    assert "time step 0.002 s is above 'auto' (0.000142 s" in text
+    assert text.endswith("try numerics.dt_s = 'auto' or 0.001 s")
+    # at or below auto the suggestion is half of it, and a plea for the case
+    at_auto = guards.explain(raw, _derived("auto"))
+    assert "try numerics.dt_s = 7.09e-05 s and please report the case" in at_auto
+
+
+def test_other_failures_pass_through_unchanged() -> None:
+    raw = "LIGGGHTS: Cannot open file particles.data"
+    assert not guards.is_instability(raw)
+    assert guards.explain(raw, _derived("auto")) == raw
+
+
+def _write(path: Path, lines: list[str]) -> None:
+    with path.open("a") as f:
+        f.write("".join(ln + "\n" for ln in lines))
+
+
+def _monitor(tmp_path: Path) -> guards.BreakMonitor:
+    return guards.BreakMonitor(
+        tmp_path / "breaks.txt", [tmp_path / "metrics.0.txt"], 9e4, 9e4, metrics_interval_s=0.01, dt_s=1e-3
+    )
+
+
+METRICS_HEAD = "step z_max z_min sum_abs_dz cone_fx cone_fy cone_fz cone_x"
+BREAKS_HEAD = "# step time tag_a tag_b x y z criterion sigma tau"
+
+
+def test_monitor_flags_a_break_before_the_cone_touched(tmp_path: Path) -> None:
+    mon = _monitor(tmp_path)
+    _write(tmp_path / "metrics.0.txt", [METRICS_HEAD] + [f"{s} 1 0 0 0 0 0 5" for s in range(0, 200, 10)])
+    _write(tmp_path / "breaks.txt", [BREAKS_HEAD, "50 0.05 3 4 1 2 100 sigma 9.1e4 1e3"])
+    reason = mon.check()
+    assert reason is not None and "bond 3-4" in reason and "before the cone touched the ice" in reason
+    assert guards.is_instability(reason)
+    assert mon.check() == reason  # kept
+
+
+def test_monitor_waits_for_the_metrics_and_accepts_breaks_after_contact(tmp_path: Path) -> None:
+    mon = _monitor(tmp_path)
+    _write(tmp_path / "metrics.0.txt", [METRICS_HEAD, "0 1 0 0 0 0 0 5", "10 1 0 0 0 0 0 5"])
+    _write(tmp_path / "breaks.txt", [BREAKS_HEAD, "300 0.3 3 4 1 2 100 sigma 9.1e4 1e3"])
+    assert mon.check() is None  # metrics only reach 0.01 s: not judged yet
+    _write(
+        tmp_path / "metrics.0.txt",
+        [f"{s} 1 0 0 {'0' if s < 250 else '-2e5'} 0 0 5" for s in range(20, 400, 10)],
+    )
+    assert mon.check() is None
+    assert mon.first_contact_s == pytest.approx(0.25)
+
+
+def test_monitor_flags_a_break_far_above_the_strength(tmp_path: Path) -> None:
+    mon = _monitor(tmp_path)
+    _write(tmp_path / "metrics.0.txt", [METRICS_HEAD, "0 1 0 0 -5 0 0 5"])
+    _write(tmp_path / "breaks.txt", [BREAKS_HEAD, "50 0.05 3 4 1 2 100 tau 1e3 3.5e5"])
+    reason = mon.check()
+    assert reason is not None and "broke at 3.89 x its strength within one step" in reason
+
+
+def test_monitor_reads_only_whole_lines(tmp_path: Path) -> None:
+    mon = _monitor(tmp_path)
+    _write(tmp_path / "metrics.0.txt", [METRICS_HEAD, "0 1 0 0 -5 0 0 5"])
+    (tmp_path / "breaks.txt").write_text(BREAKS_HEAD + "\n50 0.05 3 4 1 2 100 tau 1e3")  # half a line
+    assert mon.check() is None
+    _write(tmp_path / "breaks.txt", [" 3.5e5"])
+    assert mon.check() is not None
+
+
+def test_a_step_just_above_the_lattice_bound_is_caught(tiny_spec, tmp_path: Path) -> None:
+    # 3e-4 s is 1.06 x the bonded lattice's critical step: the highest mode grows slowly and breaks
+    # bonds far from the cone before it arrives; below the bound (2.5e-4) the same sheet is fine
+    spec = tiny_spec(numerics__dt_s=3e-4, numerics__duration_s=0.3)
+    with pytest.raises(RunError) as exc:
+        run_case(spec, tmp_path / "above")
+    assert "before the cone touched the ice" in str(exc.value)
+    assert (tmp_path / "above" / "results.h5").is_file()  # what ran is kept
+    ok = run_case(tiny_spec(numerics__dt_s=2.5e-4, numerics__duration_s=0.3), tmp_path / "below")
+    assert ok.final_metrics["broken_bonds"] == 0
