@@ -175,6 +175,7 @@ async function submitPage(_, params) {
         h("dt", {}, "particle-steps"), h("dd", {}, fmt(est.particle_steps)),
         h("dt", {}, "estimated wall time"), h("dd", { "data-wall": est.wall_s }, duration(est.wall_s)),
         h("dt", {}, "time limit"), h("dd", {}, duration(est.time_limit_s)))) : null,
+      rep.derived && rep.derived.dt_bounds_s ? timestepTable(rep.derived) : null,
       rep.derived ? h("details", {}, h("summary", {}, "derived values"),
         h("dl", { class: "kv" }, ...Object.entries(rep.derived).flatMap(([k, v]) => [h("dt", {}, k), h("dd", {}, typeof v === "object" ? JSON.stringify(v) : fmt(v, 4))]))) : null,
     ].filter(Boolean));
@@ -411,3 +412,17 @@ async function health() {
 health(); setInterval(health, 15000);
 window.rubbleReady = true;
 route();
+
+// The time step in use and every stability bound behind it (engine/timestep.py), the governing one marked.
+function timestepTable(der) {
+  const bounds = Object.entries(der.dt_bounds_s).sort((a, b) => a[1] - b[1]);
+  const isAuto = Math.abs(der.dt_s - der.dt_auto_s) <= 1e-12 * der.dt_auto_s;
+  return h("div", { id: "timestep" }, h("h2", {}, "Time step"),
+    h("p", {}, `dt = ${fmt(der.dt_s)} s${isAuto ? " (auto)" : ""}; auto = ${fmt(der.dt_auto_s)} s, ` +
+      `a fraction of the ${der.dt_governing} bound`),
+    h("table", { class: "bounds" },
+      h("thead", {}, h("tr", {}, h("th", {}, "bound"), h("th", {}, "critical step, s"), h("th", {}, "dt / bound"))),
+      h("tbody", {}, ...bounds.map(([name, b]) => h("tr", { class: name === der.dt_governing ? "governs" : "" },
+        h("td", {}, name + (name === der.dt_governing ? " (governs)" : "")), h("td", {}, fmt(b)),
+        h("td", { class: der.dt_s > b ? "err" : "" }, fmt(der.dt_s / b, 2)))))));
+}
