@@ -249,6 +249,8 @@ class RunPlan:
     bond_frames: bool = True
     guard: GuardLimits | None = None
     """Run-time guards (engine.guards); None runs without them."""
+    far_field_every: int = 0
+    """Far-field release check every this many steps (divides frame_every); 0: no far-field freezing."""
 
 
 def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
@@ -256,7 +258,10 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     spec, der = scene.spec, scene.derived
     d = Deck(f"rubble case {spec.name}" + (f" (preset {spec.preset})" if spec.preset else ""))
     ranks = spec.numerics.ranks
-    header(d, (ranks, 1, 1) if ranks > 1 else None)
+    far = plan.far_field_every > 0
+    # Ranks split the box along the travel, except with a frozen far field: then the far ranks would
+    # idle, so they split it across (each rank gets near and far ice).
+    header(d, ((1, ranks, 1) if far else (ranks, 1, 1)) if ranks > 1 else None)
     if plan.resume:
         d.add(
             "Continue from the last checkpoint (positions, velocities, contacts, bond state).",
@@ -265,6 +270,14 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     else:
         read_data(d, files.data.name)
     neighbor(d, 0.3 * der.diameter_m)
+    if far:
+        groups = [] if plan.resume else ["group active type 1", "group frozen subtract all active"]
+        d.add(
+            "Far field (docs/performance.md): frozen particles are not integrated and their pairs with each\n"
+            "other are not in the neighbour lists (groups come from the restart on resume).",
+            *groups,
+            "neigh_modify exclude group frozen frozen",
+        )
     contact_model(
         d,
         ContactMaterial(
@@ -309,7 +322,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         f"fix wall_y1 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[1])}",
         f"fix wall_far all {wall} primitive type {STRUCTURE_TYPE} xplane {num(scene.far_wall_x_m)}",
     )
-    d.add("Integrate translation and rotation.", "fix integrate all nve/sphere")
+    d.add("Integrate translation and rotation.", f"fix integrate {'active' if far else 'all'} nve/sphere")
     if plan.guard is not None:
         g = plan.guard
         d.add(
@@ -331,10 +344,22 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 criterion=spec.bonds.criterion,
                 damping=spec.bonds.damping,
                 cutoff=spec.bonds.cutoff,
-                ratio_every=plan.frame_every,
+                ratio_every=plan.far_field_every if far else plan.frame_every,
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,
+        )
+    if far:
+        ff = spec.numerics.far_field
+        ratio = f" ratio {num(ff.release_ratio)}" if spec.bonds.enabled else ""
+        d.add(
+            f"Freeze the ice farther than {der.far_field_margin_m:.3g} m from the cone's waterline circle; "
+            f"release it every\n{plan.far_field_every} steps as the cone comes within that distance"
+            + (f" or a bond stress ratio reaches {ff.release_ratio:g}." if ratio else "."),
+            f"fix farfield all rubble/farfield active active frozen frozen every {int(plan.far_field_every)} "
+            f"cone_x {num(scene.cone_axis_x_m)} cone_v {num(spec.motion.cone_speed_m_s)} "
+            f"radius {num(spec.cone.waterline_diameter_m / 2)} margin {num(der.far_field_margin_m)}{ratio} "
+            f"initial {'no' if plan.resume else 'yes'} log farfield.txt",
         )
     z0 = scene.positions[:, 2].max()
     names = ["step", "z_max", "z_min", "sum_abs_dz", "cone_fx", "cone_fy", "cone_fz", "cone_x"]

@@ -196,6 +196,18 @@ def hertz_stiffness_coefficients(
 # --- Water ----------------------------------------------------------------------------------------
 
 
+def flexural_length(
+    youngs_modulus_pa: float, poisson_ratio: float, thickness_m: float, water_density_kg_m3: float
+) -> float:
+    """Characteristic length, m, of a floating elastic plate: (E h^3 / (12 (1 - nu^2) rho_w g))^(1/4).
+
+    Deflections of a floating ice sheet under a line or point load decay over a few of these lengths
+    (Hetenyi's beam on an elastic foundation); 9.9 m for E = 1 GPa, nu = 0.3, h = 1 m, rho_w = 1010.
+    """
+    rigidity = youngs_modulus_pa * thickness_m**3 / (12.0 * (1.0 - poisson_ratio**2))
+    return float((rigidity / (water_density_kg_m3 * GRAVITY_M_S2)) ** 0.25)
+
+
 def sphere_draft(radius_m: float, density_kg_m3: float, water_density_kg_m3: float) -> float:
     """Depth, m, to which a floating sphere sinks: the cap volume pi h^2 (3r - h)/3 equals the share
     rho/rho_w of the sphere's volume. Raises if the sphere does not float."""

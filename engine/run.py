@@ -96,6 +96,13 @@ def plan_for(scene: Scene, resume: bool = False, segment: int = 0) -> dk.RunPlan
         segment=segment,
         bond_frames=spec.outputs.bond_frames,
         guard=guards.limits_for(spec, scene.n_particles, der),
+        far_field_every=(
+            _largest_divisor_at_most(
+                frame_every, max(1, round(spec.numerics.far_field.check_interval_s / der.dt_s))
+            )
+            if spec.numerics.far_field.enabled
+            else 0
+        ),
     )
 
 

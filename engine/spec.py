@@ -115,6 +115,29 @@ class Motion(_Model):
     cone_speed_m_s: float = Field(0.5, gt=0, le=10, description="Speed of the cone into the sheet, m/s.")
 
 
+class FarField(_Model):
+    """Far-field freezing (docs/performance.md): intact ice far from the cone is held still and skipped."""
+
+    enabled: bool = Field(False, description="Freeze the far field and release it as the cone approaches.")
+    margin_m: float | None = Field(
+        None,
+        gt=0,
+        le=1000,
+        description="Ice within this distance of the cone's waterline circle moves, m; default "
+        "FAR_FIELD_MARGIN_LENGTHS flexural lengths of the sheet.",
+    )
+    check_interval_s: float = Field(
+        0.05, gt=0, le=10, description="Release check every this many s of simulated time."
+    )
+    release_ratio: float = Field(
+        0.5, gt=0, le=1, description="A frozen particle whose bond stress ratio reaches this is released."
+    )
+
+
+FAR_FIELD_MARGIN_LENGTHS = 3.0
+"""Default far-field margin in flexural lengths: a floating sheet's deflection decays as e^(-x/l)."""
+
+
 class Numerics(_Model):
     dt_s: float | Literal["auto"] = Field("auto", description="Time step, s, or 'auto' (stability bounds).")
     duration_s: float = Field(100.0, gt=0, le=10_000, description="Simulated time, s.")
@@ -126,6 +149,7 @@ class Numerics(_Model):
     checkpoint_wall_s: float = Field(
         300.0, gt=0, description="Checkpoint at most every this many s of wall time."
     )
+    far_field: FarField = FarField()
 
     @field_validator("dt_s")
     @classmethod
@@ -174,6 +198,7 @@ class Derived:
     dt_governing: str
     dt_auto_s: float
     steps: int
+    far_field_margin_m: float
 
     def as_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -254,6 +279,11 @@ def derive(spec: CaseSpec) -> Derived:
         dt_bounds_s=bounds,
         dt_governing=governing_bound(bounds),
         dt_auto_s=dt_auto,
+        far_field_margin_m=spec.numerics.far_field.margin_m
+        or FAR_FIELD_MARGIN_LENGTHS
+        * physics.flexural_length(
+            p.youngs_modulus_pa, p.poisson_ratio, spec.sheet.thickness_m, spec.water.density_kg_m3
+        ),
         steps=int(round(spec.numerics.duration_s / dt)),
     )
 

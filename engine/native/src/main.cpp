@@ -19,7 +19,8 @@
 //   rubble_dump_bonds FILE           every bond now, one line each
 //   rubble_checkpoint FILE           a restart file now, written atomically
 //
-// The driver also adds the fix style `rubble/guard` (run_guard.h): numerical-instability guards.
+// The driver also adds the fix styles `rubble/guard` (run_guard.h: numerical-instability guards) and
+// `rubble/farfield` (far_field.h: far-field freezing).
 //
 // A deck that has no rubble_ lines runs exactly as it would with `liggghts -in deck`.
 #include <mpi.h>
@@ -41,6 +42,8 @@
 #include "lammps.h"
 #include "update.h"
 #include "parallel_bond.h"
+#include "far_field.h"
+#include "fix_styles.h"
 #include "run_guard.h"
 #include "water_drag.h"
 
@@ -67,7 +70,8 @@ bool file_exists(const std::string& p) {
 class Driver {
  public:
   explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp), drag_(lmp) {
-    rubble::register_guard_style(lmp);
+    rubble::register_fix_style<rubble::FixRubbleGuard>(lmp, "rubble/guard");
+    rubble::register_fix_style<rubble::FixRubbleFarField>(lmp, "rubble/farfield");
   }
 
   void run_file(const char* path) {

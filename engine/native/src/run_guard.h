@@ -12,7 +12,7 @@
 // "rubble guard:", names the particle (tag, position), the step, the time and the time step.
 // V_MAX and KE_MAX come from the engine (engine/guards.py), which also words the suggestion.
 //
-// Header only: included by main.cpp, which registers the style with register_guard_style().
+// Header only: included by main.cpp, which registers the style (fix_styles.h).
 #pragma once
 
 #include <mpi.h>
@@ -21,7 +21,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <map>
 #include <string>
 
 #include "atom.h"
@@ -142,26 +141,5 @@ class FixRubbleGuard : public LAMMPS_NS::Fix {
   double speed_max_ = 0.0;
   double energy_max_ = 0.0;
 };
-
-namespace guard_detail {
-using FixCreator = LAMMPS_NS::Fix* (*)(LAMMPS_NS::LAMMPS*, int, char**);
-using FixMapMember = std::map<std::string, FixCreator>* LAMMPS_NS::Modify::*;
-// Modify keeps its style table private; an explicit instantiation may name a private member
-// (standard C++), which is how a style is added to the stock library without rebuilding it.
-FixMapMember guard_fix_map_member();
-template <FixMapMember M>
-struct Access {
-  friend FixMapMember guard_fix_map_member() { return M; }
-};
-template struct Access<&LAMMPS_NS::Modify::fix_map>;
-inline LAMMPS_NS::Fix* create(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
-  return new FixRubbleGuard(lmp, narg, arg);
-}
-}  // namespace guard_detail
-
-inline void register_guard_style(LAMMPS_NS::LAMMPS* lmp) {
-  std::map<std::string, guard_detail::FixCreator>* styles = lmp->modify->*guard_detail::guard_fix_map_member();
-  (*styles)["rubble/guard"] = &guard_detail::create;
-}
 
 }  // namespace rubble

@@ -1,0 +1,157 @@
+// Far-field freezing: intact ice far from the cone is held still and skipped, and released as the cone
+// approaches or as load reaches it.
+//
+//   fix ID all rubble/farfield active GA frozen GF every N cone_x X0 cone_v V radius R margin M
+//                              [ratio Q] [ratio_fix NAME] [initial yes|no] [log FILE]
+//
+// Particles in group GF ("frozen") are not integrated (the deck integrates GA only) and their pairs
+// with each other are excluded from the neighbour lists (`neigh_modify exclude group GF GF`); the bond
+// model skips bonds with both ends frozen. A frozen particle therefore holds its place like the
+// rigid, bounded sheet behind it: it carries load to the walls without deforming.
+//
+// With `initial yes` the fix freezes, at set-up, every particle farther than M from the cone's
+// waterline circle (axis at x = X0 + V t, y = 0, radius R) on the side the cone moves towards, and
+// zeroes its velocity and spin. Every N steps it releases (moves from GF to GA) every frozen particle
+//   * closer than M to the cone's waterline circle at that time, or behind the axis, or
+//   * whose largest bond stress ratio (per-atom vector NAME, default rubbleBondRatio, if it exists)
+//     reaches Q: load has reached it, so the sheet around it must deform.
+// A released particle stays released. When anything changed, the fix asks for a neighbour-list
+// rebuild on the next step so the pairs it had with other frozen particles appear. With `log FILE`
+// rank 0 appends `step time active frozen` after every change (and at set-up).
+#pragma once
+
+#include <mpi.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "atom.h"
+#include "error.h"
+#include "fix.h"
+#include "group.h"
+#include "lammps.h"
+#include "modify.h"
+#include "update.h"
+
+namespace rubble {
+
+class FixRubbleFarField : public LAMMPS_NS::Fix {
+ public:
+  FixRubbleFarField(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) : Fix(lmp, narg, arg) {
+    std::string active, frozen;
+    for (int i = 3; i < narg; i += 2) {
+      if (i + 1 >= narg) error->all(FLERR, "fix rubble/farfield: keywords need values");
+      const std::string k = arg[i];
+      const char* v = arg[i + 1];
+      if (k == "active") active = v;
+      else if (k == "frozen") frozen = v;
+      else if (k == "every") nevery = std::atoi(v);
+      else if (k == "cone_x") x0_ = std::atof(v);
+      else if (k == "cone_v") speed_ = std::atof(v);
+      else if (k == "radius") radius_ = std::atof(v);
+      else if (k == "margin") margin_ = std::atof(v);
+      else if (k == "ratio") ratio_ = std::atof(v);
+      else if (k == "ratio_fix") ratio_fix_ = v;
+      else if (k == "initial") initial_ = std::string(v) == "yes";
+      else if (k == "log") log_path_ = v;
+      else error->all(FLERR, ("fix rubble/farfield: unknown keyword " + k).c_str());
+    }
+    if (nevery < 1) error->all(FLERR, "fix rubble/farfield: every must be >= 1");
+    if (margin_ < 0 || radius_ < 0) error->all(FLERR, "fix rubble/farfield: radius and margin must be >= 0");
+    const int ga = group->find(active.c_str()), gf = group->find(frozen.c_str());
+    if (ga < 0 || gf < 0) error->all(FLERR, "fix rubble/farfield: active and frozen must name groups");
+    active_bit_ = group->bitmask[ga];
+    frozen_bit_ = group->bitmask[gf];
+    force_reneighbor = 1;
+    next_reneighbor = -1;
+  }
+
+  int setmask() override { return LAMMPS_NS::FixConst::END_OF_STEP; }
+
+  void setup(int) override {
+    if (initial_ && !initialised_) {
+      freeze_far();
+      initialised_ = true;
+    }
+    count_and_log(true);
+  }
+
+  void end_of_step() override {
+    if (release() > 0) {
+      next_reneighbor = update->ntimestep + 1;
+      count_and_log(false);
+    }
+  }
+
+ private:
+  double cone_axis_x() const { return x0_ + speed_ * static_cast<double>(update->ntimestep) * update->dt; }
+
+  // Within the margin of the cone's waterline circle, or already passed by the cone's axis.
+  bool near_cone(const double* x, double axis_x) const {
+    const double dx = x[0] - axis_x;
+    if (dx * speed_ <= 0.0) return true;
+    return std::sqrt(dx * dx + x[1] * x[1]) - radius_ < margin_;
+  }
+
+  void freeze_far() {
+    const double ax = cone_axis_x();
+    double** x = atom->x;
+    int* mask = atom->mask;
+    for (int i = 0; i < atom->nlocal; ++i) {
+      if (!(mask[i] & active_bit_) || near_cone(x[i], ax)) continue;
+      mask[i] = (mask[i] & ~active_bit_) | frozen_bit_;
+      for (int k = 0; k < 3; ++k) atom->v[i][k] = atom->omega[i][k] = 0.0;
+    }
+  }
+
+  int release() {
+    const double ax = cone_axis_x();
+    const double* ratio = nullptr;
+    if (ratio_ > 0) {
+      const int ifix = modify->find_fix(ratio_fix_.c_str());
+      if (ifix >= 0) ratio = modify->fix[ifix]->vector_atom;
+    }
+    double** x = atom->x;
+    int* mask = atom->mask;
+    int changed = 0;
+    for (int i = 0; i < atom->nlocal; ++i) {
+      if (!(mask[i] & frozen_bit_)) continue;
+      if (near_cone(x[i], ax) || (ratio && ratio[i] >= ratio_)) {
+        mask[i] = (mask[i] & ~frozen_bit_) | active_bit_;
+        ++changed;
+      }
+    }
+    int all = 0;
+    MPI_Allreduce(&changed, &all, 1, MPI_INT, MPI_SUM, world);
+    return all;
+  }
+
+  void count_and_log(bool always) {
+    int mine[2] = {0, 0}, all[2];
+    for (int i = 0; i < atom->nlocal; ++i) {
+      if (atom->mask[i] & active_bit_) ++mine[0];
+      if (atom->mask[i] & frozen_bit_) ++mine[1];
+    }
+    MPI_Allreduce(mine, all, 2, MPI_INT, MPI_SUM, world);
+    int me = 0;
+    MPI_Comm_rank(world, &me);
+    if (me != 0 || log_path_.empty() || (!always && all[1] == last_frozen_)) return;
+    last_frozen_ = all[1];
+    if (FILE* f = std::fopen(log_path_.c_str(), "a")) {
+      std::fprintf(f, BIGINT_FORMAT " %.9g %d %d\n", update->ntimestep,
+                   static_cast<double>(update->ntimestep) * update->dt, all[0], all[1]);
+      std::fclose(f);
+    }
+  }
+
+  int active_bit_ = 0, frozen_bit_ = 0;
+  double x0_ = 0.0, speed_ = 0.0, radius_ = 0.0, margin_ = 0.0, ratio_ = 0.0;
+  std::string ratio_fix_ = "rubbleBondRatio";
+  std::string log_path_;
+  bool initial_ = true, initialised_ = false;
+  int last_frozen_ = -1;
+};
+
+}  // namespace rubble

@@ -1,0 +1,55 @@
+"""Far-field freezing: frozen ice holds still until released, and a margin that covers the sheet
+changes nothing."""
+
+from pathlib import Path
+
+import numpy as np
+
+from engine import outputs
+from engine.run import run_case
+
+
+def _frames(folder: Path) -> list[outputs.DumpFrame]:
+    files = sorted((folder / "frames").glob("particles.*.txt"), key=lambda f: int(f.stem.split(".")[-1]))
+    return [outputs.read_dump(f)[0] for f in files]
+
+
+def _log(folder: Path) -> np.ndarray:
+    return np.loadtxt(folder / "farfield.txt", ndmin=2)
+
+
+def test_frozen_ice_holds_still_and_is_released_as_the_cone_comes(tiny_spec, tmp_path: Path) -> None:
+    spec = tiny_spec(
+        numerics__duration_s=2,
+        numerics__far_field__enabled="true",
+        numerics__far_field__margin_m=3,
+    )
+    run_case(spec, tmp_path)
+    log = _log(tmp_path)  # step time active frozen
+    assert (log[:, 2] + log[:, 3] == 149).all()
+    assert 0 < log[0, 2] < 40  # most of the sheet starts frozen
+    assert np.all(np.diff(log[:, 3]) <= 0) and log[-1, 3] < log[0, 3]  # released, never re-frozen
+    frames = _frames(tmp_path)
+    first, last = frames[0], frames[-1]
+    # particles still frozen at the end have not moved at all
+    still = int(log[-1, 3])
+    moved = np.linalg.norm(
+        np.c_[last["x"] - first["x"], last["y"] - first["y"], last["z"] - first["z"]], axis=1
+    )
+    assert int((moved == 0.0).sum()) >= still
+    assert (moved > 1e-3).any()  # and the ice near the cone did move
+
+
+def test_a_margin_that_covers_the_sheet_changes_nothing(tiny_spec, tmp_path: Path) -> None:
+    base = run_case(tiny_spec(numerics__duration_s=1), tmp_path / "off")
+    wide = run_case(
+        tiny_spec(
+            numerics__duration_s=1, numerics__far_field__enabled="true", numerics__far_field__margin_m=100
+        ),
+        tmp_path / "on",
+    )
+    assert _log(tmp_path / "on")[:, 3].max() == 0
+    a, b = _frames(tmp_path / "off")[-1], _frames(tmp_path / "on")[-1]
+    for c in ("x", "y", "z", "vx", "vz"):
+        np.testing.assert_array_equal(a[c], b[c])
+    assert base.final_metrics == wide.final_metrics
