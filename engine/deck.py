@@ -250,6 +250,7 @@ class RunPlan:
     guard: GuardLimits | None = None
     """Run-time guards (engine.guards); None runs without them."""
     far_field_every: int = 0
+    ranks: int = 1
     """Far-field release check every this many steps (divides frame_every); 0: no far-field freezing."""
 
 
@@ -257,7 +258,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     """The full deck of a case: scene, contacts, water, cone, walls, bonds, outputs, chunked run."""
     spec, der = scene.spec, scene.derived
     d = Deck(f"rubble case {spec.name}" + (f" (preset {spec.preset})" if spec.preset else ""))
-    ranks = spec.numerics.ranks
+    ranks = plan.ranks
     far = plan.far_field_every > 0
     # Ranks split the box along the travel, except with a frozen far field: then the far ranks would
     # idle, so they split it across (each rank gets near and far ice).

@@ -29,7 +29,7 @@ from typing import Any
 from engine import deck as dk
 from engine import guards, native
 from engine.scene.build import Scene, build_scene, estimated_bonds, write_scene
-from engine.spec import CaseSpec, SpecError, canonical_json, spec_hash, validate
+from engine.spec import CaseSpec, SpecError, canonical_json, ranks_for, spec_hash, validate
 
 MAX_CHUNK_STEPS = 20_000
 
@@ -96,6 +96,7 @@ def plan_for(scene: Scene, resume: bool = False, segment: int = 0) -> dk.RunPlan
         segment=segment,
         bond_frames=spec.outputs.bond_frames,
         guard=guards.limits_for(spec, scene.n_particles, der),
+        ranks=ranks_for(spec, scene.n_particles),
         far_field_every=(
             _largest_divisor_at_most(
                 frame_every, max(1, round(spec.numerics.far_field.check_interval_s / der.dt_s))
@@ -222,7 +223,7 @@ def run_case(
 
     result = native.launch(
         deck_path,
-        ranks=spec.numerics.ranks,
+        ranks=plan.ranks,
         cwd=folder,
         log_name=f"log.{deck_path.name}",
         on_progress=progress,
@@ -252,7 +253,7 @@ def run_case(
         steps=der.steps,
         dt_s=der.dt_s,
         duration_s=spec.numerics.duration_s,
-        ranks=spec.numerics.ranks,
+        ranks=plan.ranks,
         wall_s=time.monotonic() - t0,
         resumed=resumed,
         stopped=result.stopped,

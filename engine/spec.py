@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -145,11 +146,20 @@ class Numerics(_Model):
     force_interval_s: float = Field(
         0.01, gt=0, le=100, description="Cone force and metrics every this many s."
     )
-    ranks: int = Field(1, ge=1, le=256, description="MPI ranks.")
+    ranks: int | Literal["auto"] = Field(
+        "auto", description="MPI ranks, or 'auto': one per 2,500 particles, at most one per core."
+    )
     checkpoint_wall_s: float = Field(
         300.0, gt=0, description="Checkpoint at most every this many s of wall time."
     )
     far_field: FarField = FarField()
+
+    @field_validator("ranks")
+    @classmethod
+    def _ranks_range(cls, v: int | str) -> int | str:
+        if isinstance(v, int) and not 1 <= v <= 256:
+            raise ValueError(f"ranks must be 'auto' or in 1..256, got {v}")
+        return v
 
     @field_validator("dt_s")
     @classmethod
@@ -286,6 +296,19 @@ def derive(spec: CaseSpec) -> Derived:
         ),
         steps=int(round(spec.numerics.duration_s / dt)),
     )
+
+
+PARTICLES_PER_RANK = 2_500
+"""numerics.ranks = 'auto' gives a rank this many particles at least (docs/benchmarks/scaling.md)."""
+
+
+def ranks_for(spec: CaseSpec, n_particles: int, cores: int | None = None) -> int:
+    """MPI ranks of a run: the spec's number, or for 'auto' one per PARTICLES_PER_RANK particles, at
+    least 1 and at most the machine's cores."""
+    if spec.numerics.ranks != "auto":
+        return int(spec.numerics.ranks)
+    cores = cores or os.cpu_count() or 1
+    return max(1, min(cores, n_particles // PARTICLES_PER_RANK))
 
 
 # --- validation --------------------------------------------------------------------------------------

@@ -29,6 +29,7 @@ from engine.spec import (
     canonical_json,
     derive,
     parse_spec,
+    ranks_for,
     spec_hash,
     validate,
 )
@@ -123,7 +124,7 @@ def estimate(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
     der = derive(spec)
     particles, bonds = _counts(canonical_json(spec))
     rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
-    ranks = spec.numerics.ranks
+    ranks = ranks_for(spec, particles)
     work = float(particles) * der.steps
     wall = START_OVERHEAD_S + work / (rate * ranks)
     limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * wall))
@@ -150,11 +151,9 @@ def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> l
                 "error",
             )
         )
-    if spec.numerics.ranks > settings.max_ranks:
+    if est.ranks > settings.max_ranks:
         out.append(
-            Issue(
-                "numerics.ranks", f"{spec.numerics.ranks} exceeds the limit of {settings.max_ranks}", "error"
-            )
+            Issue("numerics.ranks", f"{est.ranks} ranks exceed the limit of {settings.max_ranks}", "error")
         )
     if est.wall_s > settings.max_run_wall_s:
         out.append(

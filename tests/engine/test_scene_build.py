@@ -1,5 +1,6 @@
 """Every preset's scene and deck; the full-size decks are accepted by LIGGGHTS."""
 
+import os
 from pathlib import Path
 
 import pytest
@@ -34,11 +35,13 @@ def test_full_size_deck_is_accepted_by_liggghts(name: str, tmp_path: Path) -> No
     scene = build_scene(presets.preset(name))
     files = write_scene(scene, tmp_path)
     (tmp_path / "frames").mkdir()
-    deck = dk.case_deck(scene, files, plan_for(scene))
-    text = deck.text().replace(f"rubble_run upto {plan_for(scene).total_steps}", "rubble_run upto 20")
+    plan = plan_for(scene)
+    assert plan.ranks == min(os.cpu_count() or 1, scene.n_particles // 2500)  # numerics.ranks = auto
+    deck = dk.case_deck(scene, files, plan)
+    text = deck.text().replace(f"rubble_run upto {plan.total_steps}", "rubble_run upto 20")
     path = tmp_path / "in.case"
     path.write_text(text)
-    result = native.launch(path, cwd=tmp_path)
+    result = native.launch(path, ranks=plan.ranks, cwd=tmp_path)
     assert result.ok, native.failure_reason(result)
     stats = (tmp_path / "bonds.txt").read_text().splitlines()
     assert int(float(stats[-1].split()[2])) == (16703 if name == "T61" else 235752)

@@ -126,3 +126,16 @@ def test_json_schema_has_units_in_descriptions() -> None:
     schema = sp.json_schema()
     sheet = schema["$defs"]["Sheet"]["properties"]
     assert "m" in sheet["length_m"]["description"]
+
+
+def test_ranks_auto_follows_the_particle_count_and_the_cores() -> None:
+    spec = sp.CaseSpec()
+    assert spec.numerics.ranks == "auto"
+    assert sp.ranks_for(spec, 149, cores=2) == 1
+    assert sp.ranks_for(spec, 5729, cores=2) == 2
+    assert sp.ranks_for(spec, 48048, cores=2) == 2
+    assert sp.ranks_for(spec, 48048, cores=64) == 48048 // sp.PARTICLES_PER_RANK
+    fixed = sp.apply_overrides(spec, ["numerics.ranks=3"])
+    assert sp.ranks_for(fixed, 149, cores=2) == 3
+    with pytest.raises(sp.SpecError, match="numerics.ranks"):
+        sp.apply_overrides(spec, ["numerics.ranks=0"])
