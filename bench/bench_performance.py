@@ -1,0 +1,416 @@
+#!/usr/bin/env python3
+"""Performance: what skipping buys, measured side by side against the reference protocol.
+
+Three parts (``--parts``, default all), each a real run of the engine (``engine.run.run_case``):
+
+* ``window``: T61 over the same window (``--window-s``, from t = 0, so it holds the first contact and
+  the first fractures), run with the reference protocol (dt = 1e-5 s, nothing skipped, one rank) and
+  with the speed options one by one and together (auto dt; + ranks auto; + far-field freezing).
+  For each: wall time, speed-up over the reference, and the window's mean of z_max, z_min, sum|dz|
+  and the horizontal cone force against the reference's (relative differences; fracture is chaotic,
+  docs/benchmarks/accuracy.md has the noise floor).
+* ``t61``: T61 to its full 100 s with every speed option on; wall time against the 10-minute target.
+* ``sizes``: cost against size: 1-layer sheets (d = 1 m, T61's material) of about 5k, 20k, 50k and 100k
+  particles at auto dt, 1 and 2 ranks, ``--size-window-s`` of simulated time; wall time per simulated
+  second (set-up excluded: from the progress reports), peak memory per rank, memory per particle; and
+  T63 (3 layers, 48,048 particles) timed the same way, extrapolated to its 50 s.
+
+Writes ``performance.md``, ``performance.csv`` and ``scaling.png`` into ``--out``
+(default docs/benchmarks). Usage::
+
+    .venv/bin/python bench/bench_performance.py [--parts window t61 sizes] [--window-s 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from engine import native, presets  # noqa: E402
+from engine.run import RunProgress, RunSummary, run_case  # noqa: E402
+from engine.scene.build import sheet_particle_count  # noqa: E402
+from engine.spec import CaseSpec, apply_overrides, derive  # noqa: E402
+
+TARGET_T61_WALL_S = 600.0
+TARGET_SPEEDUP = 30.0
+METRICS = ("z_max", "z_min", "sum_abs_dz", "force_x")
+
+SETTINGS: dict[str, list[str]] = {
+    "reference (dt 1e-5, 1 rank)": ["numerics.dt_s=1e-5", "numerics.ranks=1"],
+    "auto dt, 1 rank": ["numerics.dt_s=auto", "numerics.ranks=1"],
+    "auto dt, ranks auto": ["numerics.dt_s=auto", "numerics.ranks=auto"],
+    "auto dt, far field, 1 rank": [
+        "numerics.dt_s=auto",
+        "numerics.ranks=1",
+        "numerics.far_field.enabled=true",
+    ],
+    "auto dt, far field, ranks auto": [
+        "numerics.dt_s=auto",
+        "numerics.ranks=auto",
+        "numerics.far_field.enabled=true",
+    ],
+}
+FASTEST = "auto dt, far field, ranks auto"
+
+
+@dataclass
+class Timed:
+    summary: RunSummary
+    run_wall_s: float  # from the first to the last progress report: the stepping itself
+    peak_rss_mb: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _run(spec: CaseSpec, folder: Path) -> Timed:
+    seen: list[RunProgress] = []
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    summary = run_case(spec, folder, on_progress=seen.append)
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    run_wall = summary.wall_s if len(seen) < 2 else seen[-1].wall_s
+    # ru_maxrss is the largest child so far (kB): only meaningful when it grew with this run
+    return Timed(summary, run_wall, max(peak, before) / 1024.0)
+
+
+def _window_means(results_h5: str, t0: float, t1: float) -> dict[str, float]:
+    with h5py.File(results_h5) as f:
+        t = f["metrics/time"][:]
+        sel = (t >= t0) & (t <= t1)
+        return {m: float(np.mean(f[f"metrics/{m}"][:][sel])) for m in METRICS}
+
+
+def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list[str]:
+    base = apply_overrides(
+        presets.preset("T61"), [f"numerics.duration_s={window_s}", "outputs.bond_frames=true"]
+    )
+    out: dict[str, Timed] = {}
+    for name, ov in SETTINGS.items():
+        spec = apply_overrides(base, ov)
+        t = time.monotonic()
+        out[name] = _run(spec, work / f"window-{len(out)}")
+        print(
+            f"  {name}: {out[name].summary.wall_s:.1f} s (stepping {out[name].run_wall_s:.1f} s)", flush=True
+        )
+        if not Path(work / f"window-{len(out) - 1}" / "results.h5").is_file():
+            raise SystemExit(f"{name}: no results after {time.monotonic() - t:.0f} s")
+    ref = out[next(iter(SETTINGS))]
+    assert ref.summary.results
+    t_contact = _first_contact(ref.summary.results)
+    windows = [(max(t_contact, 0.0), window_s)]
+    ref_means = _window_means(ref.summary.results, *windows[0])
+    lines = [
+        f"### Same window, side by side: T61, t = 0 to {window_s:g} s",
+        "",
+        f"Statistics over t = {windows[0][0]:.2f} to {windows[0][1]:.2f} s (from the first contact in the "
+        "reference run). Differences are relative to the reference's window mean.",
+        "",
+        "| setting | dt, s | ranks | wall, s | speed-up | " + " | ".join(f"Δ{m}" for m in METRICS) + " |",
+        "|---|---|---|---|---|" + "---|" * len(METRICS),
+    ]
+    for name, r in out.items():
+        assert r.summary.results
+        means = _window_means(r.summary.results, *windows[0])
+        diffs = {
+            m: (means[m] - ref_means[m]) / abs(ref_means[m]) if ref_means[m] else float("nan")
+            for m in METRICS
+        }
+        speed = ref.summary.wall_s / r.summary.wall_s
+        lines.append(
+            f"| {name} | {r.summary.dt_s:.3g} | {r.summary.ranks} | {r.summary.wall_s:.1f} | {speed:.1f}x | "
+            + " | ".join(f"{100 * diffs[m]:+.1f} %" for m in METRICS)
+            + " |"
+        )
+        rows.append(
+            {
+                "part": "window",
+                "setting": name,
+                "dt_s": r.summary.dt_s,
+                "ranks": r.summary.ranks,
+                "particles": r.summary.particles,
+                "simulated_s": window_s,
+                "wall_s": r.summary.wall_s,
+                "speedup": speed,
+                **{f"mean_{m}": means[m] for m in METRICS},
+                **{f"rel_diff_{m}": diffs[m] for m in METRICS},
+            }
+        )
+    fastest = min(out, key=lambda k: out[k].summary.wall_s)
+    speed = ref.summary.wall_s / out[fastest].summary.wall_s
+    lines += [
+        "",
+        f"Time-to-solution of the fastest setting ({fastest}) against the reference protocol on this window: "
+        f"**{speed:.1f}x** (target {TARGET_SPEEDUP:g}x, stretch 50x).",
+        "",
+    ]
+    return lines
+
+
+def _first_contact(results_h5: str) -> float:
+    with h5py.File(results_h5) as f:
+        t = f["metrics/time"][:]
+        fx = f["metrics/force_x"][:]
+    hit = np.nonzero(fx != 0)[0]
+    return float(t[hit[0]]) if hit.size else 0.0
+
+
+def part_t61(work: Path, rows: list[dict[str, Any]], duration_s: float) -> list[str]:
+    spec = apply_overrides(presets.preset("T61"), [*SETTINGS[FASTEST], f"numerics.duration_s={duration_s}"])
+    r = _run(spec, work / "t61-full")
+    s = r.summary
+    ff = (work / "t61-full" / "farfield.txt").read_text().split("\n")[-2].split()
+    rows.append(
+        {
+            "part": "t61",
+            "setting": FASTEST,
+            "dt_s": s.dt_s,
+            "ranks": s.ranks,
+            "particles": s.particles,
+            "simulated_s": duration_s,
+            "wall_s": s.wall_s,
+        }
+    )
+    ok = "meets" if s.wall_s <= TARGET_T61_WALL_S else "misses"
+    fm = s.final_metrics
+    return [
+        f"### T61 to {duration_s:g} s with every speed option ({FASTEST})",
+        "",
+        f"{s.particles} particles, {s.bonds} bonds, dt = {s.dt_s:.3g} s ({s.steps} steps), {s.ranks} ranks: "
+        f"**{s.wall_s:.0f} s wall** ({s.wall_s / 60:.1f} min; it {ok} the 10-minute target, stretch 5). "
+        f"At the end {ff[2]} particles were active and {ff[3]} frozen; {fm.get('broken_bonds', 0):.0f} bonds "
+        f"broken, z_max {fm.get('z_max_m', float('nan')):.2f} m, peak horizontal force "
+        f"{fm.get('peak_force_x_n', float('nan')) / 1e6:.2f} MN. The reference study's T61 took 77,171 s.",
+        "",
+    ]
+
+
+def _sheet(length_m: float, width_m: float) -> CaseSpec:
+    return apply_overrides(
+        presets.preset("T61"),
+        [
+            f"sheet.length_m={length_m}",
+            f"sheet.width_m={width_m}",
+            "numerics.dt_s=auto",
+            "outputs.bond_frames=false",
+            "numerics.output_interval_s=10",
+        ],
+    )
+
+
+SIZES = {  # (length, width) of 1-layer d = 1 m sheets
+    "5k": (100.0, 50.0),
+    "20k": (200.0, 100.0),
+    "50k": (320.0, 160.0),
+    "100k": (450.0, 225.0),
+}
+
+
+def part_sizes(window_s: float, work: Path, rows: list[dict[str, Any]], ranks: list[int]) -> list[str]:
+    lines = [
+        f"### Cost against size (auto dt, {window_s:g} s simulated per run, no far field)",
+        "",
+        "| sheet | particles | ranks | dt, s | wall per simulated s, s | particle-steps/s "
+        "| peak RSS per rank, MB |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    pts: dict[int, list[tuple[int, float]]] = {p: [] for p in ranks}
+    rss: list[tuple[int, float]] = []
+    for label, (length, width) in SIZES.items():
+        for p in ranks:
+            spec = apply_overrides(
+                _sheet(length, width),
+                [
+                    f"numerics.duration_s={window_s}",
+                    f"numerics.ranks={p}",
+                    f"numerics.force_interval_s={window_s / 10}",
+                ],
+            )
+            n = sheet_particle_count(spec)
+            r = _measure_rss(spec, work / f"size-{label}-{p}")
+            per_s = r.run_wall_s / window_s
+            rate = n * r.summary.steps / r.run_wall_s
+            pts[p].append((n, per_s))
+            if p == 1:
+                rss.append((n, r.peak_rss_mb))
+            lines.append(
+                f"| {label} | {n} | {p} | {r.summary.dt_s:.3g} | {per_s:.1f} | {rate:.3g} "
+                f"| {r.peak_rss_mb:.0f} |"
+            )
+            rows.append(
+                {
+                    "part": "sizes",
+                    "setting": label,
+                    "dt_s": r.summary.dt_s,
+                    "ranks": p,
+                    "particles": n,
+                    "simulated_s": window_s,
+                    "wall_s": r.summary.wall_s,
+                    "stepping_wall_s": r.run_wall_s,
+                    "peak_rss_mb": r.peak_rss_mb,
+                }
+            )
+            print(f"  {label} x{p}: {per_s:.1f} s per simulated s, {r.peak_rss_mb:.0f} MB", flush=True)
+    (n0, m0), (n1, m1) = rss[0], rss[-1]
+    per_particle_kb = (m1 - m0) * 1024 / (n1 - n0)
+    lines += [
+        "",
+        f"Memory: about **{per_particle_kb:.1f} kB per particle** on one rank (peak RSS from "
+        f"{n0} to {n1} particles), plus about {m0 - per_particle_kb * n0 / 1024:.0f} MB fixed.",
+        "",
+    ]
+    # T63 measured the same way and extrapolated to 50 s
+    t63 = apply_overrides(
+        presets.preset("T63"),
+        [
+            "numerics.dt_s=auto",
+            f"numerics.duration_s={window_s}",
+            "outputs.bond_frames=false",
+            "numerics.output_interval_s=10",
+            f"numerics.force_interval_s={window_s / 10}",
+            f"numerics.ranks={max(ranks)}",
+        ],
+    )
+    r = _measure_rss(t63, work / "t63")
+    est = r.run_wall_s / window_s * 50.0
+    der = derive(t63)
+    lines += [
+        f"T63 (48,048 particles, 3 layers, d = 0.38 m): auto dt = {der.dt_s:.3g} s; "
+        f"{r.run_wall_s / window_s:.0f} s "
+        f"of wall per simulated second on {max(ranks)} ranks, so **about {est / 3600:.1f} h to its 50 s** "
+        f"(no far field; the reference study took 868,487 s on two processors).",
+        "",
+    ]
+    rows.append(
+        {
+            "part": "t63",
+            "setting": "T63 auto",
+            "dt_s": der.dt_s,
+            "ranks": max(ranks),
+            "particles": 48048,
+            "simulated_s": window_s,
+            "wall_s": r.summary.wall_s,
+            "stepping_wall_s": r.run_wall_s,
+            "estimate_50s_wall_s": est,
+        }
+    )
+    _plot(pts, Path(ARGS.out) / "scaling.png")
+    return lines
+
+
+def _measure_rss(spec: CaseSpec, folder: Path) -> Timed:
+    """A run in a child process of its own (this script with --child), so that its peak RSS is its own."""
+    import json
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder.parent / f"{folder.name}.json").write_text(spec.model_dump_json())
+    out = subprocess.run(
+        [sys.executable, __file__, "--child", str(folder.parent / f"{folder.name}.json"), str(folder)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    data = json.loads(out.stdout.strip().splitlines()[-1])
+    return Timed(RunSummary(**data["summary"]), float(data["run_wall"]), data["rss_kb"] / 1024.0)
+
+
+def _child(spec_path: str, folder: str) -> None:
+    import json
+
+    from engine.spec import parse_spec
+
+    seen: list[RunProgress] = []
+    s = run_case(parse_spec(json.loads(Path(spec_path).read_text())), Path(folder), on_progress=seen.append)
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    run_wall = seen[-1].wall_s if len(seen) > 1 else s.wall_s
+    print(json.dumps({"summary": s.as_dict(), "run_wall": run_wall, "rss_kb": rss}))
+
+
+def _plot(pts: dict[int, list[tuple[int, float]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for p, xy in pts.items():
+        n, w = zip(*xy, strict=True)
+        ax.loglog(n, w, "o-", label=f"{p} rank{'s' if p > 1 else ''}")
+    ax.set_xlabel("particles (1-layer sheet, d = 1 m)")
+    ax.set_ylabel("wall time per simulated second, s")
+    ax.set_title("Cost against size, auto dt (bonded, cone, water)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+ARGS: argparse.Namespace
+
+
+def main() -> None:
+    global ARGS
+    if len(sys.argv) == 4 and sys.argv[1] == "--child":
+        _child(sys.argv[2], sys.argv[3])
+        return
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--parts", nargs="+", default=["window", "t61", "sizes"], choices=["window", "t61", "sizes"]
+    )
+    ap.add_argument("--window-s", type=float, default=5.0, help="window of the side-by-side part, s")
+    ap.add_argument("--t61-duration-s", type=float, default=100.0)
+    ap.add_argument("--size-window-s", type=float, default=0.2, help="simulated time of each size run, s")
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--out", default=str(REPO / "docs" / "benchmarks"))
+    ARGS = ap.parse_args()
+    out = Path(ARGS.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict[str, Any]] = []
+    t0 = time.monotonic()
+    head = [
+        "# Performance: what skipping buys",
+        "",
+        "Command: `.venv/bin/python bench/bench_performance.py " + " ".join(sys.argv[1:]) + "`",
+        "",
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
+        f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()}.",
+        "",
+    ]
+    body: list[str] = []
+    with tempfile.TemporaryDirectory(prefix="rubble-perf-") as tmp:
+        work = Path(tmp)
+        if "window" in ARGS.parts:
+            body += part_window(ARGS.window_s, work, rows)
+        if "t61" in ARGS.parts:
+            body += part_t61(work, rows, ARGS.t61_duration_s)
+        if "sizes" in ARGS.parts:
+            body += part_sizes(ARGS.size_window_s, work, rows, ARGS.ranks)
+    tail = [
+        f"Total wall time of the benchmark: {time.monotonic() - t0:.0f} s; load average at the end "
+        f"{os.getloadavg()[0]:.2f}.",
+        "",
+    ]
+    (out / "performance.md").write_text("\n".join(head + body + tail))
+    keys = sorted({k for r in rows for k in r})
+    with (out / "performance.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    print("\n".join(body + tail))
+
+
+if __name__ == "__main__":
+    main()
