@@ -1,12 +1,24 @@
-// The vectorized bond batch (see bond_batch.h). Every line mirrors bond_step() in bond_kernel.h:
-// same operations, same order, no contraction (-ffp-contract=off), so each lane's result is bit
-// for bit bond_step()'s. CMake compiles this file twice: as bond_batch_base for baseline x86-64
-// (and any other CPU) and, on x86-64, as bond_batch_avx512 with -march=x86-64-v4; bond_batch()
-// picks the second when the CPU has AVX-512. Both give the same bits (IEEE add, mul, div and sqrt
-// are correctly rounded whatever the vector width). This file must stay free of inline functions
-// with external linkage (no <cmath> calls: builtins only), so the AVX-512 copy can never be
-// linked in place of a baseline one. The <immintrin.h> intrinsics (AVX-512 build only) are
-// always-inline builtins, so they do not break that rule.
+// The vectorized bond batch (see bond_batch.h): bond_step()'s arithmetic (bond_kernel.h) with
+// increment on, for every bond of the list, written so GCC vectorizes it 8 bonds at a time.
+//
+// It is not bond_step()'s bit pattern: it contracts a * b + c into fused multiply-adds (explicit
+// __builtin_fma where the build has FMA; the file is still compiled with -ffp-contract=off, so the
+// compiler never contracts on its own), replaces the divisions and the square root by Newton
+// iterations (rsqrt_nr, rcp_nr), folds the length restoration into the rotation and computes the
+// moments about the centres from G x n. Each result is within a few ulp of bond_step()'s
+// (bond-kernel-test checks 1e-12 relative). What matters for parallel runs is that every bond
+// gets the same bits wherever it is computed: every lane, vector or scalar remainder, executes
+// the same operations (no contraction by the compiler, no library calls, no reassociation), so a
+// bond's result depends only on its inputs, not on its position in the list or on the rank.
+// Serial and MPI runs therefore stay bit for bit identical, as before.
+//
+// CMake compiles this file twice: as bond_batch_base for baseline x86-64 (and any other CPU; no
+// FMA there: a * b + c is rounded twice) and, on x86-64, as bond_batch_avx512 with
+// -march=x86-64-v4; bond_batch() picks the second when the CPU has AVX-512. The two builds differ
+// in the last bits (FMA), so one machine must run the same build on all ranks, which it does.
+// This file must stay free of inline functions with external linkage (no <cmath> calls: builtins
+// only), so the AVX-512 copy can never be linked in place of a baseline one. The <immintrin.h>
+// intrinsics (AVX-512 build only) are always-inline builtins, so they do not break that rule.
 //
 // Layout for speed: bonds go in blocks of kBlock; the atoms' x, v, omega are first gathered into
 // per-block arrays in bond order (hardware gathers in the AVX-512 build), then the arithmetic loop
@@ -25,7 +37,42 @@ namespace {
 
 constexpr int kBlock = 128;
 
-template <bool kUniform, bool kDamping, bool kTension>
+// a * b + c with one rounding where the build has FMA (x86-64-v4), else two; a * b - c likewise.
+#if defined(__FMA__)
+#define FMA(a, b, c) __builtin_fma((a), (b), (c))
+#define FMS(a, b, c) __builtin_fma((a), (b), -(c))
+#else
+#define FMA(a, b, c) ((a) * (b) + (c))
+#define FMS(a, b, c) ((a) * (b) - (c))
+#endif
+
+// Added to |u|^2 before its reciprocal: keeps rcp_nr() in its range (a zero vector then gives
+// t = 0 and stays zero, as in bond_step()); it changes nothing for |u|^2 above about 1e-284.
+constexpr double kTiny = 1e-300;
+
+// 1/sqrt(x) and 1/x for normal positive x, without the divider: a starting guess from the bits
+// of x, then Newton steps (4 each: from 3.4 % and 12 % to a few ulp). Plain arithmetic on every
+// lane, so the compiler vectorizes them and every lane (vector or scalar tail) gets the same bits.
+__attribute__((always_inline)) inline double rsqrt_nr(double x) {
+  const double y0 = __builtin_bit_cast(double, INT64_C(0x5fe6eb50c7b537a9) - (__builtin_bit_cast(int64_t, x) >> 1));
+  const double hx = 0.5 * x;
+  double y = y0;
+  y = FMA(y, FMA(-hx * y, y, 0.5), y);
+  y = FMA(y, FMA(-hx * y, y, 0.5), y);
+  y = FMA(y, FMA(-hx * y, y, 0.5), y);
+  y = FMA(y, FMA(-hx * y, y, 0.5), y);
+  return y;
+}
+__attribute__((always_inline)) inline double rcp_nr(double x) {
+  double y = __builtin_bit_cast(double, INT64_C(0x7fde623822835eed) - __builtin_bit_cast(int64_t, x));
+  y = FMA(y, FMA(-x, y, 1.0), y);
+  y = FMA(y, FMA(-x, y, 1.0), y);
+  y = FMA(y, FMA(-x, y, 1.0), y);
+  y = FMA(y, FMA(-x, y, 1.0), y);
+  return y;
+}
+
+template <bool kIncrement, bool kUniform, bool kDamping, bool kTension>
 __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   const int n = in.n;
   const int* __restrict ia = in.ia;
@@ -36,14 +83,15 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   const uint8_t* __restrict alive = in.alive;
   double* __restrict st = in.st;
   double* __restrict out = in.out;
-  uint8_t* __restrict flag = in.flag;
+  int* __restrict flagged = in.flagged;
   const long S = in.stride;
   const double* __restrict cst = in.cst;
   const double dt = in.dt;
-  const double smax = in.sigma_max, tmax = in.tau_max;
+  const double smax = in.sigma_max * (1.0 - 1e-9), tmax = in.tau_max * (1.0 - 1e-9);
+  const double hdt = 0.5 * dt;
   double u0[kNumBatchConst];
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = in.uc[k];
-  long nflag = 0;
+  int nflagged = 0;
 
   // Blocks of kBlock bonds: first the atoms' x, v, omega are copied into contiguous per-block
   // arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors. Splitting
@@ -62,6 +110,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const __m256i a3 = _mm256_mullo_epi32(_mm256_maskz_loadu_epi32(k, ia + b0 + j), three);
     const __m256i b3 = _mm256_mullo_epi32(_mm256_maskz_loadu_epi32(k, ib + b0 + j), three);
     const __m512d z = _mm512_setzero_pd();
+    _mm512_store_si512(&live64[j], _mm512_maskz_cvtepu8_epi64(k, _mm_maskz_loadu_epi8(k, alive + b0 + j)));
     const double* const base[3] = {X, Vv, Ww};
     for (int q = 0; q < 3; ++q) {
       const double* P = base[q];
@@ -83,8 +132,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     g[12][j] = Ww[a3]; g[13][j] = Ww[a3 + 1]; g[14][j] = Ww[a3 + 2];
     g[15][j] = Ww[b3]; g[16][j] = Ww[b3 + 1]; g[17][j] = Ww[b3 + 2];
   }
-#endif
   for (int j = 0; j < m; ++j) live64[j] = alive[b0 + j] != 0;
+#endif
+  long nflag = 0;
 #pragma omp simd reduction(+ : nflag)
   for (int j = 0; j < m; ++j) {
     const int b = b0 + j;
@@ -97,134 +147,147 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const double wb0 = g[15][j], wb1 = g[16][j], wb2 = g[17][j];
 
     const double d0 = xb0 - xa0, d1 = xb1 - xa1, d2 = xb2 - xa2;
-    const double L = __builtin_sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-    const double invL = 1.0 / L;
+    const double dd = FMA(d0, d0, FMA(d1, d1, d2 * d2));
+    const double invL = rsqrt_nr(dd);
+    const double L = dd * invL;
     const double n0 = d0 * invL, n1 = d1 * invL, n2 = d2 * invL;
     const double la = L * RUBBLE_C(kCLaFrac);
     const double aa0 = la * n0, aa1 = la * n1, aa2 = la * n2;
     const double ab0 = aa0 - d0, ab1 = aa1 - d1, ab2 = aa2 - d2;
     // cross(wa, arm_a), cross(wb, arm_b)
-    const double wxa0 = wa1 * aa2 - wa2 * aa1, wxa1 = wa2 * aa0 - wa0 * aa2, wxa2 = wa0 * aa1 - wa1 * aa0;
-    const double wxb0 = wb1 * ab2 - wb2 * ab1, wxb1 = wb2 * ab0 - wb0 * ab2, wxb2 = wb0 * ab1 - wb1 * ab0;
+    const double wxa0 = FMS(wa1, aa2, wa2 * aa1), wxa1 = FMS(wa2, aa0, wa0 * aa2), wxa2 = FMS(wa0, aa1, wa1 * aa0);
+    const double wxb0 = FMS(wb1, ab2, wb2 * ab1), wxb1 = FMS(wb2, ab0, wb0 * ab2), wxb2 = FMS(wb0, ab1, wb1 * ab0);
     const double V0 = (vb0 + wxb0) - (va0 + wxa0);
     const double V1 = (vb1 + wxb1) - (va1 + wxa1);
     const double V2 = (vb2 + wxb2) - (va2 + wxa2);
     const double W0 = wb0 - wa0, W1 = wb1 - wa1, W2 = wb2 - wa2;
-    const double vn = V0 * n0 + V1 * n1 + V2 * n2;
-    const double wn = W0 * n0 + W1 * n1 + W2 * n2;
-    const double Vs0 = V0 - vn * n0, Vs1 = V1 - vn * n1, Vs2 = V2 - vn * n2;
-    const double Ws0 = W0 - wn * n0, Ws1 = W1 - wn * n1, Ws2 = W2 - wn * n2;
+    const double vn = FMA(V0, n0, FMA(V1, n1, V2 * n2));
+    const double wn = FMA(W0, n0, FMA(W1, n1, W2 * n2));
+    const double Vs0 = FMA(-vn, n0, V0), Vs1 = FMA(-vn, n1, V1), Vs2 = FMA(-vn, n2, V2);
+    const double Ws0 = FMA(-wn, n0, W0), Ws1 = FMA(-wn, n1, W1), Ws2 = FMA(-wn, n2, W2);
 
-    // cos_sin(): the series branch; |phi| >= 1e-2 is flagged.
-    const double phi = 0.5 * ((wa0 * n0 + wa1 * n1 + wa2 * n2) + (wb0 * n0 + wb1 * n1 + wb2 * n2)) * dt;
+    // The spin angle (mean spin about the axis times dt) and its cosine and sine by the series;
+    // |phi| >= 1e-2 is flagged.
+    const double phi = FMA(wa0 + wb0, n0, FMA(wa1 + wb1, n1, (wa2 + wb2) * n2)) * hdt;
     const double p2 = phi * phi;
-    const double cs = 1.0 - p2 * (0.5 - p2 * (1.0 / 24.0 - p2 / 720.0));
-    const double sn = phi * (1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 / 5040.0)));
+    const double cs = FMA(p2, FMA(p2, FMA(p2, -1.0 / 720.0, 1.0 / 24.0), -0.5), 1.0);
+    const double sn = phi * FMA(p2, FMA(p2, FMA(p2, -1.0 / 5040.0, 1.0 / 120.0), -1.0 / 6.0), 1.0);
     long rare = !(__builtin_fabs(phi) < 1e-2);
 
     const double fn_old = st[0 * S + b], mt_old = st[4 * S + b];
     const double fs0 = st[1 * S + b], fs1 = st[2 * S + b], fs2 = st[3 * S + b];
     const double mb0 = st[5 * S + b], mb1 = st[6 * S + b], mb2 = st[7 * S + b];
 
-    // carry(fs): the series branch of the length restoration; t >= 1e-4 is flagged.
+    // carry(): project into the plane normal to n, restore the length (k = 1/sqrt(1 - t) by its
+    // series, t = un^2/|u|^2; t >= 1e-4 and a vector too small for rcp_nr() are flagged), rotate
+    // by the spin angle: u' = k cs q + k sn (n x q), q = u - un n.
     double F0, F1, F2;
     {
-      const double mag2 = fs0 * fs0 + fs1 * fs1 + fs2 * fs2;
-      const double un = fs0 * n0 + fs1 * n1 + fs2 * n2;
-      double q0 = fs0 - un * n0, q1 = fs1 - un * n1, q2 = fs2 - un * n2;
-      const double t = un * un / mag2;
-      rare |= (mag2 != 0.0) & (un != 0.0) & !(t < 1e-4);
-      // un == 0 gives t == 0 and k == 1 exactly, so scaling by k then matches bond_step()'s skip.
-      const double k = 1.0 + t * (0.5 + t * (0.375 + t * 0.3125));
-      q0 *= k;
-      q1 *= k;
-      q2 *= k;
-      const double r0 = n1 * q2 - n2 * q1, r1 = n2 * q0 - n0 * q2, r2 = n0 * q1 - n1 * q0;
-      const bool zero = mag2 == 0.0;
-      F0 = zero ? fs0 : cs * q0 + sn * r0;
-      F1 = zero ? fs1 : cs * q1 + sn * r1;
-      F2 = zero ? fs2 : cs * q2 + sn * r2;
+      const double mag2 = FMA(fs0, fs0, FMA(fs1, fs1, fs2 * fs2));
+      const double un = FMA(fs0, n0, FMA(fs1, n1, fs2 * n2));
+      const double q0 = FMA(-un, n0, fs0), q1 = FMA(-un, n1, fs1), q2 = FMA(-un, n2, fs2);
+      const double t = un * un * rcp_nr(mag2 + kTiny);
+      rare |= !(t < 1e-4);
+      const double k = FMA(t, FMA(t, FMA(t, 0.3125, 0.375), 0.5), 1.0);
+      const double kc = k * cs, ks = k * sn;
+      const double r0 = FMS(n1, q2, n2 * q1), r1 = FMS(n2, q0, n0 * q2), r2 = FMS(n0, q1, n1 * q0);
+      F0 = FMA(kc, q0, ks * r0);
+      F1 = FMA(kc, q1, ks * r1);
+      F2 = FMA(kc, q2, ks * r2);
     }
     double M0, M1, M2;
     {
-      const double mag2 = mb0 * mb0 + mb1 * mb1 + mb2 * mb2;
-      const double un = mb0 * n0 + mb1 * n1 + mb2 * n2;
-      double q0 = mb0 - un * n0, q1 = mb1 - un * n1, q2 = mb2 - un * n2;
-      const double t = un * un / mag2;
-      rare |= (mag2 != 0.0) & (un != 0.0) & !(t < 1e-4);
-      const double k = 1.0 + t * (0.5 + t * (0.375 + t * 0.3125));
-      q0 *= k;
-      q1 *= k;
-      q2 *= k;
-      const double r0 = n1 * q2 - n2 * q1, r1 = n2 * q0 - n0 * q2, r2 = n0 * q1 - n1 * q0;
-      const bool zero = mag2 == 0.0;
-      M0 = zero ? mb0 : cs * q0 + sn * r0;
-      M1 = zero ? mb1 : cs * q1 + sn * r1;
-      M2 = zero ? mb2 : cs * q2 + sn * r2;
+      const double mag2 = FMA(mb0, mb0, FMA(mb1, mb1, mb2 * mb2));
+      const double un = FMA(mb0, n0, FMA(mb1, n1, mb2 * n2));
+      const double q0 = FMA(-un, n0, mb0), q1 = FMA(-un, n1, mb1), q2 = FMA(-un, n2, mb2);
+      const double t = un * un * rcp_nr(mag2 + kTiny);
+      rare |= !(t < 1e-4);
+      const double k = FMA(t, FMA(t, FMA(t, 0.3125, 0.375), 0.5), 1.0);
+      const double kc = k * cs, ks = k * sn;
+      const double r0 = FMS(n1, q2, n2 * q1), r1 = FMS(n2, q0, n0 * q2), r2 = FMS(n0, q1, n1 * q0);
+      M0 = FMA(kc, q0, ks * r0);
+      M1 = FMA(kc, q1, ks * r1);
+      M2 = FMA(kc, q2, ks * r2);
     }
     const double ktA = RUBBLE_C(kCKtAdt), knI = RUBBLE_C(kCKnIdt);
-    const double fn = fn_old + RUBBLE_C(kCKnAdt) * vn;
-    const double mt = mt_old + RUBBLE_C(kCKtJdt) * wn;
-    F0 += ktA * Vs0;
-    F1 += ktA * Vs1;
-    F2 += ktA * Vs2;
-    M0 += knI * Ws0;
-    M1 += knI * Ws1;
-    M2 += knI * Ws2;
+    double fn = FMA(RUBBLE_C(kCKnAdt), vn, fn_old);
+    double mt = FMA(RUBBLE_C(kCKtJdt), wn, mt_old);
+    F0 = FMA(ktA, Vs0, F0);
+    F1 = FMA(ktA, Vs1, F1);
+    F2 = FMA(ktA, Vs2, F2);
+    M0 = FMA(knI, Ws0, M0);
+    M1 = FMA(knI, Ws1, M1);
+    M2 = FMA(knI, Ws2, M2);
 
-    // bond_step()'s gate to the exact stresses (reference eqs. 2, 3): the 1-norm bound, the same
-    // expressions. A bond under it cannot break in bond_step(); one at or above it is flagged and
-    // bond_step() computes the exact stresses and decides (two square roots saved per bond).
-    const double fn_term = kTension ? fn : __builtin_fabs(fn);
-    const double mt_term = __builtin_fabs(mt) * RUBBLE_C(kCROverJ);
-    const double fsn1 = __builtin_fabs(F0) + __builtin_fabs(F1) + __builtin_fabs(F2);
-    const double mbn1 = __builtin_fabs(M0) + __builtin_fabs(M1) + __builtin_fabs(M2);
-    const double sigma_bound = fn_term * RUBBLE_C(kCInvArea) + mbn1 * RUBBLE_C(kCROverI);
-    const double tau_bound = fsn1 * RUBBLE_C(kCInvArea) + mt_term;
-    rare |= (sigma_bound >= smax) | (tau_bound >= tmax) | (L > RUBBLE_C(kCLenFlag));
+    if (!kIncrement) {
+      // Loads of the stored state as it is (the driver's set-up calls, and bonds that
+      // bond_step() advanced): the same expressions below as after an increment.
+      fn = fn_old;
+      mt = mt_old;
+      F0 = fs0;
+      F1 = fs1;
+      F2 = fs2;
+      M0 = mb0;
+      M1 = mb1;
+      M2 = mb2;
+    } else {
+      // The gate to bond_step()'s exact stresses (reference eqs. 2, 3): the 1-norm bound, never
+      // below the 2-norms, against the strengths lowered by a relative 1e-9 (smax, tmax), so a bond
+      // the batch does not flag cannot break in bond_step() whatever the last bits of its state.
+      const double fn_term = kTension ? fn : __builtin_fabs(fn);
+      const double fsn1 = __builtin_fabs(F0) + __builtin_fabs(F1) + __builtin_fabs(F2);
+      const double mbn1 = __builtin_fabs(M0) + __builtin_fabs(M1) + __builtin_fabs(M2);
+      const double sigma_bound = FMA(fn_term, RUBBLE_C(kCInvArea), mbn1 * RUBBLE_C(kCROverI));
+      const double tau_bound = FMA(fsn1, RUBBLE_C(kCInvArea), __builtin_fabs(mt) * RUBBLE_C(kCROverJ));
+      rare |= (sigma_bound >= smax) | (tau_bound >= tmax) | (L > RUBBLE_C(kCLenFlag));
 
-    const long live = live64[j];
-    const long fl = live & rare;
-    const bool keep = (live & (rare ^ 1)) != 0;
-    flag64[j] = fl;
-    nflag += fl;
-    st[0 * S + b] = keep ? fn : fn_old;
-    st[1 * S + b] = keep ? F0 : fs0;
-    st[2 * S + b] = keep ? F1 : fs1;
-    st[3 * S + b] = keep ? F2 : fs2;
-    st[4 * S + b] = keep ? mt : mt_old;
-    st[5 * S + b] = keep ? M0 : mb0;
-    st[6 * S + b] = keep ? M1 : mb1;
-    st[7 * S + b] = keep ? M2 : mb2;
+      const long live = live64[j];
+      const long fl = live & rare;
+      const bool keep = (live & (rare ^ 1)) != 0;
+      flag64[j] = fl;
+      nflag += fl;
+      st[0 * S + b] = keep ? fn : fn_old;
+      st[1 * S + b] = keep ? F0 : fs0;
+      st[2 * S + b] = keep ? F1 : fs1;
+      st[3 * S + b] = keep ? F2 : fs2;
+      st[4 * S + b] = keep ? mt : mt_old;
+      st[5 * S + b] = keep ? M0 : mb0;
+      st[6 * S + b] = keep ? M1 : mb1;
+      st[7 * S + b] = keep ? M2 : mb2;
+    }
 
     // Loads: F = Fn n + Fs, M = Mt n + Mb (+ damping); moments of F about each centre.
-    double G0 = fn * n0 + F0, G1 = fn * n1 + F1, G2 = fn * n2 + F2;
-    double H0 = mt * n0 + M0, H1 = mt * n1 + M1, H2 = mt * n2 + M2;
+    double G0 = FMA(fn, n0, F0), G1 = FMA(fn, n1, F1), G2 = FMA(fn, n2, F2);
+    double H0 = FMA(mt, n0, M0), H1 = FMA(mt, n1, M1), H2 = FMA(mt, n2, M2);
     if (kDamping) {
       const double cn = RUBBLE_C(kCCn), csd = RUBBLE_C(kCCs), ct = RUBBLE_C(kCCt), cb = RUBBLE_C(kCCb);
-      G0 += cn * vn * n0 + csd * Vs0;
-      G1 += cn * vn * n1 + csd * Vs1;
-      G2 += cn * vn * n2 + csd * Vs2;
-      H0 += ct * wn * n0 + cb * Ws0;
-      H1 += ct * wn * n1 + cb * Ws1;
-      H2 += ct * wn * n2 + cb * Ws2;
+      const double cnv = cn * vn, ctw = ct * wn;
+      G0 += FMA(cnv, n0, csd * Vs0);
+      G1 += FMA(cnv, n1, csd * Vs1);
+      G2 += FMA(cnv, n2, csd * Vs2);
+      H0 += FMA(ctw, n0, cb * Ws0);
+      H1 += FMA(ctw, n1, cb * Ws1);
+      H2 += FMA(ctw, n2, cb * Ws2);
     }
-    const double ta0 = aa1 * G2 - aa2 * G1, ta1 = aa2 * G0 - aa0 * G2, ta2 = aa0 * G1 - aa1 * G0;
-    const double tb0 = G1 * ab2 - G2 * ab1, tb1 = G2 * ab0 - G0 * ab2, tb2 = G0 * ab1 - G1 * ab0;
+    // arm_a = la n, arm_b = (la - L) n: the moments of F about the centres from c = G x n.
+    const double c0 = FMS(G1, n2, G2 * n1), c1 = FMS(G2, n0, G0 * n2), c2 = FMS(G0, n1, G1 * n0);
+    const double lb = la - L;
     out[0 * S + b] = G0;
     out[1 * S + b] = G1;
     out[2 * S + b] = G2;
-    out[3 * S + b] = ta0 + H0;
-    out[4 * S + b] = ta1 + H1;
-    out[5 * S + b] = ta2 + H2;
-    out[6 * S + b] = tb0 - H0;
-    out[7 * S + b] = tb1 - H1;
-    out[8 * S + b] = tb2 - H2;
+    out[3 * S + b] = FMA(-la, c0, H0);
+    out[4 * S + b] = FMA(-la, c1, H1);
+    out[5 * S + b] = FMA(-la, c2, H2);
+    out[6 * S + b] = FMS(lb, c0, H0);
+    out[7 * S + b] = FMS(lb, c1, H1);
+    out[8 * S + b] = FMS(lb, c2, H2);
 #undef RUBBLE_C
   }
-  for (int j = 0; j < m; ++j) flag[b0 + j] = static_cast<uint8_t>(flag64[j]);
+  if (nflag)
+    for (int j = 0; j < m; ++j)
+      if (flag64[j]) flagged[nflagged++] = b0 + j;
   }
-  return static_cast<int>(nflag);
+  return nflagged;
 }
 
 }  // namespace
@@ -233,13 +296,36 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
 #define RUBBLE_BATCH_FN bond_batch_base
 #endif
 
-int RUBBLE_BATCH_FN(const BatchIn& in, bool uniform, bool damping) {
-  if (in.tension_only) {
-    if (uniform) return damping ? batch_body<true, true, true>(in) : batch_body<true, false, true>(in);
-    return damping ? batch_body<false, true, true>(in) : batch_body<false, false, true>(in);
+namespace {
+int dispatch(const BatchIn& in, bool uniform, bool damping) {
+  if (!in.increment) {  // loads only: the strength criterion plays no part
+    if (uniform) return damping ? batch_body<false, true, true, false>(in) : batch_body<false, true, false, false>(in);
+    return damping ? batch_body<false, false, true, false>(in) : batch_body<false, false, false, false>(in);
   }
-  if (uniform) return damping ? batch_body<true, true, false>(in) : batch_body<true, false, false>(in);
-  return damping ? batch_body<false, true, false>(in) : batch_body<false, false, false>(in);
+  if (in.tension_only) {
+    if (uniform) return damping ? batch_body<true, true, true, true>(in) : batch_body<true, true, false, true>(in);
+    return damping ? batch_body<true, false, true, true>(in) : batch_body<true, false, false, true>(in);
+  }
+  if (uniform) return damping ? batch_body<true, true, true, false>(in) : batch_body<true, true, false, false>(in);
+  return damping ? batch_body<true, false, true, false>(in) : batch_body<true, false, false, false>(in);
+}
+}  // namespace
+
+int RUBBLE_BATCH_FN(const BatchIn& in, bool uniform, bool damping) {
+#if defined(__x86_64__) || defined(__i386__)
+  // Subnormal numbers (below 2.2e-308) as zero, in and out, while the batch runs (MXCSR FTZ and
+  // DAZ; restored after). A flat sheet makes some of them (products of tiny rounding residues),
+  // and on x86 every vector operation that meets one takes a slow microcode path: about a quarter
+  // of the batch's time in the 1-layer bench. Physically they are zero; the bits stay the same on
+  // every rank.
+  const unsigned csr = __builtin_ia32_stmxcsr();
+  __builtin_ia32_ldmxcsr(csr | 0x8040u);
+  const int nflagged = dispatch(in, uniform, damping);
+  __builtin_ia32_ldmxcsr(csr);
+  return nflagged;
+#else
+  return dispatch(in, uniform, damping);
+#endif
 }
 
 }  // namespace rubble

@@ -1,13 +1,16 @@
 // The bond kernel over a compact structure-of-arrays bond list, written so the compiler vectorizes
 // it (gathers of the atoms' x, v, omega; every branch of the per-bond kernel as a select).
 //
-// For every bond it does exactly the arithmetic of bond_step() (bond_kernel.h) with increment on,
-// in the same order, so its results are bit for bit those of bond_step() on the same inputs. The
-// rare cases that bond_step() handles with branches the batch does not take are *flagged* instead:
-// a spin angle |phi| >= 1e-2 (library cos/sin), an axis that turned so far that the carried vector
-// needs 1/sqrt(1 - t) (t >= 1e-4), a bond at or above bond_step()'s gate to the exact stresses
-// (its 1-norm bound reaches a strength: it may break), and a bond longer than its stretch limit.
-// A flagged bond's state is left untouched and the caller re-runs it with bond_step() itself. Flags depend only on the bond's own inputs, so every rank flags the same bonds.
+// For every bond it does bond_step()'s arithmetic (bond_kernel.h) with increment on, reorganised
+// for speed (fused multiply-adds, Newton iterations instead of divisions and the square root, see
+// bond_batch.cpp): its results agree with bond_step()'s to a few ulp, and every bond gets the same
+// bits wherever it sits in the list. The rare cases that bond_step() handles with branches the
+// batch does not take are *flagged* instead: a spin angle |phi| >= 1e-2 (library cos/sin), an axis
+// that turned so far that the carried vector needs 1/sqrt(1 - t) (t >= 1e-4), a bond at or above
+// bond_step()'s gate to the exact stresses (its 1-norm bound reaches a strength, less a relative
+// 1e-9 so the last bits cannot matter: it may break), and a bond longer than its stretch limit.
+// A flagged bond's state is left untouched and the caller re-runs it with bond_step() itself.
+// Flags depend only on the bond's own inputs, so every rank flags the same bonds.
 #pragma once
 
 #include <cmath>
@@ -43,16 +46,23 @@ struct BatchIn {
   const double* x = nullptr;     // atom->x[0], v[0], omega[0]: 3 doubles per atom
   const double* v = nullptr;
   const double* w = nullptr;
-  const uint8_t* alive = nullptr;  // 0: broken bond, skipped (state stays, loads unused)
+  const uint8_t* alive = nullptr;  // 0: broken bond, skipped (state stays, loads unused); the
+                                   // AVX-512 build reads it in groups of 8 (masked at the end)
   double* st = nullptr;          // state, SoA: st[k * stride + b], k = Fn, Fs0..2, Mt, Mb0..2
   double* out = nullptr;         // loads, SoA: out[k * stride + b], k = F0..2, Ta0..2, Tb0..2
-  uint8_t* flag = nullptr;       // 1: bond needs bond_step() (state not advanced)
+  int* flagged = nullptr;        // out: the flagged bonds (need bond_step(), state not advanced),
+                                 // in increasing order; room for n
   long stride = 0;
   const double* cst = nullptr;   // per-bond constants cst[f * stride + b] (non-uniform lists)
   double uc[kNumBatchConst] = {};  // the constants when every bond has the same ones
   double dt = 0.0;
   double sigma_max = 0.0, tau_max = 0.0;
   bool tension_only = false;
+  // false: loads of the stored state only (state untouched, nothing flagged): what the increment
+  // would have given had it left the state as it is now. The driver takes every bond's loads from
+  // the batch's expressions (bonds that bond_step() advanced too), so a set-up call after a
+  // restart gives the loads of the uninterrupted run bit for bit.
+  bool increment = true;
 };
 
 inline void batch_constants(const BondConst& c, double dt, double len_flag, double* out) {
@@ -71,7 +81,7 @@ inline void batch_constants(const BondConst& c, double dt, double len_flag, doub
   out[kCCb] = c.cb;
 }
 
-// Runs the batch over bonds [0, n); returns the number of flagged bonds. bond_batch() calls the
+// Runs the batch over bonds [0, n); returns the number of flagged bonds (written to flagged). bond_batch() calls the
 // AVX-512 build of bond_batch.cpp when the CPU has it (and the build made one), else the baseline.
 int bond_batch(const BatchIn& in, bool uniform, bool damping);
 int bond_batch_base(const BatchIn& in, bool uniform, bool damping);

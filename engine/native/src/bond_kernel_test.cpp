@@ -105,8 +105,12 @@ int main() {
     check(close(s.fn, q.sigma_max * sec.area, 1e-4), "break force = sigma_max A", s.fn, q.sigma_max * sec.area);
     check(out.force_a[0] == 0.0, "a broken bond carries no force", out.force_a[0], 0.0);
   }
-  // The vectorized batch gives bond_step()'s bits for every bond it does not flag, and flags a
-  // breaking bond (left for bond_step()); the baseline build and the one this CPU runs.
+  // The vectorized batch agrees with bond_step() to round-off for every bond it does not flag
+  // (same inputs each step, 1e-12 of the size of each force, moment and load), never leaves a
+  // bond unflagged that bond_step() would break, and flags the breaking bonds (left for
+  // bond_step(), as the driver does). Its result for a bond does not depend on where the bond sits
+  // in the list (lane, block, remainder), bit for bit: that is what keeps MPI runs identical to
+  // serial ones. The baseline build and the one this CPU runs.
   for (int impl = 0; impl < 2; ++impl) {
     int (*batch)(const BatchIn&, bool, bool) = impl ? &bond_batch : &bond_batch_base;
     BondParams q = p;
@@ -124,7 +128,7 @@ int main() {
       for (int k = 0; k < 3; ++k) {
         x[3 * i + k] = (k == 0 ? i * 1.0 : 0.0) + 1e-3 * rnd();
         v[3 * i + k] = 1e-2 * rnd();
-        w[3 * i + k] = 1e-2 * rnd();
+        w[3 * i + k] = (k == 0 ? 0.5 : 0.0) + 1e-2 * rnd();  // spin about the axes: vectors rotate
       }
     v[3 * 7] = 3.0;  // atom 7 flies off: its bonds break
     std::vector<int> ia(nb), ib(nb);
@@ -133,8 +137,9 @@ int main() {
       ib[b] = b + 1;
     }
     const BondConst c = bond_constants(r, r, m, m, q);
-    std::vector<double> st(8 * nb, 0.0), ref(8 * nb, 0.0), out(9 * nb);
-    std::vector<uint8_t> alive(nb, 1), flag(nb);
+    std::vector<double> st(8 * nb, 0.0), pre(8 * nb), hist(8 * nb, 0.0), out(9 * nb);
+    std::vector<uint8_t> alive(nb, 1), hist_alive(nb, 1);
+    std::vector<int> flagged(nb);
     BatchIn in;
     in.n = nb;
     in.ia = ia.data();
@@ -145,46 +150,149 @@ int main() {
     in.alive = alive.data();
     in.st = st.data();
     in.out = out.data();
-    in.flag = flag.data();
+    in.flagged = flagged.data();
     in.stride = nb;
     batch_constants(c, dt, 1.5 * 2 * r, in.uc);
     in.dt = dt;
     in.sigma_max = q.sigma_max;
     in.tau_max = q.tau_max;
-    long diff = 0, flagged = 0, broke = 0;
+    long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0;
+    double worst = 0.0;
+    // |a - b| relative to the size of the group it belongs to (a force, a moment or a load).
+    auto rel = [](double a, double b, double scale) { return std::fabs(a - b) / (scale + 1e-300); };
     for (int step = 0; step < 200; ++step) {
-      batch(in, true, true);
+      pre = st;
+      const int nf = batch(in, true, true);
+      std::vector<uint8_t> isf(nb, 0);
+      for (int k = 0; k < nf; ++k) {
+        isf[flagged[k]] = 1;
+        order += k > 0 && flagged[k] <= flagged[k - 1];
+      }
       for (int b = 0; b < nb; ++b) {
         if (!alive[b]) continue;
         double s8[8];
-        std::memcpy(s8, &ref[8 * b], sizeof s8);
+        for (int k = 0; k < 8; ++k) s8[k] = pre[k * nb + b];
         BondLoads o;
         const int a = ia[b], bb = ib[b];
         const int br = bond_step(s8, &x[3 * a], &x[3 * bb], &v[3 * a], &v[3 * bb], &w[3 * a], &w[3 * bb], c, q,
                                  dt, true, false, o);
-        if (flag[b]) {
-          ++flagged;
+        if (isf[b]) {
+          ++nflagged;
+          for (int k = 0; k < 8; ++k) bad += std::memcmp(&st[k * nb + b], &pre[k * nb + b], 8) != 0;
           if (br) {
             ++broke;
             alive[b] = 0;
             for (int k = 0; k < 8; ++k) s8[k] = 0.0;
           }
           for (int k = 0; k < 8; ++k) st[k * nb + b] = s8[k];
-        } else {
-          diff += br != 0;
-          for (int k = 0; k < 8; ++k) diff += std::memcmp(&s8[k], &st[k * nb + b], 8) != 0;
-          for (int k = 0; k < 3; ++k) {
-            diff += std::memcmp(&o.force_a[k], &out[k * nb + b], 8) != 0;
-            diff += std::memcmp(&o.torque_a[k], &out[(3 + k) * nb + b], 8) != 0;
-            diff += std::memcmp(&o.torque_b[k], &out[(6 + k) * nb + b], 8) != 0;
-          }
+          continue;
         }
-        std::memcpy(&ref[8 * b], s8, sizeof s8);
+        bad += br != 0;  // bond_step() breaks a bond the batch did not flag
+        const double sf = std::fabs(s8[0]) + std::fabs(s8[1]) + std::fabs(s8[2]) + std::fabs(s8[3]);
+        const double sm = std::fabs(s8[4]) + std::fabs(s8[5]) + std::fabs(s8[6]) + std::fabs(s8[7]);
+        double e = 0.0;
+        for (int k = 0; k < 4; ++k) e = std::fmax(e, rel(st[k * nb + b], s8[k], sf));
+        for (int k = 4; k < 8; ++k) e = std::fmax(e, rel(st[k * nb + b], s8[k], sm));
+        double sF = 0.0, sA = 0.0, sB = 0.0;
+        for (int k = 0; k < 3; ++k) {
+          sF += std::fabs(o.force_a[k]);
+          sA += std::fabs(o.torque_a[k]);
+          sB += std::fabs(o.torque_b[k]);
+        }
+        for (int k = 0; k < 3; ++k) {
+          e = std::fmax(e, rel(out[k * nb + b], o.force_a[k], sF));
+          e = std::fmax(e, rel(out[(3 + k) * nb + b], o.torque_a[k], sA));
+          e = std::fmax(e, rel(out[(6 + k) * nb + b], o.torque_b[k], sB));
+        }
+        worst = std::fmax(worst, e);
+      }
+      // The same step from the same inputs with the bonds listed in another order (reversed,
+      // shifted by 3 so every bond lands in another lane and block): the same bits per bond.
+      {
+        const int off = 3, n2 = nb + off;
+        std::vector<int> ia2(n2, 0), ib2(n2, 1);
+        std::vector<double> st2(8 * n2, 0.0), out2(9 * n2);
+        std::vector<uint8_t> alive2(n2, 0);
+        std::vector<int> fl2(n2);
+        for (int b = 0; b < nb; ++b) {
+          const int p2 = off + nb - 1 - b;
+          ia2[p2] = ia[b];
+          ib2[p2] = ib[b];
+          alive2[p2] = isf[b] || alive[b] ? 1 : 0;
+          for (int k = 0; k < 8; ++k) st2[k * n2 + p2] = pre[k * nb + b];
+        }
+        BatchIn in2 = in;
+        in2.n = n2;
+        in2.ia = ia2.data();
+        in2.ib = ib2.data();
+        in2.alive = alive2.data();
+        in2.st = st2.data();
+        in2.out = out2.data();
+        in2.flagged = fl2.data();
+        in2.stride = n2;
+        const int nf2 = batch(in2, true, true);
+        order += nf2 != nf;
+        for (int b = 0; b < nb; ++b) {
+          if (isf[b] || !alive[b]) continue;
+          const int p2 = off + nb - 1 - b;
+          for (int k = 0; k < 8; ++k) order += std::memcmp(&st2[k * n2 + p2], &st[k * nb + b], 8) != 0;
+          for (int k = 0; k < 9; ++k) order += std::memcmp(&out2[k * n2 + p2], &out[k * nb + b], 8) != 0;
+        }
+      }
+      // Loads only (increment off) from the state the step left: the step's loads, bit for bit
+      // (the driver's set-up call after a restart must give the uninterrupted run's forces).
+      {
+        std::vector<double> st3 = st, out3(9 * nb);
+        std::vector<int> fl3(nb);
+        BatchIn in3 = in;
+        in3.st = st3.data();
+        in3.out = out3.data();
+        in3.flagged = fl3.data();
+        in3.increment = false;
+        loads_only += batch(in3, true, true) != 0;
+        for (int b = 0; b < nb; ++b) {
+          if (isf[b] || !alive[b]) continue;
+          for (int k = 0; k < 8; ++k) loads_only += std::memcmp(&st3[k * nb + b], &st[k * nb + b], 8) != 0;
+          for (int k = 0; k < 9; ++k) loads_only += std::memcmp(&out3[k * nb + b], &out[k * nb + b], 8) != 0;
+        }
+      }
+      // bond_step() alone over the whole run (its own history), for the drift below.
+      for (int b = 0; b < nb; ++b) {
+        if (!hist_alive[b]) continue;
+        double s8[8];
+        for (int k = 0; k < 8; ++k) s8[k] = hist[k * nb + b];
+        BondLoads o;
+        const int a = ia[b], bb = ib[b];
+        if (bond_step(s8, &x[3 * a], &x[3 * bb], &v[3 * a], &v[3 * bb], &w[3 * a], &w[3 * bb], c, q, dt, true,
+                      false, o)) {
+          hist_alive[b] = 0;
+          for (int k = 0; k < 8; ++k) s8[k] = 0.0;
+        }
+        for (int k = 0; k < 8; ++k) hist[k * nb + b] = s8[k];
       }
       for (int i = 0; i < 3 * na; ++i) x[i] += v[i] * dt;
     }
-    std::printf("batch (%s): %ld flagged, %ld broke\n", impl ? bond_batch_isa() : "baseline", flagged, broke);
-    check(diff == 0, "batch = bond_step bit for bit", static_cast<double>(diff), 0.0);
+    double drift = 0.0;
+    long same_alive = 0;
+    for (int b = 0; b < nb; ++b) {
+      same_alive += alive[b] == hist_alive[b];
+      const double sf = std::fabs(hist[b]) + std::fabs(hist[nb + b]) + std::fabs(hist[2 * nb + b]) +
+                        std::fabs(hist[3 * nb + b]);
+      const double sm = std::fabs(hist[4 * nb + b]) + std::fabs(hist[5 * nb + b]) + std::fabs(hist[6 * nb + b]) +
+                        std::fabs(hist[7 * nb + b]);
+      for (int k = 0; k < 8; ++k) drift = std::fmax(drift, rel(st[k * nb + b], hist[k * nb + b], k < 4 ? sf : sm));
+    }
+    std::printf("batch (%s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
+                "after 200 steps\n",
+                impl ? bond_batch_isa() : "baseline", nflagged, broke, worst, drift);
+    check(bad == 0, "batch leaves flagged bonds alone and flags every bond that breaks", static_cast<double>(bad),
+          0.0);
+    check(worst <= 1e-12, "batch = bond_step to 1e-12 (same inputs, every step)", worst, 1e-12);
+    check(drift <= 1e-10, "batch = bond_step to 1e-10 after 200 steps", drift, 1e-10);
+    check(same_alive == nb, "batch and bond_step break the same bonds", static_cast<double>(same_alive), nb);
+    check(order == 0, "batch: same bits whatever the bond's place in the list", static_cast<double>(order), 0.0);
+    check(loads_only == 0, "batch without increment: the step's loads bit for bit, state untouched",
+          static_cast<double>(loads_only), 0.0);
     check(broke == 2, "batch flags the two breaking bonds", static_cast<double>(broke), 2.0);
   }
   std::printf("%d failed\n", failures);

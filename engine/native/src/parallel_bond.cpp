@@ -3,6 +3,7 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -99,9 +100,21 @@ double simulated_time(LAMMPS_NS::LAMMPS* lmp) {
   return static_cast<double>(lmp->update->ntimestep) * lmp->update->dt;
 }
 
-ParallelBonds::ParallelBonds(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp) {}
+namespace {
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+ParallelBonds::ParallelBonds(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), profile_(std::getenv("RUBBLE_BOND_PROFILE") != nullptr) {}
 
 ParallelBonds::~ParallelBonds() {
+  if (profile_ && prof_steps_ > 0)
+    std::fprintf(stderr,
+                 "RUBBLE_BOND_PROFILE rank %d: %ld steps, %ld list rebuilds, %ld flagged bond-steps, %d bonds; "
+                 "seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f total %.4f\n",
+                 lmp_->comm->me, prof_steps_, prof_rebuilds_, prof_flagged_, nb_, prof_[0], prof_[1], prof_[2],
+                 prof_[3], prof_[4], prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4]);
   if (stats_fp_) std::fclose(stats_fp_);
   if (breaks_fp_) std::fclose(breaks_fp_);
 }
@@ -326,10 +339,16 @@ void ParallelBonds::compute(bigint step, double** fext) {
   if (increment) last_step_ = step;
   const double dt = lmp_->update->dt;
 
+  // RUBBLE_BOND_PROFILE: wall time of each part of this callback, printed at exit.
+  double tp[6] = {0, 0, 0, 0, 0, 0};
+  if (profile_) tp[0] = now_s();
   // Local indices change only when LIGGGHTS re-neighbours (exchange, sort, borders: ago == 0).
   if (!list_valid_ || lmp_->neighbor->ago == 0 || nlocal != list_nlocal_ || atom->nghost != list_nghost_ ||
-      dt != udt_)
+      dt != udt_) {
     rebuild(step);
+    ++prof_rebuilds_;
+  }
+  if (profile_) tp[1] = tp[2] = now_s();
 
   if (increment) {
     BatchIn in;
@@ -342,7 +361,7 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.alive = alive_.data();
     in.st = st_.data();
     in.out = out_.data();
-    in.flag = flag_.data();
+    in.flagged = flagged_.data();
     in.stride = cap_;
     in.cst = cst_.data();
     for (int k = 0; k < kNumBatchConst; ++k) in.uc[k] = ucst_[k];
@@ -351,17 +370,31 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.tau_max = params_.tau_max;
     in.tension_only = params_.tension_only;
     const int nflag = nb_ > 0 ? bond_batch(in, uniform_, params_.damping > 0.0) : 0;
-    // Flagged bonds (breaking, stretched, or a rare branch of the kernel) go through bond_step().
-    if (nflag > 0) {
-      const uint8_t* fl = flag_.data();
-      for (int b = 0; b < nb_; ++b)
-        if (fl[b]) scalar_bond(b, step, true, dt);
+    if (profile_) tp[2] = now_s();
+    ++prof_steps_;
+    prof_flagged_ += nflag;
+    // Flagged bonds (breaking, stretched, or a rare branch of the kernel) go through bond_step();
+    // the loads of those that stay intact then come from the batch's expressions, as for all others.
+    int nre = 0;
+    for (int k = 0; k < nflag; ++k) {
+      const int b = flagged_[k];
+      scalar_bond(b, step, true, dt);
+      if (alive_[b]) flagged_[nre++] = b;
     }
+    batch_loads(flagged_.data(), nre);
   } else {
+    // Set-up call: bond_step() checks every bond (stretch limit) and computes its exact stress
+    // ratio; the loads come from the batch's expressions, as on every step.
+    int nre = 0;
     for (int b = 0; b < nb_; ++b)
-      if (alive_[b]) scalar_bond(b, step, false, dt);
+      if (alive_[b]) {
+        scalar_bond(b, step, false, dt);
+        flagged_[nre++] = b;
+      }
+    batch_loads(flagged_.data(), nre);
   }
 
+  if (profile_) tp[3] = now_s();
   // An atom's load is summed over its bonds in its slot order, so it does not depend on the order
   // atoms are stored in (restarts, sorting, ranks).
   double** torque = atom->torque;
@@ -407,7 +440,54 @@ void ParallelBonds::compute(bigint step, double** fext) {
 
   // Outputs (thermo, dumps, restart files) at the end of this step, or right after a set-up call,
   // read the per-atom arrays: make them current.
+  if (profile_) tp[4] = now_s();
   if (!increment || step == lmp_->output->next) write_rows_and_ratios();
+  if (profile_) {
+    tp[5] = now_s();
+    for (int k = 0; k < 5; ++k) prof_[k] += tp[k + 1] - tp[k];
+  }
+}
+
+void ParallelBonds::batch_loads(const int* sel, int n) {
+  if (n <= 0) return;
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const long S = (n + 7) / 8 * 8;
+  sub_ia_.assign(2 * S, 0);
+  sub_st_.assign(8 * S, 0.0);
+  sub_out_.assign(9 * S, 0.0);
+  sub_alive_.assign(S, 1);
+  if (!uniform_) sub_cst_.assign(static_cast<size_t>(kNumBatchConst) * S, 0.0);
+  for (int j = 0; j < n; ++j) {
+    const int b = sel[j];
+    sub_ia_[j] = ia_[b];
+    sub_ia_[S + j] = ib_[b];
+    for (int k = 0; k < 8; ++k) sub_st_[k * S + j] = st_[k * cap_ + b];
+    if (!uniform_)
+      for (int f = 0; f < kNumBatchConst; ++f) sub_cst_[f * S + j] = cst_[f * cap_ + b];
+  }
+  BatchIn in;
+  in.n = n;
+  in.ia = sub_ia_.data();
+  in.ib = sub_ia_.data() + S;
+  in.x = atom->x[0];
+  in.v = atom->v[0];
+  in.w = atom->omega[0];
+  in.alive = sub_alive_.data();
+  in.st = sub_st_.data();
+  in.out = sub_out_.data();
+  flagged_scratch_.resize(S);
+  in.flagged = flagged_scratch_.data();
+  in.stride = S;
+  in.cst = sub_cst_.data();
+  for (int k = 0; k < kNumBatchConst; ++k) in.uc[k] = ucst_[k];
+  in.dt = lmp_->update->dt;
+  in.sigma_max = params_.sigma_max;
+  in.tau_max = params_.tau_max;
+  in.tension_only = params_.tension_only;
+  in.increment = false;
+  bond_batch(in, uniform_, params_.damping > 0.0);
+  for (int j = 0; j < n; ++j)
+    for (int k = 0; k < 9; ++k) out_[k * cap_ + sel[j]] = sub_out_[k * S + j];
 }
 
 void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
@@ -695,7 +775,7 @@ void ParallelBonds::rebuild(bigint step) {
   st_.assign(8 * cap_, 0.0);
   out_.assign(9 * cap_, 0.0);
   alive_.assign(cap_, 0);
-  flag_.assign(cap_, 0);
+  flagged_.assign(cap_, 0);
   for (int b = 0; b < nb_; ++b) {
     for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = state[8 * static_cast<size_t>(b) + k];
     alive_[b] = 1;

@@ -90,6 +90,7 @@ class ParallelBonds {
   double ratio_of(int b) const;   // exact stress ratio of bond b from its state
   const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
   void scalar_bond(int b, LAMMPS_NS::bigint step, bool increment, double dt);
+  void batch_loads(const int* sel, int n);  // the batch's loads of bonds sel[0..n) from their state
   int nslots() const { return maxb_; }
   void ensure_ghost_cutoff();
 
@@ -140,7 +141,11 @@ class ParallelBonds {
   std::vector<double, Aligned64<double>> st_;   // state, st_[k * cap_ + b]
   std::vector<double, Aligned64<double>> out_;  // loads, out_[k * cap_ + b]: F, torque on a, torque on b
   std::vector<double, Aligned64<double>> cst_;  // per-bond batch constants (non-uniform lists)
-  std::vector<uint8_t> alive_, flag_;
+  std::vector<uint8_t> alive_;
+  std::vector<int> flagged_;        // the batch's flagged bonds of this step
+  std::vector<int> sub_ia_, flagged_scratch_;  // batch_loads(): a sub-list in the batch's layout
+  std::vector<double, Aligned64<double>> sub_st_, sub_out_, sub_cst_;
+  std::vector<uint8_t> sub_alive_;
   std::vector<BondConst> bc_;       // per-bond constants (non-uniform lists)
   BondConst uc_{};
   bool uniform_ = true;
@@ -151,6 +156,12 @@ class ParallelBonds {
   std::vector<int> tag_local_;      // tags of the owned atoms at the last rebuild
   std::vector<LAMMPS_NS::bigint> owned_build_;  // per tag: rebuild number when last owned here
   LAMMPS_NS::bigint build_id_ = 0;
+
+  // RUBBLE_BOND_PROFILE set in the environment: seconds spent in each part of the callback
+  // (rebuild, batch, flagged bonds, per-atom sums, rows for outputs), printed by each rank at exit.
+  bool profile_ = false;
+  double prof_[5] = {0, 0, 0, 0, 0};
+  long prof_steps_ = 0, prof_rebuilds_ = 0, prof_flagged_ = 0;
 };
 
 }  // namespace rubble
