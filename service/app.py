@@ -12,24 +12,27 @@ import csv
 import datetime as dt
 import io
 import logging
+import re
 import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from celery import Celery  # type: ignore[import-untyped]
-from fastapi import APIRouter, FastAPI, Query, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Query, Request, Response
+from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, RedirectResponse, StreamingResponse
 from fastapi.staticfiles import StaticFiles
+from pydantic import BeforeValidator
 from sqlalchemy import func, select, text
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from engine import __version__, presets
 from engine.spec import SpecError
-from service import artifacts, cases, frames, schemas
+from service import artifacts, cases, frames, schemas, security
 from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, migrate
 from service.settings import Settings, load_settings
 from worker.celery_app import make_celery
@@ -47,9 +50,14 @@ class ProblemError(Exception):
         title: str,
         detail: str | None = None,
         errors: list[schemas.FieldError] | None = None,
+        field: str | None = None,
+        headers: dict[str, str] | None = None,
     ) -> None:
         super().__init__(detail or title)
+        if errors is None and field is not None:
+            errors = [schemas.FieldError(field=field, message=detail or title)]
         self.status, self.title, self.detail, self.errors = status, title, detail, errors
+        self.headers = headers
 
 
 def problem_response(
@@ -81,6 +89,71 @@ INVALID: dict[int | str, dict[str, Any]] = {
     422: _problem("The request or the spec is invalid; `errors` lists each field with its path.")
 }
 UNAVAILABLE: dict[int | str, dict[str, Any]] = {503: _problem("The broker or the database is unreachable.")}
+TOO_LARGE: dict[int | str, dict[str, Any]] = {
+    413: _problem("The request body exceeds RUBBLE_MAX_BODY_BYTES (refused before it is read).")
+}
+WRITE: dict[int | str, dict[str, Any]] = {
+    401: _problem("An API token is needed (the service has tokens) or the one given is not valid."),
+}
+NOT_OWNER: dict[int | str, dict[str, Any]] = {403: _problem("The case belongs to another API token.")}
+# The operations that change something: they need a token when the service has tokens.
+WRITE_OPERATIONS = ("createCase", "cancelCase", "deleteCase", "createSweep")
+OPEN_OPERATIONS = ("getHealth",)
+
+
+# --- parameters and access ------------------------------------------------------------------------
+
+
+def _iso_only(v: Any) -> Any:
+    """A date-time query value is ISO 8601 text (pydantic would also read 0.5 as a Unix time)."""
+    if isinstance(v, str) and not ISO_DATE.match(v):
+        raise ValueError("expected an ISO 8601 date-time, e.g. 2026-01-31T12:00:00Z")
+    return v
+
+
+ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}([Tt ]|$)")
+When = Annotated[dt.datetime, BeforeValidator(_iso_only)]
+CaseId = Annotated[str, PathParam(pattern=schemas.ID_PATTERN, description="A case id (16 hex digits).")]
+SweepId = Annotated[str, PathParam(pattern=schemas.ID_PATTERN, description="A sweep id.")]
+
+
+def _caller(request: Request) -> security.Caller:
+    access: security.Access = request.app.state.access
+    try:
+        return access.identify(request.headers.get("authorization"))
+    except security.AccessError as exc:
+        raise _access_problem(exc) from None
+
+
+def _access_problem(exc: security.AccessError) -> ProblemError:
+    title = "Unauthorized" if exc.status == 401 else "Forbidden"
+    headers = {"WWW-Authenticate": 'Bearer realm="rubble"'} if exc.status == 401 else None
+    return ProblemError(exc.status, title, exc.detail, field="header.Authorization", headers=headers)
+
+
+CallerDep = Annotated[security.Caller, Depends(_caller)]
+
+
+def _writer(request: Request, caller: CallerDep) -> security.Caller:
+    try:
+        request.app.state.access.require(caller, "this operation")
+    except security.AccessError as exc:
+        raise _access_problem(exc) from None
+    return caller
+
+
+def _reader(request: Request, caller: CallerDep) -> security.Caller:
+    access: security.Access = request.app.state.access
+    if access.read_requires_token:
+        try:
+            access.require(caller, "reading")
+        except security.AccessError as exc:
+            raise _access_problem(exc) from None
+    return caller
+
+
+Writer = Annotated[security.Caller, Depends(_writer)]
+Reader = Annotated[security.Caller, Depends(_reader)]
 
 
 # --- views --------------------------------------------------------------------------------------------
@@ -166,6 +239,7 @@ def create_app(
     db = Database(settings.db_url)
     celery = celery or make_celery(settings)
     reaper_thread = Reaper(db, settings, celery) if reaper else None
+    access = security.Access(settings.tokens, settings.read_requires_token)
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
@@ -187,10 +261,18 @@ def create_app(
         redoc_url=None,
     )
     app.state.settings, app.state.db, app.state.celery = settings, db, celery
+    app.state.access = access
+
+    async def too_large(scope: Any, receive: Any, send: Any, detail: str) -> None:
+        request = Request(scope, receive)
+        errors = [schemas.FieldError(field="(body)", message=detail)]
+        await problem_response(request, 413, "Request body too large", detail, errors)(scope, receive, send)
+
+    app.add_middleware(security.BodyLimit, max_bytes=settings.max_body_bytes, respond=too_large)
 
     @app.exception_handler(ProblemError)
     async def _problem_error(request: Request, exc: ProblemError) -> JSONResponse:
-        return problem_response(request, exc.status, exc.title, exc.detail, exc.errors)
+        return problem_response(request, exc.status, exc.title, exc.detail, exc.errors, exc.headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -207,16 +289,41 @@ def create_app(
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        title = {404: "Not found", 405: "Method not allowed"}.get(exc.status_code, "Error")
-        return problem_response(request, exc.status_code, title, str(exc.detail))
+        status, detail = exc.status_code, str(exc.detail)
+        headers = dict(exc.headers or {})
+        field = "(path)"
+        if status == 400:  # a body FastAPI could not read at all (not UTF-8, cut short)
+            status, detail, field = 422, "the request body could not be read as JSON", "(body)"
+        elif status == 405:
+            allowed = _allowed_methods(app, request.url.path)
+            headers["Allow"] = ", ".join(allowed)
+            detail = f"{request.method} is not allowed here; allowed: {', '.join(allowed)}"
+            field = "(method)"
+        elif status == 413:
+            field = "(body)"
+        title = {
+            404: "Not found",
+            405: "Method not allowed",
+            413: "Request body too large",
+            422: "Invalid request",
+        }.get(status, "Error")
+        errors = [schemas.FieldError(field=field, message=detail)]
+        return problem_response(request, status, title, detail, errors, headers or None)
 
     api = APIRouter(prefix=PREFIX)
+    open_api = APIRouter(prefix=PREFIX)  # what stays open when reads need a token: health
 
     def get_case(case_id: str) -> Case:
         with db.session() as s:
             c = s.get(Case, case_id)
         if c is None:
-            raise ProblemError(404, "Not found", f"no case {case_id!r}")
+            raise ProblemError(404, "Not found", f"no case {case_id!r}", field="path.case_id")
+        return c
+
+    def owned_case(case_id: str, caller: security.Caller) -> Case:
+        c = get_case(case_id)
+        if not access.may_change(caller, c.owner):
+            raise _access_problem(security.AccessError(403, f"case {case_id} belongs to another API token"))
         return c
 
     @api.post(
@@ -227,13 +334,15 @@ def create_app(
         responses={
             200: {"description": "An identical case exists (`cached`: true).", "model": schemas.Case},
             **INVALID,
+            **TOO_LARGE,
+            **WRITE,
             **UNAVAILABLE,
         },
         summary="Submit a case (a spec, or a preset with overrides)",
     )
-    def create_case(body: schemas.CaseRequest, response: Response) -> schemas.Case:
+    def create_case(body: schemas.CaseRequest, response: Response, caller: Writer) -> schemas.Case:
         try:
-            sub = cases.submit(db, settings, celery, body)
+            sub = cases.submit(db, settings, celery, body, caller.owner)
         except SpecError as exc:
             raise _spec_problem(exc) from None
         except cases.BrokerError as exc:
@@ -247,7 +356,7 @@ def create_app(
         "/cases:validate",
         operation_id="validateCase",
         response_model=schemas.ValidationReport,
-        responses=INVALID,
+        responses={**INVALID, **TOO_LARGE},
         summary="Validate a case and estimate its cost, without running it",
     )
     def validate_case(body: schemas.CaseRequest) -> schemas.ValidationReport:
@@ -262,12 +371,12 @@ def create_app(
     )
     def list_cases(
         status: Annotated[list[schemas.Status] | None, Query()] = None,
-        preset: str | None = None,
-        sweep: str | None = None,
-        created_after: dt.datetime | None = None,
-        created_before: dt.datetime | None = None,
-        limit: Annotated[int, Query(ge=1)] = 50,
-        offset: Annotated[int, Query(ge=0)] = 0,
+        preset: Annotated[str | None, Query(pattern=schemas.PRESET_PATTERN)] = None,
+        sweep: Annotated[str | None, Query(pattern=schemas.ID_PATTERN)] = None,
+        created_after: When | None = None,
+        created_before: When | None = None,
+        limit: Annotated[int, Query(ge=1, le=1_000_000)] = 50,
+        offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
     ) -> schemas.CaseList:
         limit = min(limit, settings.page_limit)
         conds: list[Any] = []
@@ -278,9 +387,9 @@ def create_app(
         if sweep:
             conds.append(Case.id.in_(select(SweepPoint.case_id).where(SweepPoint.sweep_id == sweep)))
         if created_after:
-            conds.append(Case.created_at >= _utc(created_after))
+            conds.append(Case.created_at >= _utc(created_after, "query.created_after"))
         if created_before:
-            conds.append(Case.created_at < _utc(created_before))
+            conds.append(Case.created_at < _utc(created_before, "query.created_before"))
         with db.session() as s:
             total = s.scalar(select(func.count()).select_from(Case).where(*conds)) or 0
             rows = s.scalars(
@@ -310,7 +419,7 @@ def create_app(
         responses=NOT_FOUND,
         summary="A case: spec, status, progress, ETA, timestamps, attempts, final metrics, links",
     )
-    def read_case(case_id: str) -> schemas.Case:
+    def read_case(case_id: CaseId) -> schemas.Case:
         return case_view(get_case(case_id))
 
     @api.post(
@@ -318,13 +427,15 @@ def create_app(
         operation_id="cancelCase",
         status_code=202,
         response_model=schemas.Case,
-        responses={**NOT_FOUND, 409: _problem("The case has already finished.")},
+        responses={**NOT_FOUND, **WRITE, **NOT_OWNER, 409: _problem("The case has already finished.")},
         summary="Cancel a case (queued: at once; running: its solver ends within seconds)",
     )
-    def cancel_case(case_id: str) -> schemas.Case:
-        c = get_case(case_id)
+    def cancel_case(case_id: CaseId, caller: Writer) -> schemas.Case:
+        c = owned_case(case_id, caller)
         if c.status in ("succeeded", "failed"):
-            raise ProblemError(409, "Already finished", f"case {case_id} has {c.status}")
+            raise ProblemError(
+                409, "Already finished", f"case {case_id} has {c.status}", field="path.case_id"
+            )
         out = cases.cancel(db, celery, case_id)
         assert out is not None
         return case_view(out)
@@ -333,15 +444,26 @@ def create_app(
         "/cases/{case_id}",
         operation_id="deleteCase",
         status_code=204,
-        responses={**NOT_FOUND, 409: _problem("The case is queued or running: cancel it first.")},
+        responses={
+            **NOT_FOUND,
+            **WRITE,
+            **NOT_OWNER,
+            409: _problem("The case is queued or running: cancel it first."),
+        },
         summary="Delete a finished case and its files",
     )
-    def delete_case(case_id: str) -> Response:
+    def delete_case(case_id: CaseId, caller: Writer) -> Response:
+        owned_case(case_id, caller)
         done = cases.delete(db, settings, case_id)
         if done is None:
-            raise ProblemError(404, "Not found", f"no case {case_id!r}")
+            raise ProblemError(404, "Not found", f"no case {case_id!r}", field="path.case_id")
         if not done:
-            raise ProblemError(409, "Case active", f"case {case_id} is queued or running: cancel it first")
+            raise ProblemError(
+                409,
+                "Case active",
+                f"case {case_id} is queued or running: cancel it first",
+                field="path.case_id",
+            )
         return Response(status_code=204)
 
     @api.get(
@@ -353,9 +475,12 @@ def create_app(
         },
         summary="Follow a case live: server-sent `progress` events, then one `end` event",
     )
-    async def case_events(case_id: str, request: Request, interval: float = 0.5) -> StreamingResponse:
+    async def case_events(
+        case_id: CaseId,
+        request: Request,
+        interval: Annotated[float, Query(ge=0.1, le=10.0, description="Poll period, s.")] = 0.5,
+    ) -> StreamingResponse:
         await run_in_threadpool(get_case, case_id)
-        interval = min(max(interval, 0.1), 10.0)
 
         async def stream() -> AsyncIterator[str]:
             last = ""
@@ -387,7 +512,10 @@ def create_app(
         path = settings.cases_dir / case_id / "results.h5"
         if c.status != "succeeded" or not path.is_file():
             raise ProblemError(
-                409, "No results yet", f"case {case_id} is {c.status}; metrics come when it succeeds"
+                409,
+                "No results yet",
+                f"case {case_id} is {c.status}; metrics come when it succeeds",
+                field="path.case_id",
             )
         return path
 
@@ -402,7 +530,7 @@ def create_app(
         },
         summary="The metric series (time, z_max, z_min, sum_abs_dz, broken_bonds, force_x/y/z), JSON or CSV",
     )
-    def case_metrics(case_id: str, request: Request, format: str | None = None) -> Any:
+    def case_metrics(case_id: CaseId, request: Request, format: Literal["json", "csv"] | None = None) -> Any:
         path = results_of(case_id)
         series, units = _read_metrics(path)
         want_csv = format == "csv" or (format is None and "text/csv" in request.headers.get("accept", ""))
@@ -427,7 +555,7 @@ def create_app(
         responses=NOT_FOUND,
         summary="The files of a case's run folder (results.h5, in.case, logs, cone.stl, ...)",
     )
-    def list_artifacts(case_id: str) -> schemas.ArtifactList:
+    def list_artifacts(case_id: CaseId) -> schemas.ArtifactList:
         get_case(case_id)
         folder = settings.cases_dir / case_id
         items = [
@@ -454,12 +582,12 @@ def create_app(
         },
         summary="One file of the run folder, with ETag, Range and 304; `log` is the newest log",
     )
-    def get_artifact(case_id: str, name: str, request: Request) -> Response:
+    def get_artifact(case_id: CaseId, name: str, request: Request) -> Response:
         get_case(case_id)
         try:
             path = artifacts.resolve(settings.cases_dir / case_id, name)
         except artifacts.ArtifactError as exc:
-            raise ProblemError(exc.status, "Not found", exc.detail) from None
+            raise ProblemError(exc.status, "Not found", exc.detail, field="path.name") from None
         return artifacts.serve(request, path)
 
     @api.post(
@@ -467,12 +595,12 @@ def create_app(
         operation_id="createSweep",
         status_code=202,
         response_model=schemas.Sweep,
-        responses={**INVALID, **UNAVAILABLE},
+        responses={**INVALID, **TOO_LARGE, **WRITE, **UNAVAILABLE},
         summary="Submit a parameter grid over a base case, or the reference's whole test matrix",
     )
-    def create_sweep(body: schemas.SweepRequest, response: Response) -> schemas.Sweep:
+    def create_sweep(body: schemas.SweepRequest, response: Response, caller: Writer) -> schemas.Sweep:
         try:
-            sweep_id = cases.submit_sweep(db, settings, celery, body)
+            sweep_id = cases.submit_sweep(db, settings, celery, body, caller.owner)
         except SpecError as exc:
             raise _spec_problem(exc) from None
         except cases.BrokerError as exc:
@@ -484,7 +612,7 @@ def create_app(
         with db.session() as s:
             sw = s.get(Sweep, sweep_id)
             if sw is None:
-                raise ProblemError(404, "Not found", f"no sweep {sweep_id!r}")
+                raise ProblemError(404, "Not found", f"no sweep {sweep_id!r}", field="path.sweep_id")
             rows = s.execute(
                 select(SweepPoint, Case)
                 .join(Case, Case.id == SweepPoint.case_id)
@@ -527,7 +655,7 @@ def create_app(
         responses={404: _problem("No such sweep.")},
         summary="A sweep's points and aggregate progress",
     )
-    def read_sweep(sweep_id: str) -> schemas.Sweep:
+    def read_sweep(sweep_id: SweepId) -> schemas.Sweep:
         return sweep_view(sweep_id)
 
     @api.get(
@@ -541,7 +669,7 @@ def create_app(
             for n in presets.preset_names()
         ]
 
-    @api.get(
+    @open_api.get(
         "/health",
         operation_id="getHealth",
         response_model=schemas.Health,
@@ -578,8 +706,9 @@ def create_app(
         )
         return JSONResponse(body.model_dump(), status_code=200 if ok else 503)
 
-    app.include_router(api)
-    app.include_router(frames.router)
+    app.include_router(api, dependencies=[Depends(_reader)])
+    app.include_router(open_api)
+    app.include_router(frames.router, dependencies=[Depends(_reader)])
     # the browser viewer (docs/viewer.md): web/ with its npm libraries in web/node_modules, at /ui
     # (next to the package in a checkout; in the working directory for a non-editable install)
     web_dirs = (Path(__file__).resolve().parent.parent / "web", Path("web"))
@@ -595,13 +724,7 @@ def create_app(
             doc = get_openapi(
                 title=app.title, version=app.version, description=app.description, routes=app.routes
             )
-            # error responses are problem+json only (FastAPI adds application/json for a `model`)
-            for path in doc["paths"].values():
-                for op in path.values():
-                    for resp in op.get("responses", {}).values():
-                        content = resp.get("content", {})
-                        if PROBLEM_TYPE in content:
-                            content.pop("application/json", None)
+            _problem_only(doc, access)
             app.openapi_schema = doc
         return app.openapi_schema
 
@@ -609,9 +732,59 @@ def create_app(
     return app
 
 
-def _utc(t: dt.datetime) -> dt.datetime:
+def _problem_only(doc: dict[str, Any], access: security.Access) -> None:
+    """Error responses are problem+json only; the bearer scheme where the service has tokens.
+
+    FastAPI adds application/json next to a `model` and its own 422 (HTTPValidationError) to every
+    operation with parameters; the handlers answer problem+json, so the document says that.
+    """
+    problem = {"schema": {"$ref": "#/components/schemas/Problem"}}
+    for path in doc["paths"].values():
+        for op in path.values():
+            responses = op.get("responses", {})
+            for code, resp in responses.items():
+                content = resp.get("content", {})
+                if code == "422":
+                    resp["content"] = {PROBLEM_TYPE: problem}
+                    resp["description"] = INVALID[422]["description"]
+                elif PROBLEM_TYPE in content:
+                    content.pop("application/json", None)
+            op_id = op.get("operationId")
+            needs = op_id in WRITE_OPERATIONS or (access.read_requires_token and op_id not in OPEN_OPERATIONS)
+            if access.enabled and needs:
+                op["security"] = [{"bearerToken": []}]
+                responses.setdefault("401", {"description": WRITE[401]["description"], "content": {}})
+                responses["401"]["content"] = {PROBLEM_TYPE: problem}
+            elif "401" in responses:
+                del responses["401"]  # no tokens: nothing answers 401
+    schemas_ = doc.setdefault("components", {}).setdefault("schemas", {})
+    for name in ("HTTPValidationError", "ValidationError"):
+        schemas_.pop(name, None)
+    if access.enabled:
+        doc["components"]["securitySchemes"] = {
+            "bearerToken": {"type": "http", "scheme": "bearer", "description": "An API token."}
+        }
+
+
+def _allowed_methods(app: FastAPI, path: str) -> list[str]:
+    """The methods of every route that matches ``path`` (for the Allow header of a 405)."""
+    from starlette.routing import Match
+
+    scope = {"type": "http", "path": path, "method": "GET", "root_path": ""}
+    methods: set[str] = set()
+    for route in app.router.routes:
+        match, _ = route.matches(scope)
+        if match in (Match.FULL, Match.PARTIAL):
+            methods |= set(getattr(route, "methods", None) or ())
+    return sorted(methods)
+
+
+def _utc(t: dt.datetime, field: str) -> dt.datetime:
     """Times are stored in UTC (SQLite keeps no offset): compare in UTC."""
-    return t.astimezone(dt.UTC) if t.tzinfo else t.replace(tzinfo=dt.UTC)
+    try:
+        return t.astimezone(dt.UTC) if t.tzinfo else t.replace(tzinfo=dt.UTC)
+    except (OverflowError, ValueError):
+        raise ProblemError(422, "Invalid request", f"{t.isoformat()} is out of range", field=field) from None
 
 
 def _read_metrics(path: Path) -> tuple[dict[str, list[float]], dict[str, str]]:

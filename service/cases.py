@@ -160,11 +160,33 @@ def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> l
             Issue(
                 "numerics.duration_s",
                 f"estimated {est.wall_s:.0f} s of wall time exceeds the limit of "
-                f"{settings.max_run_wall_s:.0f} s",
+                f"{settings.max_run_wall_s:.0f} s (RUBBLE_MAX_RUN_WALL_S)",
                 "error",
             )
         )
+    out += _more_limits(spec, est, settings)
     return out
+
+
+def _more_limits(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
+    """Bonds, steps, simulated time, frames and the spec's strings (service.security)."""
+    from service.security import spec_string_issues
+
+    n = spec.numerics
+    frames = int(n.duration_s / n.output_interval_s + 1e-9) + 1
+    checks = [
+        ("sheet.length_m", est.bonds, settings.max_bonds, "bonds", "RUBBLE_MAX_BONDS"),
+        ("numerics.duration_s", est.steps, settings.max_steps, "time steps", "RUBBLE_MAX_STEPS"),
+        ("numerics.duration_s", n.duration_s, settings.max_duration_s, "s of simulated time",
+         "RUBBLE_MAX_DURATION_S"),
+        ("numerics.output_interval_s", frames, settings.max_frames, "particle frames", "RUBBLE_MAX_FRAMES"),
+    ]  # fmt: skip
+    out = [
+        Issue(field, f"{value:g} {what} exceed the limit of {limit:g} ({env})", "error")
+        for field, value, limit, what, env in checks
+        if value > limit
+    ]
+    return out + spec_string_issues(spec)
 
 
 def _issue(i: Issue) -> schemas.Issue:
@@ -240,7 +262,10 @@ class Submitted:
     cached: bool
 
 
-def submit_spec(db: Database, settings: Settings, celery: Celery, spec: CaseSpec, force: bool) -> Submitted:
+def submit_spec(
+    db: Database, settings: Settings, celery: Celery, spec: CaseSpec, force: bool, owner: str | None = None
+) -> Submitted:
+    """Queue ``spec`` (or find an identical case); ``owner`` is the hash of the submitter's token."""
     est = checked(spec, settings)
     h = spec_hash(spec)
     with db.session() as s:
@@ -264,6 +289,7 @@ def submit_spec(db: Database, settings: Settings, celery: Celery, spec: CaseSpec
             sim_time_s=0.0,
             estimate=est.model_dump(),
             time_limit_s=est.time_limit_s,
+            owner=owner,
         )
         s.add(case)
     try:
@@ -283,8 +309,10 @@ def submit_spec(db: Database, settings: Settings, celery: Celery, spec: CaseSpec
     return Submitted(fresh, False)
 
 
-def submit(db: Database, settings: Settings, celery: Celery, req: schemas.CaseRequest) -> Submitted:
-    return submit_spec(db, settings, celery, resolve_spec(req), req.force)
+def submit(
+    db: Database, settings: Settings, celery: Celery, req: schemas.CaseRequest, owner: str | None = None
+) -> Submitted:
+    return submit_spec(db, settings, celery, resolve_spec(req), req.force, owner)
 
 
 def sweep_points(
@@ -310,12 +338,26 @@ def sweep_points(
     return out
 
 
-def submit_sweep(db: Database, settings: Settings, celery: Celery, req: schemas.SweepRequest) -> str:
-    points = sweep_points(req)
-    if len(points) > settings.max_sweep_points:
+def sweep_size(req: schemas.SweepRequest) -> int:
+    """How many points a sweep has, without making them."""
+    n = 1
+    for values in req.grid.values():
+        n *= len(values)
+    if req.matrix is not None:
+        n *= len(REFERENCE_MATRIX) + (len(SENSITIVITY) if req.matrix == "reference+sensitivity" else 0)
+    return n
+
+
+def submit_sweep(
+    db: Database, settings: Settings, celery: Celery, req: schemas.SweepRequest, owner: str | None = None
+) -> str:
+    size = sweep_size(req)  # before the grid is expanded: a large product must not be built
+    if size > settings.max_sweep_points:
+        limit = settings.max_sweep_points
         raise SpecError(
-            [Issue("grid", f"{len(points)} points exceed the limit of {settings.max_sweep_points}", "error")]
+            [Issue("grid", f"{size} points exceed the limit of {limit} (RUBBLE_MAX_SWEEP_POINTS)", "error")]
         )
+    points = sweep_points(req)
     specs: list[CaseSpec] = []
     issues: list[Issue] = []
     for i, (point, base, extra) in enumerate(points):
@@ -337,7 +379,7 @@ def submit_sweep(db: Database, settings: Settings, celery: Celery, req: schemas.
     with db.session() as s:
         s.add(Sweep(id=sweep_id, name=req.name, created_at=utcnow(), request=req.model_dump(mode="json")))
     for i, ((point, _, _), spec) in enumerate(zip(points, specs)):
-        sub = submit_spec(db, settings, celery, spec, req.force)
+        sub = submit_spec(db, settings, celery, spec, req.force, owner)
         with db.session() as s:
             s.add(SweepPoint(sweep_id=sweep_id, index=i, case_id=sub.case.id, point=point))
     return sweep_id

@@ -79,6 +79,8 @@ class Case(Base):
     note: Mapped[str | None] = mapped_column(Text)
     final_metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     summary: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    # access: the SHA-256 (hex) of the API token that submitted the case (service/security.py)
+    owner: Mapped[str | None] = mapped_column(String(64), index=True)
 
 
 class Sweep(Base):

@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Request
+from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 
-from service import artifacts
+from service import artifacts, schemas
 from service.db import Case
 
 router = APIRouter(prefix="/api/v1")
@@ -38,10 +39,28 @@ _CONE_KEYS = (
 )
 
 
-def _problem(request: Request, status: int, title: str, detail: str) -> JSONResponse:
-    body = {"type": "about:blank", "title": title, "status": status, "detail": detail}
+PROBLEM_TYPE = "application/problem+json"
+CaseId = Annotated[str, PathParam(pattern=schemas.ID_PATTERN, description="A case id (16 hex digits).")]
+
+
+def _declared(description: str) -> dict[str, Any]:
+    return {
+        "description": description,
+        "content": {PROBLEM_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
+    }
+
+
+NO_CASE: dict[int | str, dict[str, Any]] = {404: _declared("No such case (or no such frame or preview).")}
+NO_RESULTS: dict[int | str, dict[str, Any]] = {409: _declared("The case has not succeeded (yet).")}
+
+
+def _problem(
+    request: Request, status: int, title: str, detail: str, field: str = "path.case_id"
+) -> JSONResponse:
+    body: dict[str, Any] = {"type": "about:blank", "title": title, "status": status, "detail": detail}
     body["instance"] = request.url.path
-    return JSONResponse(body, status_code=status, media_type="application/problem+json")
+    body["errors"] = [{"field": field, "message": detail}]
+    return JSONResponse(body, status_code=status, media_type=PROBLEM_TYPE)
 
 
 def _case(request: Request, case_id: str) -> Case | None:
@@ -115,8 +134,9 @@ def _frame(path: Path, k: int) -> dict[str, Any] | None:
     "/cases/{case_id}/frames",
     operation_id="listCaseFrames",
     summary="The particle frames of a finished case: their times and steps",
+    responses={**NO_CASE, **NO_RESULTS},
 )
-async def list_frames(case_id: str, request: Request) -> Any:
+async def list_frames(case_id: CaseId, request: Request) -> Any:
     path = await run_in_threadpool(_results, request, case_id)
     if isinstance(path, JSONResponse):
         return path
@@ -127,14 +147,15 @@ async def list_frames(case_id: str, request: Request) -> Any:
     "/cases/{case_id}/frames/{k}",
     operation_id="getCaseFrame",
     summary="One particle frame (positions, radius, bond_count, fragment, the cone) for the 3D view",
+    responses={**NO_CASE, **NO_RESULTS},
 )
-async def get_frame(case_id: str, k: int, request: Request) -> Any:
+async def get_frame(case_id: CaseId, k: int, request: Request) -> Any:
     path = await run_in_threadpool(_results, request, case_id)
     if isinstance(path, JSONResponse):
         return path
     frame = await run_in_threadpool(_frame, path, k)
     if frame is None:
-        return _problem(request, 404, "Not found", f"case {case_id} has no frame {k}")
+        return _problem(request, 404, "Not found", f"case {case_id} has no frame {k}", "path.k")
     return frame
 
 
@@ -145,8 +166,9 @@ PREVIEW_SUFFIXES = (".png", ".gif", ".jpg", ".jpeg", ".webp")
     "/cases/{case_id}/previews",
     operation_id="listCasePreviews",
     summary="The preview images of a case (its previews/ folder): name, size, modified, ETag, href",
+    responses=NO_CASE,
 )
-def list_previews(case_id: str, request: Request) -> Any:
+def list_previews(case_id: CaseId, request: Request) -> Any:
     if _case(request, case_id) is None:
         return _problem(request, 404, "Not found", f"no case {case_id!r}")
     folder = Path(request.app.state.settings.cases_dir) / case_id / "previews"
@@ -168,15 +190,22 @@ def list_previews(case_id: str, request: Request) -> Any:
     "/cases/{case_id}/previews/{name}",
     operation_id="getCasePreview",
     summary="One preview image of a case (ETag, Range, 304)",
+    responses={
+        200: {"description": "The image", "content": {"image/png": {}, "image/gif": {}}},
+        206: {"description": "A byte range of the image"},
+        304: {"description": "Not modified (If-None-Match)"},
+        416: {"description": "The range is outside the file."},
+        **NO_CASE,
+    },
 )
-def get_preview(case_id: str, name: str, request: Request) -> Any:
+def get_preview(case_id: CaseId, name: str, request: Request) -> Any:
     if _case(request, case_id) is None:
         return _problem(request, 404, "Not found", f"no case {case_id!r}")
     folder = Path(request.app.state.settings.cases_dir) / case_id / "previews"
     if name in artifacts.ALIASES or not name.lower().endswith(PREVIEW_SUFFIXES):
-        return _problem(request, 404, "Not found", f"no preview {name!r}")
+        return _problem(request, 404, "Not found", f"no preview {name!r}", "path.name")
     try:
         path = artifacts.resolve(folder, name)
     except artifacts.ArtifactError as exc:
-        return _problem(request, exc.status, "Not found", exc.detail)
+        return _problem(request, exc.status, "Not found", exc.detail, "path.name")
     return artifacts.serve(request, path)

@@ -5,9 +5,15 @@ from __future__ import annotations
 import datetime as dt
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+
+# A case's or sweep's name: what engine.spec.CaseSpec.name allows (it reaches the deck's title).
+NAME_PATTERN = r"^[A-Za-z0-9_.\- ]+$"
+# Case and sweep ids are 16 hex digits (service.cases.new_id); path parameters are held to this shape.
+ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
+PRESET_PATTERN = r"^[A-Za-z0-9_.\-]{1,16}$"
 
 
 class FieldError(BaseModel):
@@ -41,6 +47,26 @@ class CaseRequest(BaseModel):
     )
     name: str | None = Field(None, description="The case's name (not part of its identity).")
     force: bool = Field(False, description="Run again even when an identical case exists.")
+
+    @field_validator("overrides")
+    @classmethod
+    def _overrides_parse(cls, v: dict[str, Any] | list[str]) -> dict[str, Any] | list[str]:
+        """Each ``PATH=VALUE`` override has a path and a value that reads as YAML."""
+        if isinstance(v, list):
+            import yaml
+
+            for i, item in enumerate(v):
+                path, eq, raw = item.partition("=")
+                if not eq or not path.strip():
+                    raise ValueError(
+                        f"overrides[{i}] {item!r}: an override is PATH=VALUE, e.g. sheet.length_m=2"
+                    )
+                try:
+                    yaml.safe_load(raw)
+                except yaml.YAMLError as exc:
+                    first = str(exc).splitlines()[0]
+                    raise ValueError(f"overrides[{i}] {item!r}: the value does not read ({first})") from None
+        return v
 
 
 class Estimate(BaseModel):
@@ -134,7 +160,7 @@ class SweepRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: str = Field("sweep", min_length=1, max_length=80)
+    name: str = Field("sweep", min_length=1, max_length=80, pattern=NAME_PATTERN)
     base: CaseRequest | None = Field(None, description="The case every point starts from.")
     grid: dict[str, list[Any]] = Field(default_factory=dict, description="Dotted path -> values.")
     matrix: Literal["reference", "reference+sensitivity"] | None = Field(

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from pydantic import AliasChoices, Field, ValidationError
+from pydantic import AliasChoices, Field, SecretStr, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 # Documented throughput of the solver used for the wall-time estimate (particle-steps per second per MPI
@@ -52,8 +52,22 @@ class Settings(BaseSettings):
         600.0, gt=0, description="Smallest time limit given to a run, whatever its estimate, s."
     )
     budget_factor: float = Field(4.0, ge=1, description="A run's time limit is this times its estimate.")
-    max_sweep_points: int = Field(500, gt=0)
+    max_bonds: int = Field(20_000_000, gt=0, description="Most bonds a sheet may have.")
+    max_steps: int = Field(200_000_000, gt=0, description="Most time steps a run may take.")
+    max_duration_s: float = Field(1000.0, gt=0, description="Longest simulated time, s.")
+    max_frames: int = Field(5000, gt=0, description="Most particle frames a run may write.")
+    max_sweep_points: int = Field(500, gt=0, description="Most points (cases) of one sweep.")
+    max_body_bytes: int = Field(
+        1_000_000, gt=0, description="Largest request body, bytes; larger ones get 413 before they are read."
+    )
     page_limit: int = Field(200, gt=0, description="Largest page of GET /cases.")
+
+    # access (service/security.py, docs/service.md "Access")
+    api_tokens: SecretStr = Field(
+        SecretStr(""),
+        description="API tokens, comma-separated; empty: no tokens (anyone may write). Never logged.",
+    )
+    read_requires_token: bool = Field(False, description="Reads need a token too (when tokens are set).")
 
     # rates for the estimate
     bonded_rate: float = Field(BONDED_RATE, gt=0, description="Bonded particle-steps/s per rank.")
@@ -75,6 +89,13 @@ class Settings(BaseSettings):
             if url.startswith(prefix):
                 return "postgresql+psycopg://" + url[len(prefix) :]
         return url
+
+    @property
+    def tokens(self) -> list[str]:
+        """The API tokens (empty: access control is off)."""
+        from service.security import parse_tokens
+
+        return parse_tokens(self.api_tokens.get_secret_value())
 
     @property
     def cases_dir(self) -> Path:
@@ -105,6 +126,11 @@ class Settings(BaseSettings):
             )
         if self.min_run_wall_s > self.max_run_wall_s:
             problems.append("min_run_wall_s exceeds max_run_wall_s")
+        if self.read_requires_token and not self.tokens:
+            problems.append("RUBBLE_READ_REQUIRES_TOKEN is set but RUBBLE_API_TOKENS is empty")
+        short = [t for t in self.tokens if len(t) < 16]
+        if short:
+            problems.append(f"RUBBLE_API_TOKENS: {len(short)} token(s) shorter than 16 characters")
         return problems
 
 
@@ -116,7 +142,8 @@ def load_settings(**overrides: object) -> Settings:
         lines = []
         for err in exc.errors():
             name = ".".join(str(x) for x in err["loc"])
-            lines.append(f"RUBBLE_{name.upper()}: {err['msg']} (got {err.get('input')!r})")
+            got = "" if "token" in name else f" (got {err.get('input')!r})"
+            lines.append(f"RUBBLE_{name.upper()}: {err['msg']}{got}")
         raise SettingsError("\n".join(lines)) from None
     problems = settings.check()
     if problems:

@@ -191,7 +191,9 @@ def test_artifacts_etag_range_304_and_no_traversal(client: TestClient, settings:
     for name in ("..%2Fsecret.txt", "..%2F..%2Fother", ".hidden", "%2Fetc%2Fpasswd", "frames"):
         r = client.get(f"{API}/cases/{case['id']}/artifacts/{name}")
         assert r.status_code == 404, name
-    assert client.get(f"{API}/cases/{case['id']}/artifacts/../../secret.txt").status_code == 404
+    # the client folds the dots: /api/v1/cases/secret.txt, not a case id
+    r = client.get(f"{API}/cases/{case['id']}/artifacts/../../secret.txt")
+    assert r.status_code == 422 and b"not yours" not in r.content
 
 
 def test_vtk_zip_is_made_on_first_request(client: TestClient, settings: Settings) -> None:
