@@ -21,7 +21,9 @@ set(RUBBLE_FP_FLAGS -ffp-contract=off -fno-math-errno)
 
 # The vectorized bond batch: a baseline build, and on x86-64 with GCC an AVX-512 build picked at
 # run time when the CPU has AVX-512 (the default build stays portable). -mtune=generic: GCC 12
-# vectorizes this loop with the generic cost model only.
+# vectorizes this loop with the generic cost model only. The AVX-512 build uses explicit fused
+# multiply-adds (__builtin_fma), the baseline build has none, so the two differ in the last bits;
+# -ffp-contract=off stays, so that every bond gets the same bits in every lane (MPI runs = serial).
 option(RUBBLE_AVX512_BATCH "also build the AVX-512 bond batch (x86-64, GCC)" ON)
 add_library(rubble-batch OBJECT src/bond_batch.cpp src/bond_batch_dispatch.cpp)
 target_include_directories(rubble-batch PRIVATE src)

@@ -3,7 +3,7 @@
 #include <mpi.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -101,8 +101,12 @@ double simulated_time(LAMMPS_NS::LAMMPS* lmp) {
 }
 
 namespace {
+// CPU time of this thread: the parts of the callback are timed without the time other processes
+// take from this one on a shared machine.
 double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 }  // namespace
 
@@ -112,7 +116,7 @@ ParallelBonds::~ParallelBonds() {
   if (profile_ && prof_steps_ > 0)
     std::fprintf(stderr,
                  "RUBBLE_BOND_PROFILE rank %d: %ld steps, %ld list rebuilds, %ld flagged bond-steps, %d bonds; "
-                 "seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f total %.4f\n",
+                 "CPU seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f total %.4f\n",
                  lmp_->comm->me, prof_steps_, prof_rebuilds_, prof_flagged_, nb_, prof_[0], prof_[1], prof_[2],
                  prof_[3], prof_[4], prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4]);
   if (stats_fp_) std::fclose(stats_fp_);
@@ -339,7 +343,7 @@ void ParallelBonds::compute(bigint step, double** fext) {
   if (increment) last_step_ = step;
   const double dt = lmp_->update->dt;
 
-  // RUBBLE_BOND_PROFILE: wall time of each part of this callback, printed at exit.
+  // RUBBLE_BOND_PROFILE: CPU time of each part of this callback, printed at exit.
   double tp[6] = {0, 0, 0, 0, 0, 0};
   if (profile_) tp[0] = now_s();
   // Local indices change only when LIGGGHTS re-neighbours (exchange, sort, borders: ago == 0).

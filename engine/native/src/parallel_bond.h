@@ -157,7 +157,7 @@ class ParallelBonds {
   std::vector<LAMMPS_NS::bigint> owned_build_;  // per tag: rebuild number when last owned here
   LAMMPS_NS::bigint build_id_ = 0;
 
-  // RUBBLE_BOND_PROFILE set in the environment: seconds spent in each part of the callback
+  // RUBBLE_BOND_PROFILE set in the environment: CPU seconds spent in each part of the callback
   // (rebuild, batch, flagged bonds, per-atom sums, rows for outputs), printed by each rank at exit.
   bool profile_ = false;
   double prof_[5] = {0, 0, 0, 0, 0};
