@@ -1,0 +1,174 @@
+"""Ice loads on the cone: statistics of the simulated load, and the analytic design loads.
+
+Simulated: :func:`load_statistics` of the horizontal and vertical force series (``/metrics/force_x``,
+``force_z`` of results.h5, the ice's force on the cone): mean, peak, standard deviation and the dominant
+frequency of the fluctuation (the largest peak of the periodogram, mean removed).
+
+Analytic, for the same geometry (formulas as gathered in shared/reference/facts.md, after the ISO 19906
+Croasdale method and Ralston's, both as implemented in OpenFAST IceFloe):
+
+* :func:`iso19906_croasdale`: breaking, push-through, ride-up, lifting and turning terms for an
+  upward-breaking cone, F_H = (H_B + H_P + H_R + H_L + H_T) / (1 - H_B/(sigma_f l_c h)).
+* :func:`ralston`: plastic-limit breaking load plus ride-up.
+
+Both need a flexural strength sigma_f: given, or calibrated from the bond parameters by a simulated
+three-point bending test (engine.calibration). Units SI throughout; angles of cones in degrees at the
+API and radians inside.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.special import ellipe, ellipk
+
+from engine import physics
+
+
+@dataclass(frozen=True)
+class LoadStatistics:
+    """Statistics of one load component, N (and Hz)."""
+
+    mean_n: float
+    peak_n: float
+    std_n: float
+    dominant_frequency_hz: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def load_statistics(time_s: ArrayLike, force_n: ArrayLike, t_from_s: float = 0.0) -> LoadStatistics:
+    """Mean, peak (largest magnitude, signed), standard deviation and dominant frequency of a force
+    series from ``t_from_s`` on. The series must be evenly sampled (the metrics interval); the dominant
+    frequency is that of the largest periodogram peak above the lowest resolvable frequency (NaN with
+    fewer than 8 samples)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    f = np.asarray(force_n, dtype=np.float64)
+    sel = (t >= t_from_s) & np.isfinite(f)
+    t, f = t[sel], f[sel]
+    if f.size == 0:
+        nan = float("nan")
+        return LoadStatistics(nan, nan, nan, nan)
+    peak = float(f[np.argmax(np.abs(f))])
+    freq = float("nan")
+    if f.size >= 8:
+        dt = float(np.median(np.diff(t)))
+        spec = np.abs(np.fft.rfft(f - f.mean())) ** 2
+        nu = np.fft.rfftfreq(f.size, dt)
+        if spec.size > 1:
+            k = 1 + int(np.argmax(spec[1:]))
+            freq = float(nu[k])
+    return LoadStatistics(float(f.mean()), peak, float(f.std()), freq)
+
+
+@dataclass(frozen=True)
+class IceCase:
+    """What the analytic methods need of a case (SI; angles in degrees)."""
+
+    waterline_diameter_m: float
+    top_diameter_m: float
+    slope_deg: float
+    thickness_m: float
+    flexural_strength_pa: float
+    youngs_modulus_pa: float
+    poisson_ratio: float
+    ice_density_kg_m3: float
+    water_density_kg_m3: float
+    friction_ice_structure: float
+    friction_ice_ice: float
+    rubble_height_m: float
+    rubble_porosity: float = 0.3
+    rubble_angle_deg: float = 30.0
+    rubble_friction_angle_deg: float = 45.0
+    rubble_cohesion_pa: float = 0.0
+    ride_up_thickness_m: float | None = None
+
+
+@dataclass(frozen=True)
+class AnalyticLoad:
+    """A method's horizontal load, N, and its terms (named as in the method)."""
+
+    method: str
+    horizontal_n: float
+    terms_n: dict[str, float]
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _cot(x: float) -> float:
+    return 1.0 / math.tan(x)
+
+
+def iso19906_croasdale(c: IceCase) -> AnalyticLoad:
+    """ISO 19906 (A.8.2.4.4.3) Croasdale method for an upward-breaking cone, as in facts.md."""
+    g = physics.GRAVITY_M_S2
+    a = math.radians(c.slope_deg)
+    th = math.radians(c.rubble_angle_deg)
+    phi = math.radians(c.rubble_friction_angle_deg)
+    mu, mui = c.friction_ice_structure, c.friction_ice_ice
+    d, h, hr, e = c.waterline_diameter_m, c.thickness_m, c.rubble_height_m, c.rubble_porosity
+    rho_i, rho_w, sf = c.ice_density_kg_m3, c.water_density_kg_m3, c.flexural_strength_pa
+    big_l = physics.flexural_length(c.youngs_modulus_pa, c.poisson_ratio, h, rho_w)
+    lc = d + math.pi**2 / 4.0 * big_l
+    xi = (math.sin(a) + mu * math.cos(a)) / (math.cos(a) - mu * math.sin(a))
+    ratio = 1.0 - math.tan(th) / math.tan(a)
+    hb = 0.68 * xi * sf * (rho_w * g * h**5 / c.youngs_modulus_pa) ** 0.25 * lc
+    hp = d * hr**2 * mui * rho_i * g * (1 - e) * ratio**2 / (2.0 * math.tan(th))
+    p = (
+        0.5 * mui * (mui + mu) * rho_i * g * (1 - e) * hr**2 * math.sin(a) * (_cot(th) - _cot(a)) * ratio
+        + 0.5 * (mui + mu) * rho_i * g * (1 - e) * hr**2 * (math.cos(a) / math.tan(a)) * ratio
+        + hr * h * rho_i * g * (math.sin(a) + mu * math.cos(a)) / math.sin(a)
+    )
+    hrr = d * p / (math.cos(a) - mu * math.sin(a))
+    hl = (
+        xi
+        * d
+        * hr
+        * ratio
+        * (
+            0.5 * hr * rho_i * g * (1 - e) * (_cot(th) - _cot(a) + math.tan(phi) * ratio)
+            + c.rubble_cohesion_pa
+        )
+    )
+    ht = 1.5 * d * h**2 * rho_i * g * math.cos(a) / (math.sin(a) - mu * math.cos(a))
+    total = (hb + hp + hrr + hl + ht) / (1.0 - hb / (sf * lc * h))
+    return AnalyticLoad(
+        "ISO 19906 (Croasdale)", total, {"H_B": hb, "H_P": hp, "H_R": hrr, "H_L": hl, "H_T": ht}
+    )
+
+
+RALSTON_Y = 2.711
+
+
+def ralston(c: IceCase) -> AnalyticLoad:
+    """Ralston's plastic-limit method (IEC 61400-3 form, as in facts.md): breaking H_B plus ride-up H_R.
+
+    G uses the water density (Ralston's buoyancy term). K and E_k are the complete elliptic integrals of
+    the first and second kind of modulus sin(alpha) (scipy's parameter m = sin^2 alpha).
+    """
+    g = physics.GRAVITY_M_S2
+    a = math.radians(c.slope_deg)
+    mu = c.friction_ice_structure
+    d, dt_top, h, sf = c.waterline_diameter_m, c.top_diameter_m, c.thickness_m, c.flexural_strength_pa
+    t_r = c.ride_up_thickness_m if c.ride_up_thickness_m is not None else h
+    big_g = c.water_density_kg_m3 * g * d**2 / (4.0 * sf * h)
+    x = 1.0 + (3.0 * big_g + RALSTON_Y / 2.0) ** -0.5
+    g_r = (math.sin(a) + a / math.cos(a)) / (2.0 * mu * a * math.cos(a) + math.pi / 2.0 * math.sin(a) ** 2)
+    hb = (
+        (sf * h**2 / 3.0)
+        * math.tan(a)
+        / (1.0 - g_r * mu)
+        * (big_g * (x - 1.0) * (x + 2.0) + (1.0 + RALSTON_Y * x * math.log(x)) / (x - 1.0))
+    )
+    m = math.sin(a) ** 2
+    k_int, e_int = float(ellipk(m)), float(ellipe(m))
+    w = c.ice_density_kg_m3 * g * t_r * (d**2 - dt_top**2) / (4.0 * math.cos(a))
+    f = mu * k_int * math.cos(a) + math.sin(a)
+    hr = w * (math.tan(a) + mu * (e_int - f * g_r * math.cos(a))) / (1.0 - g_r * mu)
+    return AnalyticLoad("Ralston", hb + hr, {"H_B": hb, "H_R": hr})
