@@ -15,6 +15,12 @@ The deck runs ``warmup`` steps and then ``steps`` steps; the time per step is th
 excluded). Each variant is repeated ``--repeats`` times, interleaved, and the minimum is kept (least
 disturbed by other load on the machine). Target from the issue: bonded <= 1.5x stock (stretch 1.3x).
 
+``--cpu`` also measures CPU time, for a machine shared with other work: the CPU seconds of each run
+(all its processes, from ``getrusage``) less those of the same deck with a 1-step timed run (set-up
+and warm-up), per timed step, minimum over the repeats. Time slices taken by other processes do not
+count there, as they do in the wall-clock 'Loop time' (caches and memory bandwidth are still shared).
+On several ranks it includes the time MPI spends polling while it waits.
+
 Writes ``bond_cost.md`` and ``bond_cost.csv`` into ``--out`` (default ``docs/benchmarks``).
 
 Usage::
@@ -29,6 +35,7 @@ import csv
 import os
 import platform
 import re
+import resource
 import shlex
 import shutil
 import subprocess
@@ -90,6 +97,7 @@ class Timing:
     steps: int
     atoms: int
     wall_s: float
+    cpu_s: float = 0.0  # CPU seconds of the whole run, all its processes
 
 
 class RunError(RuntimeError):
@@ -102,8 +110,11 @@ def run_deck(exe: Path | str, deck: Path, ranks: int, workdir: Path, log: str, t
     cmd = ["mpirun", "-np", str(ranks), str(exe), "-in", str(deck), "-echo", "none", "-log", log]
     env = {**os.environ, **MPI_ENV}
     t0 = time.perf_counter()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall = time.perf_counter() - t0
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     out = proc.stdout + proc.stderr
     (workdir / "output.txt").write_text(out)
     loops = LOOP_RE.findall(out)
@@ -112,7 +123,7 @@ def run_deck(exe: Path | str, deck: Path, ranks: int, workdir: Path, log: str, t
     secs, procs, steps, atoms = loops[-1]
     if int(procs) != ranks:
         raise RunError(f"expected {ranks} procs, LIGGGHTS reports {procs}")
-    return Timing(float(secs) / int(steps), int(steps), int(atoms), wall)
+    return Timing(float(secs) / int(steps), int(steps), int(atoms), wall, cpu)
 
 
 def machine_line() -> str:
@@ -163,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--workdir", type=Path, default=None, help="keep decks and logs here (default: temp)")
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per run (default 1800)")
+    ap.add_argument(
+        "--cpu", action="store_true", help="also CPU seconds per step (less set-up), for a shared machine"
+    )
     args = ap.parse_args(argv)
 
     driver = None if args.no_driver else find_driver(args.driver)
@@ -187,12 +201,22 @@ def main(argv: list[str] | None = None) -> int:
         plain.write_text(deck_text(spec, files, args.warmup, args.steps))
         bonded = sdir / "bonded.in"
         bonded.write_text(deck_text(spec, files, args.warmup, args.steps, bonds_line=bonds_line(spec)))
+        # --cpu: the same decks with a 1-step timed run (their CPU time is set-up and warm-up).
+        plain1 = sdir / "stock-1step.in"
+        plain1.write_text(deck_text(spec, files, args.warmup, 1))
+        bonded1 = sdir / "bonded-1step.in"
+        bonded1.write_text(deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec)))
         for ranks in args.ranks:
             variants: dict[str, tuple[Path | str, Path, str]] = {"stock": (args.liggghts, plain, "none")}
             if driver is not None:
                 variants["driver-unbonded"] = (driver, plain, "log.lammps")
                 variants["bonded"] = (driver, bonded, "log.lammps")
+            if args.cpu:
+                variants["stock-1step"] = (args.liggghts, plain1, "none")
+                if driver is not None:
+                    variants["bonded-1step"] = (driver, bonded1, "log.lammps")
             best: dict[str, Timing] = {}
+            best_cpu: dict[str, float] = {}
             for rep in range(args.repeats):
                 for vname, (exe, deck, log) in variants.items():
                     if vname in best and best[vname].seconds_per_step < 0:
@@ -208,9 +232,10 @@ def main(argv: list[str] | None = None) -> int:
                         continue
                     if vname not in best or t.seconds_per_step < best[vname].seconds_per_step:
                         best[vname] = t
+                    best_cpu[vname] = min(best_cpu.get(vname, t.cpu_s), t.cpu_s)
                     print(
                         f"{name:18s} np={ranks} {vname:16s} rep {rep}: {t.seconds_per_step:.4e} s/step "
-                        f"({t.atoms} atoms, wall {t.wall_s:.1f} s)",
+                        f"({t.atoms} atoms, wall {t.wall_s:.1f} s, CPU {t.cpu_s:.1f} s)",
                         flush=True,
                     )
 
@@ -218,7 +243,27 @@ def main(argv: list[str] | None = None) -> int:
                 t = best.get(v)
                 return None if t is None or t.seconds_per_step < 0 else t.seconds_per_step
 
+            def cpu_step(
+                v: str, base: str, best: dict[str, Timing] = best, best_cpu: dict[str, float] = best_cpu
+            ) -> float | None:
+                if v not in best_cpu or base not in best_cpu or best[v].seconds_per_step < 0:
+                    return None
+                if best[base].seconds_per_step < 0:
+                    return None
+                return (best_cpu[v] - best_cpu[base]) / (args.steps - 1)
+
             stock, unb, bnd = sps("stock"), sps("driver-unbonded"), sps("bonded")
+            cpu_stock = cpu_step("stock", "stock-1step") if args.cpu else None
+            cpu_bnd = cpu_step("bonded", "bonded-1step") if args.cpu else None
+            cpu_cols = {}
+            if args.cpu:
+                cpu_cols = {
+                    "cpu_s_per_step_stock": cpu_stock,
+                    "cpu_s_per_step_bonded": cpu_bnd,
+                    "cpu_ratio_bonded_over_stock": None
+                    if cpu_stock is None or cpu_bnd is None
+                    else cpu_bnd / cpu_stock,
+                }
             rows.append(
                 {
                     "scene": name,
@@ -235,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                     "extra_ns_per_bond_step": None
                     if stock is None or bnd is None
                     else 1e9 * (bnd - stock) * ranks / files.n_touching_pairs,
+                    **cpu_cols,
                 }
             )
 
@@ -267,6 +313,21 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for r in rows:
         table.append("| " + " | ".join(fmt(r[key], spec) for key, spec in formats) + " |")
+    cpu_table: list[str] = []
+    if args.cpu:
+        cpu_table = [
+            "CPU time per timed step (`--cpu`: CPU seconds of the run less those of its 1-step deck, over "
+            f"{args.steps - 1} steps, minimum of {args.repeats}; all ranks together):",
+            "",
+            "| scene | ranks | stock CPU s/step | bonded CPU s/step | bonded/stock (CPU) |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            cpu_table.append(
+                f"| {r['scene']} | {r['ranks']} | {fmt(r['cpu_s_per_step_stock'])} | "
+                f"{fmt(r['cpu_s_per_step_bonded'])} | {fmt(r['cpu_ratio_bonded_over_stock'], '.2f')} |"
+            )
+        cpu_table.append("")
     cmdline = "python bench/bench_bond_cost.py " + shlex.join(argv if argv is not None else sys.argv[1:])
     md = [
         "# Bond cost: stock LIGGGHTS vs the rubble driver",
@@ -286,11 +347,14 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *table,
         "",
+        *cpu_table,
     ]
     if errors:
         md += ["## Errors", "", "```", *[e[:2000] for e in errors], "```", ""]
     (args.out / "bond_cost.md").write_text("\n".join(md))
     print("\n".join(table))
+    if cpu_table:
+        print("\n".join(cpu_table))
     print(f"\nwrote {args.out / 'bond_cost.md'} and bond_cost.csv; decks and logs in {work}")
     return 1 if errors else 0
 
