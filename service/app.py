@@ -111,6 +111,7 @@ def _iso_only(v: Any) -> Any:
     return v
 
 
+_TYPE_TAG = re.compile(r"[\[\]]|^(str|int|float|bool|dict|list|none)$")
 ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}([Tt ]|$)")
 When = Annotated[dt.datetime, BeforeValidator(_iso_only)]
 CaseId = Annotated[str, PathParam(pattern=schemas.ID_PATTERN, description="A case id (16 hex digits).")]
@@ -206,7 +207,9 @@ def case_view(c: Case, cached: bool = False, with_spec: bool = True) -> schemas.
 
 def _spec_problem(exc: SpecError) -> ProblemError:
     errors = [
-        schemas.FieldError(field=i.field, message=i.message) for i in exc.issues if i.severity == "error"
+        schemas.FieldError(field=i.field or "(root)", message=i.message)
+        for i in exc.issues
+        if i.severity == "error"
     ]
     return ProblemError(422, "Invalid case", "; ".join(f"{e.field}: {e.message}" for e in errors), errors)
 
@@ -276,14 +279,15 @@ def create_app(
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = []
+        errors: list[schemas.FieldError] = []
         for e in exc.errors():
-            loc = [str(x) for x in e.get("loc", ())]
+            # union branches show up in the location as type tags ('dict[str,any]', 'list[...]'): drop them
+            loc = [str(x) for x in e.get("loc", ()) if not _TYPE_TAG.search(str(x))]
             if loc and loc[0] in ("body", "query", "path", "header"):
                 loc = loc[1:] if loc[0] == "body" else loc
-            errors.append(
-                schemas.FieldError(field=".".join(loc) or "(body)", message=e.get("msg", "invalid"))
-            )
+            err = schemas.FieldError(field=".".join(loc) or "(body)", message=e.get("msg", "invalid"))
+            if err not in errors:
+                errors.append(err)
         detail = "; ".join(f"{e.field}: {e.message}" for e in errors)
         return problem_response(request, 422, "Invalid request", detail, errors)
 

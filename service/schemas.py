@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Literal
+import re
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
@@ -14,6 +15,9 @@ NAME_PATTERN = r"^[A-Za-z0-9_.\- ]+$"
 # Case and sweep ids are 16 hex digits (service.cases.new_id); path parameters are held to this shape.
 ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
 PRESET_PATTERN = r"^[A-Za-z0-9_.\-]{1,16}$"
+# An override in list form: a dotted path, '=', a value (read as YAML).
+OVERRIDE_PATTERN = r"^[A-Za-z0-9_.]+=.*$"
+OVERRIDE_PATH = r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*"
 
 
 class FieldError(BaseModel):
@@ -35,23 +39,33 @@ class Problem(BaseModel):
 class CaseRequest(BaseModel):
     """A case: a full ``spec``, or a ``preset`` name; ``overrides`` change either (dotted paths)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     spec: dict[str, Any] | None = Field(
         None, description="A CaseSpec (GET /presets or rubble show for examples)."
     )
     preset: str | None = Field(None, description="A preset name, e.g. T61 (GET /presets).")
-    overrides: dict[str, Any] | list[str] = Field(
+    overrides: dict[str, Any] | list[Annotated[str, Field(pattern=OVERRIDE_PATTERN)]] = Field(
         default_factory=dict,
         description="{'sheet.length_m': 20} or ['sheet.length_m=20']; applied after spec or preset.",
     )
-    name: str | None = Field(None, description="The case's name (not part of its identity).")
+    name: str | None = Field(
+        None,
+        min_length=1,
+        max_length=80,
+        pattern=NAME_PATTERN,
+        description="The case's name (not part of its identity).",
+    )
     force: bool = Field(False, description="Run again even when an identical case exists.")
 
     @field_validator("overrides")
     @classmethod
     def _overrides_parse(cls, v: dict[str, Any] | list[str]) -> dict[str, Any] | list[str]:
-        """Each ``PATH=VALUE`` override has a path and a value that reads as YAML."""
+        """Each override has a dotted path (and, as ``PATH=VALUE``, a value that reads as YAML)."""
+        if isinstance(v, dict):
+            for path in v:
+                if not re.fullmatch(OVERRIDE_PATH, path):
+                    raise ValueError(f"{path!r} is not a dotted path such as sheet.length_m")
         if isinstance(v, list):
             import yaml
 
@@ -158,7 +172,7 @@ class Metrics(BaseModel):
 class SweepRequest(BaseModel):
     """A grid over a base case (every combination of ``grid``'s values), or the reference's test matrix."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     name: str = Field("sweep", min_length=1, max_length=80, pattern=NAME_PATTERN)
     base: CaseRequest | None = Field(None, description="The case every point starts from.")
