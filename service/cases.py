@@ -34,7 +34,7 @@ from engine.spec import (
     validate,
 )
 from service import schemas
-from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, utcnow
+from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, serialize, utcnow
 from service.procs import kill_processes_in
 from service.settings import Settings
 from worker.celery_app import TASK_NAME
@@ -269,6 +269,9 @@ def submit_spec(
     est = checked(spec, settings)
     h = spec_hash(spec)
     with db.session() as s:
+        # One submission of a spec at a time (threads, API replicas): two identical requests racing
+        # must not both miss the existing case and both run.
+        serialize(s, f"spec:{h}")
         if not force:
             existing = find_existing(s, h)
             if existing is not None:

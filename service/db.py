@@ -8,6 +8,7 @@ progress and heartbeat here, the API reads them.
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,6 +25,7 @@ from sqlalchemy import (
     Text,
     create_engine,
     event,
+    text,
 )
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, sessionmaker
@@ -132,6 +134,20 @@ class Database:
 
     def dispose(self) -> None:
         self.engine.dispose()
+
+
+def serialize(s: Session, key: str) -> None:
+    """Make the rest of ``s``'s transaction one at a time for ``key``, across threads and processes.
+
+    PostgreSQL: a transaction-level advisory lock on the key's hash. SQLite: the database's write lock,
+    taken now by an UPDATE that changes nothing (call it first in the transaction: a transaction that
+    has read already could not upgrade to writing once another has written). Held until commit.
+    """
+    if s.get_bind().dialect.name == "postgresql":
+        k = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "big", signed=True)
+        s.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": k})
+    else:
+        s.execute(text("UPDATE cases SET id = id WHERE 0"))
 
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
