@@ -392,20 +392,30 @@ def submit_sweep(
 
 
 def cancel(db: Database, celery: Celery, case_id: str) -> Case | None:
-    """Ask a case to stop: a queued one is cancelled at once, a running one by its worker within seconds."""
+    """Ask a case to stop: a queued one is cancelled at once, a running one by its worker within seconds.
+
+    Conditional updates, not read-then-write: a worker may claim the case between the two.
+    """
     with db.session() as s:
+        was_queued = s.execute(
+            update(Case)
+            .where(Case.id == case_id, Case.status == "queued")
+            .values(
+                status="cancelled",
+                cancel_requested=True,
+                finished_at=utcnow(),
+                note="cancelled before it started",
+            )
+        ).rowcount  # type: ignore[attr-defined]
+        if not was_queued:
+            s.execute(
+                update(Case).where(Case.id == case_id, Case.status == "running").values(cancel_requested=True)
+            )
         case = s.get(Case, case_id)
         if case is None:
             return None
-        if case.status == "queued":
-            case.status = "cancelled"
-            case.cancel_requested = True
-            case.finished_at = utcnow()
-            case.note = "cancelled before it started"
-        elif case.status == "running":
-            case.cancel_requested = True
         task_id = case.task_id
-    if task_id and case.status == "cancelled":
+    if task_id and was_queued:
         # Not terminate=True: that kills only the pool child and leaves mpirun; the worker's
         # should_cancel ends the solver's whole session instead.
         try:
