@@ -7,6 +7,7 @@ worker (``worker/``) runs it. The estimate uses a documented throughput (``Setti
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import functools
 import itertools
@@ -479,21 +480,142 @@ def reap(db: Database, settings: Settings, celery: Celery, now: dt.datetime | No
             if s.execute(update(Case).where(guard).values(**values)).rowcount != 1:  # type: ignore[attr-defined]
                 continue
         if values["status"] == "queued":
-            try:
-                task_id = enqueue(celery, settings, case_id, attempts, limit_s)
-            except BrokerError as exc:
-                with db.session() as s:
-                    s.execute(
-                        update(Case)
-                        .where(Case.id == case_id)
-                        .values(status="failed", finished_at=now, error=f"{lost}; {exc}".splitlines()[0])
-                    )
-            else:
-                with db.session() as s:
-                    s.execute(update(Case).where(Case.id == case_id).values(task_id=task_id))
+            _send_again(db, settings, celery, case_id, attempts, limit_s)
         log.warning("case %s: %s -> %s", case_id, lost, values["status"])
         changed.append(case_id)
+    changed += requeue_lost_messages(db, settings, celery, now)
     return changed
+
+
+def _send_again(
+    db: Database, settings: Settings, celery: Celery, case_id: str, token: int, limit_s: float
+) -> bool:
+    """Send a queued case's task (again). When the broker does not take it the case stays queued with no
+    task id, and :func:`requeue_lost_messages` sends it once the broker answers."""
+    try:
+        task_id: str | None = enqueue(celery, settings, case_id, token, limit_s)
+    except BrokerError as exc:
+        log.warning("case %s: %s; it stays queued and is sent again later", case_id, exc)
+        task_id = None
+    with db.session() as s:
+        s.execute(
+            update(Case)
+            .where(Case.id == case_id, Case.status == "queued", Case.attempts == token)
+            .values(task_id=task_id)
+        )
+    return task_id is not None
+
+
+# --- messages the broker lost ----------------------------------------------------------------------
+
+_last_scan: dict[tuple[str, str], float] = {}
+PRIORITY_SEP = "\x06\x16"  # kombu's Redis transport: queue + sep + priority for priorities above 0
+
+
+def broker_task_ids(settings: Settings) -> tuple[set[str], dict[str, float]]:
+    """The run queue's waiting task ids, and every delivered-but-unacknowledged id with its delivery time.
+
+    Reads the Redis lists and the ``unacked`` hash of kombu's Redis transport (with ``task_acks_late``
+    a running task stays in ``unacked`` until it ends). Raises on a broker that does not answer.
+    """
+    import json
+
+    import redis
+
+    r: Any = redis.Redis.from_url(settings.redis_url, socket_timeout=10, socket_connect_timeout=3)
+    try:
+        waiting: set[str] = set()
+        for name in [settings.queue] + [f"{settings.queue}{PRIORITY_SEP}{p}" for p in range(1, 10)]:
+            n = int(r.llen(name))
+            for start in range(0, n, 1000):
+                for raw in r.lrange(name, start, start + 999):
+                    with contextlib.suppress(ValueError, KeyError, TypeError):
+                        waiting.add(json.loads(raw)["headers"]["id"])
+        when = {k.decode(): float(v) for k, v in r.zrange("unacked_index", 0, -1, withscores=True)}
+        delivered: dict[str, float] = {}
+        for tag, raw in r.hgetall("unacked").items():
+            with contextlib.suppress(ValueError, KeyError, TypeError, IndexError):
+                delivered[json.loads(raw)[0]["headers"]["id"]] = when.get(tag.decode(), 0.0)
+        return waiting, delivered
+    finally:
+        r.close()
+
+
+def requeue_lost_messages(
+    db: Database, settings: Settings, celery: Celery, now: dt.datetime | None = None, force: bool = False
+) -> list[str]:
+    """Queued cases whose task message the broker no longer holds: send it again (same attempt token).
+
+    A Redis restarted without persistence (or flushed) loses its queue; a worker killed after it took a
+    message but before it claimed the case leaves the message unacknowledged (redelivered only after
+    the visibility timeout, a day or more). Both leave a case queued with nothing to run it. Every
+    ``stale_after_s`` (``force``: now) this compares the queued cases older than that with the broker's
+    messages, twice (a message a worker is taking is in neither place for a moment), and sends the
+    missing ones again. The claim is conditional on the attempt token, so a message that turns up later
+    after all is skipped: a case never runs twice.
+    """
+    import time as _time
+
+    now = now or utcnow()
+    key = (db.url, settings.queue)
+    if not force and _time.monotonic() - _last_scan.get(key, -1e18) < settings.stale_after_s:
+        return []
+    _last_scan[key] = _time.monotonic()
+    old = now - dt.timedelta(seconds=settings.stale_after_s)
+    with db.session() as s:
+        rows = s.execute(
+            select(Case.id, Case.task_id).where(
+                Case.status == "queued", Case.created_at < old, Case.cancel_requested.is_(False)
+            )
+        ).all()
+    if not rows:
+        return []
+    suspects = {r.id: r.task_id for r in rows}
+    try:
+        for scan in range(2):
+            waiting, delivered = broker_task_ids(settings)
+            cutoff = now.timestamp() - settings.stale_after_s
+            # lost: never sent, in neither place, or taken by a worker longer ago than stale_after_s
+            # and still not claimed (that worker is gone)
+            suspects = {
+                cid: tid
+                for cid, tid in suspects.items()
+                if tid is None or (tid not in waiting and delivered.get(tid, 0.0) < cutoff)
+            }
+            if not suspects:
+                return []
+            if scan == 0:
+                _time.sleep(0.5)
+    except Exception as exc:  # the broker is down: the next pass tries again
+        log.warning("could not read the broker's queue: %s", str(exc).splitlines()[0] if str(exc) else exc)
+        _last_scan.pop(key, None)
+        return []
+    out = []
+    with db.session() as s:
+        still = s.execute(
+            select(Case.id, Case.task_id, Case.attempts, Case.time_limit_s).where(
+                Case.id.in_(list(suspects)), Case.status == "queued", Case.cancel_requested.is_(False)
+            )
+        ).all()
+    for r in still:
+        if r.task_id != suspects.get(r.id):
+            continue  # sent again meanwhile
+        sent = _send_again(db, settings, celery, r.id, r.attempts, r.time_limit_s)
+        if sent:
+            with db.session() as s:
+                s.execute(
+                    update(Case)
+                    .where(Case.id == r.id)
+                    .values(note=_join(r.id, s, "the broker lost its task message; sent again"))
+                )
+            log.warning("case %s: the broker lost its task message; sent again", r.id)
+            out.append(r.id)
+    return out
+
+
+def _join(case_id: str, s: Session, text: str) -> str:
+    note = s.scalar(select(Case.note).where(Case.id == case_id))
+    return f"{note}; {text}" if note else text
 
 
 def is_terminal(status: str) -> bool:

@@ -9,6 +9,9 @@
 - Soft and hard time limits per task from the case's budget (set by the API when it sends the task).
 - ``task_reject_on_worker_lost`` off: a run whose process died is resumed by the reaper, from its
   checkpoint, under a new attempt token, never by a blind redelivery.
+- ``worker_cancel_long_running_tasks_on_connection_loss`` off (said, as Celery 6 may turn it on): a
+  broker that restarts must not end the runs in progress; they go on and record their outcome in the
+  database. Messages the broker lost are sent again by the API (service.cases.requeue_lost_messages).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ def make_celery(settings: Settings) -> Celery:
         worker_prefetch_multiplier=1,
         worker_max_tasks_per_child=1,
         worker_concurrency=1,
+        worker_cancel_long_running_tasks_on_connection_loss=False,
         broker_transport_options={"visibility_timeout": int(settings.max_run_wall_s + 3600)},
         broker_connection_retry_on_startup=True,
         task_ignore_result=True,
