@@ -8,10 +8,13 @@ worker that was declared lost (and whose case was handed to another) cannot over
 
 from __future__ import annotations
 
+import errno
 import logging
+import os
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from sqlalchemy import and_, func, select, update
@@ -27,6 +30,46 @@ log = logging.getLogger("rubble.worker")
 def one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return (text[0] if text else type(exc).__name__)[:500]
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB"
+
+
+def _chain(exc: BaseException | None) -> list[BaseException]:
+    out: list[BaseException] = []
+    while exc is not None and exc not in out:
+        out.append(exc)
+        exc = exc.__cause__ or exc.__context__
+    return out
+
+
+def disk_full(folder: Path, exc: BaseException | None = None) -> str | None:
+    """One line when the filesystem of ``folder`` is full (or ``exc`` is ENOSPC), else None.
+
+    LIGGGHTS does not check its writes: on a full disk its dumps are cut short silently and the run
+    fails later, reading them, with an unrelated message. So a failure is put down to the disk when the
+    error says ENOSPC or when the disk has less than min(1 MiB, 2 %) left.
+    """
+    enospc = any(isinstance(e, OSError) and e.errno == errno.ENOSPC for e in _chain(exc))
+    where = folder
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    try:
+        st = os.statvfs(where)
+    except OSError:
+        return "no space left on the results disk" if enospc else None
+    free, total = st.f_bavail * st.f_frsize, st.f_blocks * st.f_frsize
+    if not enospc and free >= min(1 << 20, 0.02 * total):
+        return None
+    return (
+        f"no space left on the results disk ({_size(free)} free of {_size(total)} at {where}); "
+        "what the run wrote is kept in its folder"
+    )
 
 
 @dataclass
@@ -120,6 +163,9 @@ def run(
     values: dict[str, Any]
     t0 = time.monotonic()
     try:
+        full = disk_full(folder)
+        if full:  # before the run writes anything
+            raise RunError(full)
         spec = parse_spec(case.spec)
         summary = run_case(
             spec,
@@ -144,16 +190,20 @@ def run(
             }
             if resume:
                 values["note"] = (case.note or "") + f"; resumed from its checkpoint on {hostname}"
+            full = disk_full(folder)
+            if full:  # the solver's writes may have been cut short without an error
+                values = {"status": "failed", "error": full}
     except (RunError, native.NativeError, SpecError) as exc:
         if beat.cancel.is_set():
             values = {"status": "cancelled", "note": "cancelled on request; the solver was ended"}
         else:
-            values = {"status": "failed", "error": one_line(exc)}
+            values = {"status": "failed", "error": disk_full(folder, exc) or one_line(exc)}
     except BaseException as exc:  # SoftTimeLimitExceeded, a bug: record it, end what the run left
         from service.procs import kill_processes_in
 
         kill_processes_in(folder)
-        values = {"status": "failed", "error": f"{type(exc).__name__}: {one_line(exc)}"}
+        full = disk_full(folder, exc)
+        values = {"status": "failed", "error": full or f"{type(exc).__name__}: {one_line(exc)}"}
         if not isinstance(exc, Exception):
             raise
     finally:
