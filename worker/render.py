@@ -61,7 +61,15 @@ def render_folder_of(settings: Settings, case_id: str) -> dict[str, Any]:
 
 
 def enqueue_render(settings: Settings, case_id: str) -> str | None:
-    """Send ``rubble.render_case`` for ``case_id`` on the run queue: its task id, or None (logged)."""
+    """Send ``rubble.render_case`` for ``case_id`` on the run queue: its task id, or None (logged).
+
+    ``RUBBLE_RENDER=0`` in the worker's environment sends nothing (the fault and load tests use it, so
+    that a 15 s render does not sit in front of the next case on a 2-core machine)."""
+    import os
+
+    if os.environ.get("RUBBLE_RENDER", "1").strip().lower() in ("0", "off", "no", "false"):
+        log.info("case %s: no render (RUBBLE_RENDER=%s)", case_id, os.environ["RUBBLE_RENDER"])
+        return None
     try:
         from worker.celery_app import make_celery
 
