@@ -47,7 +47,10 @@ def test_a_failed_run_keeps_its_log_and_one_line_reason(
         c = s.get(Case, sub.case.id)
         assert c is not None
     assert c.status == "failed" and c.finished_at is not None
-    assert c.error == "LIGGGHTS: Lost atoms: original 149 current 3"
+    assert c.error is not None and "\n" not in c.error  # one line, from the LIGGGHTS error
+    assert c.error.startswith(
+        "numerical instability: particles left the box (lost atoms: 149 at the start, 3 now)"
+    )
     log = settings.cases_dir / c.id / "log.in.case"
     assert "ERROR: Lost atoms" in log.read_text()
     db.dispose()
