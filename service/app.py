@@ -285,7 +285,8 @@ def create_app(
             loc = [str(x) for x in e.get("loc", ()) if not _TYPE_TAG.search(str(x))]
             if loc and loc[0] in ("body", "query", "path", "header"):
                 loc = loc[1:] if loc[0] == "body" else loc
-            err = schemas.FieldError(field=".".join(loc) or "(body)", message=e.get("msg", "invalid"))
+            field = "(body)" if e.get("type") == "json_invalid" else ".".join(loc) or "(body)"
+            err = schemas.FieldError(field=field, message=e.get("msg", "invalid"))
             if err not in errors:
                 errors.append(err)
         detail = "; ".join(f"{e.field}: {e.message}" for e in errors)
@@ -299,7 +300,9 @@ def create_app(
         if status == 400:  # a body FastAPI could not read at all (not UTF-8, cut short)
             status, detail, field = 422, "the request body could not be read as JSON", "(body)"
         elif status == 405:
-            allowed = _allowed_methods(app, request.url.path)
+            allowed = _allowed_methods(app, request.url.path) or [
+                m.strip() for m in headers.get("Allow", "").split(",") if m.strip()
+            ]
             headers["Allow"] = ", ".join(allowed)
             detail = f"{request.method} is not allowed here; allowed: {', '.join(allowed)}"
             field = "(method)"
@@ -771,15 +774,14 @@ def _problem_only(doc: dict[str, Any], access: security.Access) -> None:
 
 
 def _allowed_methods(app: FastAPI, path: str) -> list[str]:
-    """The methods of every route that matches ``path`` (for the Allow header of a 405)."""
-    from starlette.routing import Match
-
-    scope = {"type": "http", "path": path, "method": "GET", "root_path": ""}
+    """The methods the OpenAPI document declares for ``path`` (for the Allow header of a 405)."""
     methods: set[str] = set()
-    for route in app.router.routes:
-        match, _ = route.matches(scope)
-        if match in (Match.FULL, Match.PARTIAL):
-            methods |= set(getattr(route, "methods", None) or ())
+    for template, ops in app.openapi()["paths"].items():
+        pattern = re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template))
+        if re.fullmatch(pattern, path):
+            methods |= {m.upper() for m in ops}
+    if "GET" in methods:
+        methods.add("HEAD")
     return sorted(methods)
 
 
