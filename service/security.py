@@ -71,13 +71,11 @@ class Access:
 
     def identify(self, authorization: str | None) -> Caller:
         """The caller of a request with this Authorization header (401 for a bad or unknown token)."""
-        if not authorization:
+        if not authorization or not self.enabled:
             return Caller(None, False)
         m = BEARER.match(authorization)
         if not m:
             raise AccessError(401, "the Authorization header must be 'Bearer <token>'")
-        if not self.enabled:
-            return Caller(None, False)
         h = token_hash(m[1])
         # constant time per configured token; any() would stop at the first match
         known = [hmac.compare_digest(h, k) for k in self.hashes]
