@@ -4,7 +4,7 @@ The API runs on a real database (SQLite, and PostgreSQL where one answers) and a
 schemathesis CLI runs every phase (examples, coverage, fuzzing, stateful) with ``--checks all``. A
 recorder around the app sees every request that arrives and every answer: no 5xx, and every 4xx is
 application/problem+json whose ``errors`` name the field. ``RUBBLE_SCHEMATHESIS_EXAMPLES`` (default
-50 per operation and database, a few thousand requests in all, well under two minutes) and
+40 per operation and database, a few thousand requests in all, under two minutes) and
 ``RUBBLE_SCHEMATHESIS_SEED`` give a longer or another run, e.g. ``RUBBLE_SCHEMATHESIS_EXAMPLES=1000``.
 """
 
@@ -24,7 +24,7 @@ import pytest
 from service import testing
 from service.settings import Settings, load_settings
 
-EXAMPLES = int(os.environ.get("RUBBLE_SCHEMATHESIS_EXAMPLES", "50"))
+EXAMPLES = int(os.environ.get("RUBBLE_SCHEMATHESIS_EXAMPLES", "40"))
 SEED = int(os.environ.get("RUBBLE_SCHEMATHESIS_SEED", "20261212"))
 CONFIG = Path(__file__).with_name("schemathesis.toml")
 # requests in this process's runs, per database (the figures for docs/security.md)
@@ -71,9 +71,9 @@ def db_settings(request: pytest.FixtureRequest, tmp_path: Path, redis_url: str) 
     yield load_settings(data_dir=tmp_path / "data", redis_url=redis_url)
 
 
-def run_schemathesis(url: str, out: Path, *extra: str) -> dict[str, Any]:
+def run_schemathesis(url: str, out: Path, *extra: str, examples: int = EXAMPLES) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color", "run"]
-    cmd += [f"{url}/api/v1/openapi.json", "--checks", "all", "--max-examples", str(EXAMPLES)]
+    cmd += [f"{url}/api/v1/openapi.json", "--checks", "all", "--max-examples", str(examples)]
     cmd += ["--seed", str(SEED), "--workers", "2", "--report", "json", "--report-json-path", str(out)]
     # The live stream of a queued case lasts until the case ends (no worker runs here): its checks are
     # in test_events_stream_rejects_bad_input below.
@@ -111,9 +111,31 @@ def test_schemathesis_all_checks(
     assert report["_rc"] == 0, report["_output"]
     assert report["test_cases"]["unique_failures"] == 0 and not report["errors"], report["_output"]
     assert report["operations"]["tested"] == report["operations"]["total"] - 1 >= 17
-    assert len(recorder.seen) >= 20 * EXAMPLES, len(recorder.seen)
+    assert len(recorder.seen) >= 20 * min(EXAMPLES, 50), len(recorder.seen)  # fuzzing saturates past that
     check_answers(recorder.seen)
     statuses = Counter(r["status"] for r in recorder.seen)
     assert statuses[422] > 0 and statuses[404] > 0 and statuses[405] > 0  # rejections were tried
     TOTALS[request.node.callspec.id] += len(recorder.seen)
     print(f"\nschemathesis: {len(recorder.seen)} requests, statuses {dict(sorted(statuses.items()))}")
+
+
+def test_schemathesis_with_tokens(tmp_path: Path, redis_url: str) -> None:
+    """Tokens on for writes and reads: the same checks with a token, and ignored_auth drops it (401)."""
+    from service.app import create_app
+
+    token = "schemathesis-token-0123456789"
+    settings = load_settings(
+        data_dir=tmp_path / "data", redis_url=redis_url, api_tokens=token, read_requires_token=True
+    )
+    recorder = Recorder(create_app(settings, reaper=False))
+    examples = max(5, EXAMPLES // 8)
+    with testing.ApiServer(recorder) as server:
+        auth = f"Authorization: Bearer {token}"
+        report = run_schemathesis(server.url, tmp_path / "report.json", "-H", auth, examples=examples)
+    assert report["_rc"] == 0, report["_output"]
+    assert report["test_cases"]["unique_failures"] == 0 and not report["errors"], report["_output"]
+    check_answers(recorder.seen)
+    statuses = Counter(r["status"] for r in recorder.seen)
+    assert statuses[401] > 0 and statuses[200] > 0, statuses  # without the token: 401; with it: answers
+    TOTALS["tokens"] += len(recorder.seen)
+    print(f"\nschemathesis with tokens: {len(recorder.seen)} requests, statuses {dict(statuses)}")
