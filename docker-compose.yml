@@ -35,6 +35,10 @@ services:
     environment:
       <<: *rubble-env
       RUBBLE_HOST: "0.0.0.0"
+      # Access (docs/service.md "Access"): writes need one of these tokens (comma-separated, 16+
+      # characters each); set them in the environment or an .env file, never in this file.
+      RUBBLE_API_TOKENS: ${RUBBLE_API_TOKENS:?set RUBBLE_API_TOKENS to one or more API tokens}
+      RUBBLE_READ_REQUIRES_TOKEN: ${RUBBLE_READ_REQUIRES_TOKEN:-false}
     ports:
       - "8000:8000"
     volumes:

@@ -1,8 +1,22 @@
 // Small helpers: the REST API under /api/v1, DOM building, formatting.
 export const API = "/api/v1";
 
+// An API token (docs/service.md "Access"), typed once in the header's field and kept in localStorage;
+// sent as "Authorization: Bearer ..." with every API call when there is one.
+const TOKEN_KEY = "rubble.token";
+export function token() { try { return localStorage.getItem(TOKEN_KEY) || ""; } catch { return ""; } }
+const tokenField = typeof document !== "undefined" && document.getElementById("token");
+if (tokenField) {
+  tokenField.value = token();
+  tokenField.addEventListener("change", () => {
+    const t = tokenField.value.trim();
+    try { if (t) localStorage.setItem(TOKEN_KEY, t); else localStorage.removeItem(TOKEN_KEY); } catch { /* private mode */ }
+  });
+}
+
 export async function api(path, opts = {}) {
-  const init = { ...opts, headers: { accept: "application/json", ...(opts.headers || {}) } };
+  const auth = token() ? { authorization: `Bearer ${token()}` } : {};
+  const init = { ...opts, headers: { accept: "application/json", ...auth, ...(opts.headers || {}) } };
   if (opts.json !== undefined) {
     init.method = init.method || "POST";
     init.body = JSON.stringify(opts.json);

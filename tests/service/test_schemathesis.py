@@ -78,7 +78,8 @@ def run_schemathesis(url: str, out: Path, *extra: str, examples: int = EXAMPLES)
     # The live stream of a queued case lasts until the case ends (no worker runs here): its checks are
     # in test_events_stream_rejects_bad_input below.
     cmd += ["--exclude-operation-id", "streamCaseEvents", *extra]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    # in the test's folder: the CLI keeps a cache (.schemathesis/) in its working directory
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=out.parent)
     report = json.loads(out.read_text()) if out.is_file() else {}
     out.with_suffix(".txt").write_text(proc.stdout + proc.stderr)
     report["_output"] = proc.stdout[-20000:] + proc.stderr[-5000:]
