@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from fastapi import Request, Response
-from fastapi.responses import StreamingResponse
+from fastapi.responses import JSONResponse, StreamingResponse
 
 NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,127}$")
 ALIASES = {
@@ -123,8 +123,21 @@ def serve(request: Request, path: Path) -> Response:
     if rng and (not if_range or if_range.strip() == etag):
         try:
             span = _parse_range(rng, size)
-        except ArtifactError:
-            return Response(status_code=416, headers={**headers, "Content-Range": f"bytes */{size}"})
+        except ArtifactError as exc:
+            body = {
+                "type": "about:blank",
+                "title": "Range not satisfiable",
+                "status": 416,
+                "detail": exc.detail,
+                "instance": request.url.path,
+                "errors": [{"field": "header.Range", "message": exc.detail}],
+            }
+            return JSONResponse(
+                body,
+                status_code=416,
+                media_type="application/problem+json",
+                headers={**headers, "Content-Range": f"bytes */{size}"},
+            )
         if span is not None:
             start, end = span
             length = end - start + 1

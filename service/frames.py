@@ -194,7 +194,7 @@ def list_previews(case_id: CaseId, request: Request) -> Any:
         200: {"description": "The image", "content": {"image/png": {}, "image/gif": {}}},
         206: {"description": "A byte range of the image"},
         304: {"description": "Not modified (If-None-Match)"},
-        416: {"description": "The range is outside the file."},
+        416: _declared("The range is outside the file."),
         **NO_CASE,
     },
 )

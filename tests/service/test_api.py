@@ -185,7 +185,10 @@ def test_artifacts_etag_range_304_and_no_traversal(client: TestClient, settings:
     assert part.status_code == 206 and part.content == b"deck"
     assert part.headers["content-range"] == f"bytes 2-5/{len(r.content)}"
     assert client.get(url, headers={"Range": "bytes=-3"}).content == b"xxx"
-    assert client.get(url, headers={"Range": "bytes=9999-"}).status_code == 416
+    r = client.get(url, headers={"Range": "bytes=9999-"})
+    assert r.status_code == 416 and r.headers["content-type"].startswith(PROBLEM)
+    assert r.json()["errors"][0]["field"] == "header.Range"
+    assert r.headers["content-range"].startswith("bytes */")
     assert client.get(url, headers={"Range": "bytes=0-1", "If-Range": '"stale"'}).status_code == 200
     assert client.get(f"{API}/cases/{case['id']}/artifacts/log").text == "LIGGGHTS log\n"
     for name in ("..%2Fsecret.txt", "..%2F..%2Fother", ".hidden", "%2Fetc%2Fpasswd", "frames"):
