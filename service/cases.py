@@ -35,7 +35,7 @@ from engine.spec import (
     validate,
 )
 from service import schemas
-from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, serialize, utcnow
+from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, utcnow
 from service.procs import kill_processes_in
 from service.settings import Settings
 from worker.celery_app import TASK_NAME
@@ -269,10 +269,14 @@ def submit_spec(
     """Queue ``spec`` (or find an identical case); ``owner`` is the hash of the submitter's token."""
     est = checked(spec, settings)
     h = spec_hash(spec)
-    with db.session() as s:
-        # One submission of a spec at a time (threads, API replicas): two identical requests racing
-        # must not both miss the existing case and both run.
-        serialize(s, f"spec:{h}")
+    if not force:  # most duplicates are found here, without waiting for a writer's lock
+        with db.session() as s:
+            existing = find_existing(s, h)
+            if existing is not None:
+                return Submitted(existing, True)
+    # One submission of a spec at a time (threads, API replicas): two identical requests racing must not
+    # both miss the existing case and both run; so look again under the lock.
+    with db.write(f"spec:{h}") as s:
         if not force:
             existing = find_existing(s, h)
             if existing is not None:
@@ -306,7 +310,7 @@ def submit_spec(
                 .values(status="failed", error=str(exc).splitlines()[0], finished_at=utcnow())
             )
         raise
-    with db.session() as s:
+    with db.write() as s:
         s.execute(update(Case).where(Case.id == case.id).values(task_id=task_id))
         fresh = s.get(Case, case.id)
         assert fresh is not None

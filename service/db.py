@@ -7,8 +7,10 @@ progress and heartbeat here, the API reads them.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import hashlib
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -126,10 +128,28 @@ class Database:
         self.url = url
         self.engine = make_engine(url)
         self.sessions = sessionmaker(self.engine, expire_on_commit=False)
+        self.sqlite = self.engine.dialect.name == "sqlite"
+        self._write_lock = threading.Lock()
 
     @contextmanager
     def session(self) -> Iterator[Session]:
         with self.sessions() as s, s.begin():
+            yield s
+
+    @contextmanager
+    def write(self, key: str | None = None) -> Iterator[Session]:
+        """A session for a write, one at a time per ``key`` across threads and processes (see serialize).
+
+        On SQLite the writers of this process also queue on a lock of their own rather than only on
+        SQLite's busy handler, which retries at growing intervals and favours newcomers under a burst
+        of writers (200 submissions at once).
+        """
+        with contextlib.ExitStack() as stack:
+            if self.sqlite:
+                stack.enter_context(self._write_lock)
+            s = stack.enter_context(self.session())
+            if key is not None or self.sqlite:
+                serialize(s, key or "")
             yield s
 
     def dispose(self) -> None:
