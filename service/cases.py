@@ -11,8 +11,11 @@ import contextlib
 import datetime as dt
 import functools
 import itertools
+import json
 import logging
 import shutil
+import threading
+import time
 import uuid
 from dataclasses import dataclass
 from typing import Any
@@ -114,8 +117,6 @@ def _counts(canonical: str) -> tuple[int, int]:
 
 
 def _json(text: str) -> dict[str, Any]:
-    import json
-
     out: dict[str, Any] = json.loads(text)
     return out
 
@@ -194,13 +195,22 @@ def _issue(i: Issue) -> schemas.Issue:
     return schemas.Issue(field=i.field, message=i.message, severity=i.severity)
 
 
+# The checks and the estimate are CPU work under the GIL, and some of it is cached on first use (the
+# contact damping number for a restitution: ~1 s of ODE solving, engine.physics). Without this lock a
+# burst of requests on a fresh API all computed it at once: 50 concurrent submissions took 36-41 s
+# each instead of about 1 s for the first and milliseconds for the rest. One at a time costs nothing
+# more (the GIL allows one at a time anyway).
+_SPEC_WORK = threading.Lock()
+
+
 def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.ValidationReport:
     try:
         spec = resolve_spec(req)
     except SpecError as exc:
         return schemas.ValidationReport(valid=False, errors=[_issue(i) for i in exc.issues], warnings=[])
-    issues = validate(spec)
-    est = estimate(spec, settings)
+    with _SPEC_WORK:
+        issues = validate(spec)
+        est = estimate(spec, settings)
     issues += limit_issues(spec, est, settings)
     errors = [_issue(i) for i in issues if i.severity == "error"]
     return schemas.ValidationReport(
@@ -216,8 +226,9 @@ def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.V
 
 def checked(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
     """The estimate of a spec that may run; raises SpecError with its errors otherwise."""
-    issues = [i for i in validate(spec) if i.severity == "error"]
-    est = estimate(spec, settings)
+    with _SPEC_WORK:
+        issues = [i for i in validate(spec) if i.severity == "error"]
+        est = estimate(spec, settings)
     issues += limit_issues(spec, est, settings)
     if issues:
         raise SpecError(issues)
@@ -522,8 +533,6 @@ def broker_task_ids(settings: Settings) -> tuple[set[str], dict[str, float]]:
     Reads the Redis lists and the ``unacked`` hash of kombu's Redis transport (with ``task_acks_late``
     a running task stays in ``unacked`` until it ends). Raises on a broker that does not answer.
     """
-    import json
-
     import redis
 
     r: Any = redis.Redis.from_url(settings.redis_url, socket_timeout=10, socket_connect_timeout=3)
@@ -558,13 +567,11 @@ def requeue_lost_messages(
     missing ones again. The claim is conditional on the attempt token, so a message that turns up later
     after all is skipped: a case never runs twice.
     """
-    import time as _time
-
     now = now or utcnow()
     key = (db.url, settings.queue)
-    if not force and _time.monotonic() - _last_scan.get(key, -1e18) < settings.stale_after_s:
+    if not force and time.monotonic() - _last_scan.get(key, -1e18) < settings.stale_after_s:
         return []
-    _last_scan[key] = _time.monotonic()
+    _last_scan[key] = time.monotonic()
     old = now - dt.timedelta(seconds=settings.stale_after_s)
     with db.session() as s:
         rows = s.execute(
@@ -589,7 +596,7 @@ def requeue_lost_messages(
             if not suspects:
                 return []
             if scan == 0:
-                _time.sleep(0.5)
+                time.sleep(0.5)
     except Exception as exc:  # the broker is down: the next pass tries again
         log.warning("could not read the broker's queue: %s", str(exc).splitlines()[0] if str(exc) else exc)
         _last_scan.pop(key, None)
