@@ -33,8 +33,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine import __version__, metrics
+from engine import loads as ld
+from engine import pile as pl
 from engine.outputs import read_dump, read_table
 from engine.scene.build import Scene, cone_waterline_circumradius
+from engine.scene.cone import signed_distance_convex
 from engine.spec import canonical_json, spec_hash
 
 PILE_ZONE_M = 10.0
@@ -164,6 +167,8 @@ def collect(folder: Path, scene: Scene) -> Path:
         [metrics.rubble_volume(pos[k, :, 2], z_level, der.diameter_m) for k in range(len(frames))]
     )
 
+    geometry, frame_slabs = _pile_and_slabs(scene, pos, frag, frame_cone_x, cone_r)
+
     ratio = None
     if has_bonds and spec.outputs.bond_frames and nb:
         ratio = np.full((len(frames), nb), np.nan, dtype=np.float32)
@@ -252,8 +257,150 @@ def collect(folder: Path, scene: Scene) -> Path:
         }.items():
             f[name] = values
             f[name].attrs["units"] = unit
+        _write_pile(h, geometry, frame_slabs, times, frag)
+        t_metrics = m_steps * der.dt_s
+        events = pl.mechanism_events(times, frame_slabs, t_metrics, m[:, 1] - zw, der.diameter_m)
+        g = h.create_group("events")
+        g["time_s"] = np.array([e.time_s for e in events], dtype=np.float64)
+        g["kind"] = np.array([e.kind for e in events], dtype=h5py.string_dtype())
+        g["value"] = np.array([e.value for e in events], dtype=np.float64)
+        g["detail"] = np.array([e.detail for e in events], dtype=h5py.string_dtype())
+        _write_loads(h, scene, t_metrics, -m[:, 4], -m[:, 6], pile)
     tmp.replace(out)
     return out
+
+
+SECTORS = 24
+"""Angular sectors of the pile's height profile around the cone."""
+
+SIZE_BINS = np.array([1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2**62], dtype=np.int64)
+"""Fragment size classes (particles): [1, 2), [2, 4), ... for the size distribution per frame."""
+
+
+def _pile_and_slabs(
+    scene: Scene,
+    pos: NDArray[np.float64],
+    frag: NDArray[np.int32],
+    frame_cone_x: NDArray[np.floating[Any]],
+    cone_r: float,
+) -> tuple[list[pl.PileGeometry], list[list[pl.Slab]]]:
+    der = scene.derived
+    z_level = pos[0, :, 2]
+    mesh0 = scene.cone.copy()
+    mesh0.apply_translation([0.0, 0.0, -scene.water_level_z_m])  # waterline frame, as pos
+    geometry, frame_slabs = [], []
+    for k in range(len(pos)):
+        mesh = mesh0.copy()
+        mesh.apply_translation([frame_cone_x[k] - scene.cone_axis_x_m, 0.0, 0.0])
+        near = np.hypot(pos[k, :, 0] - frame_cone_x[k], pos[k, :, 1]) < cone_r + 2 * PILE_ZONE_M
+        dist = np.full(len(pos[k]), np.inf)
+        if near.any():
+            dist[near] = signed_distance_convex(mesh, pos[k, near])
+        geometry.append(
+            pl.pile_geometry(
+                pos[k],
+                z_level,
+                der.diameter_m,
+                (frame_cone_x[k], 0.0),
+                cone_r,
+                PILE_ZONE_M,
+                dist,
+                sectors=SECTORS,
+            )
+        )
+        frame_slabs.append(pl.slabs(pos[k], frag[k]))
+    return geometry, frame_slabs
+
+
+def _write_pile(
+    h: h5py.File,
+    geometry: list[pl.PileGeometry],
+    frame_slabs: list[list[pl.Slab]],
+    times: NDArray[np.floating[Any]],
+    frag: NDArray[np.int32],
+) -> None:
+    g = h.create_group("pile")
+    g["time_s"] = times
+    g["sector_deg"] = np.array(geometry[0].sector_deg)
+    units = {
+        "height_profile": "m",
+        "solid_volume": "m^3",
+        "bulk_volume": "m^3",
+        "porosity": "1",
+        "ride_up": "m",
+        "cleared": "1",
+        "cleared_share": "1",
+    }
+    g["height_profile"] = np.array([x.height_m for x in geometry])
+    g["solid_volume"] = np.array([x.solid_volume_m3 for x in geometry])
+    g["bulk_volume"] = np.array([x.bulk_volume_m3 for x in geometry])
+    g["porosity"] = np.array([x.porosity for x in geometry])
+    g["ride_up"] = np.array([x.ride_up_m for x in geometry])
+    g["cleared"] = np.array([x.cleared for x in geometry], dtype=np.int64)
+    g["cleared_share"] = np.array([x.cleared_share for x in geometry])
+    for k, u in units.items():
+        g[k].attrs["units"] = u
+    g = h.create_group("slabs")
+    g["time_s"] = times
+    nan3 = (np.nan, np.nan, np.nan)
+    g["count"] = np.array([len(s) for s in frame_slabs], dtype=np.int64)
+    g["largest_size"] = np.array([s[0].size if s else 0 for s in frame_slabs], dtype=np.int64)
+    g["largest_centroid_m"] = np.array([s[0].centroid_m if s else nan3 for s in frame_slabs])
+    g["largest_tilt_deg"] = np.array([s[0].tilt_deg if s else np.nan for s in frame_slabs])
+    g["largest_heading_deg"] = np.array([s[0].heading_deg if s else np.nan for s in frame_slabs])
+    g["size_bins"] = SIZE_BINS[:-1]
+    # every fragment (the parent sheet and loose particles too), counted per size class
+    g["size_distribution"] = np.array(
+        [np.histogram(metrics.fragment_sizes(f), bins=SIZE_BINS)[0] for f in frag], dtype=np.int64
+    )
+
+
+def _write_loads(
+    h: h5py.File,
+    scene: Scene,
+    t: NDArray[np.floating[Any]],
+    fx: NDArray[np.floating[Any]],
+    fz: NDArray[np.floating[Any]],
+    pile_height: NDArray[np.floating[Any]],
+) -> None:
+    """/loads: statistics of the simulated loads from first contact on, and the analytic ones."""
+    spec = scene.spec
+    g = h.create_group("loads")
+    hit = np.nonzero((fx != 0) | (fz != 0))[0]
+    t0 = float(t[hit[0]]) if hit.size else float("inf")
+    g.attrs["first_contact_s"] = t0
+    for name, f in (("horizontal", fx), ("vertical", fz)):
+        sub = g.create_group(name)
+        if hit.size:
+            for key, val in ld.load_statistics(t, f, t_from_s=t0).as_dict().items():
+                sub.attrs[key] = val
+    a = spec.analysis
+    if a.flexural_strength_pa is None:
+        return
+    c = spec.cone
+    hr = a.rubble_height_m if a.rubble_height_m is not None else float(np.nanmean(pile_height))
+    case = ld.IceCase(
+        waterline_diameter_m=c.waterline_diameter_m,
+        top_diameter_m=2.0 * scene.cone_top_radius_m,
+        slope_deg=c.slope_deg,
+        thickness_m=spec.sheet.thickness_m,
+        flexural_strength_pa=a.flexural_strength_pa,
+        youngs_modulus_pa=spec.particles.youngs_modulus_pa,
+        poisson_ratio=spec.particles.poisson_ratio,
+        ice_density_kg_m3=spec.particles.density_kg_m3,
+        water_density_kg_m3=spec.water.density_kg_m3,
+        friction_ice_structure=c.friction,
+        friction_ice_ice=spec.particles.friction,
+        rubble_height_m=max(hr, 0.0) if np.isfinite(hr) else 0.0,
+        rubble_porosity=a.rubble_porosity,
+    )
+    for method in (ld.iso19906_croasdale(case), ld.ralston(case)):
+        sub = g.create_group("analytic/" + ("iso19906" if method.method.startswith("ISO") else "ralston"))
+        sub.attrs["method"] = method.method
+        sub.attrs["horizontal_n"] = method.horizontal_n
+        sub.attrs["rubble_height_m"] = case.rubble_height_m
+        for k, v in method.terms_n.items():
+            sub.attrs[k] = v
 
 
 def final_metrics(path: Path) -> dict[str, float]:

@@ -173,6 +173,24 @@ class Outputs(_Model):
     bond_frames: bool = Field(True, description="Per-bond state with each particle frame (bond view).")
 
 
+class Analysis(_Model):
+    """Inputs of the analytic loads computed beside the simulated one (engine.loads)."""
+
+    flexural_strength_pa: float | None = Field(
+        None,
+        gt=0,
+        le=1e8,
+        description="Flexural strength sigma_f for ISO 19906 and Ralston, Pa; none: skip them.",
+    )
+    rubble_height_m: float | None = Field(
+        None,
+        ge=0,
+        le=100,
+        description="Rubble height h_r for ISO 19906, m; none: the simulated mean pile height.",
+    )
+    rubble_porosity: float = Field(0.3, ge=0, lt=1, description="Rubble porosity e for ISO 19906.")
+
+
 class CaseSpec(_Model):
     """A complete case."""
 
@@ -187,6 +205,7 @@ class CaseSpec(_Model):
     motion: Motion = Motion()
     numerics: Numerics = Numerics()
     outputs: Outputs = Outputs()
+    analysis: Analysis = Analysis()
 
 
 # --- derived values --------------------------------------------------------------------------------

@@ -55,6 +55,13 @@ class Scene:
         return int(self.positions.shape[0])
 
     @property
+    def cone_top_radius_m(self) -> float:
+        """Horizontal radius of the cone's top (its highest vertices around the axis), m."""
+        v = np.asarray(self.cone.vertices)
+        top = v[v[:, 2] >= v[:, 2].max() - 1e-9]
+        return float(np.hypot(top[:, 0] - self.cone_axis_x_m, top[:, 1]).max())
+
+    @property
     def initial_z_max_m(self) -> float:
         """Highest particle centre at t = 0, relative to the waterline (the reference's z_max^0)."""
         return float(self.positions[:, 2].max() - self.water_level_z_m)

@@ -146,3 +146,21 @@ def test_bond_ratio_frames(bonded_run) -> None:
         gone = (broken >= 0) & (broken <= steps[-1])
         assert gone.any() and np.isnan(last[gone]).all() and np.isfinite(last[~gone]).all()
         assert (last[~gone] < 1.0).all()  # an intact bond is below its strength
+
+
+def test_pile_slabs_events_and_loads_in_the_results(bonded_run) -> None:
+    summary, _folder = bonded_run
+    with h5py.File(summary.results) as h:
+        f = len(h["frames/step"])
+        assert h["pile/height_profile"].shape == (f, 24)
+        ahead = h["pile/height_profile"][-1]
+        assert np.nanmax(ahead) > 0  # ice has piled up at the cone by the end
+        assert np.isfinite(h["pile/ride_up"][-1]) and h["pile/ride_up"][-1] > -0.5
+        assert (h["slabs/count"][-1] >= 1) and h["slabs/largest_size"][-1] >= 3
+        sizes = h["slabs/size_distribution"][-1]
+        assert sizes.sum() == h["metrics/frames/fragments"][-1]  # every fragment counted once
+        assert set(h["events"]) == {"time_s", "kind", "value", "detail"}
+        hz = h["loads/horizontal"].attrs
+        assert hz["peak_n"] == pytest.approx(np.max(np.abs(h["metrics/force_x"][:])))
+        assert h["loads"].attrs["first_contact_s"] > 0
+        assert "analytic" not in h["loads"]  # no flexural strength given
