@@ -74,7 +74,7 @@ def db_settings(request: pytest.FixtureRequest, tmp_path: Path, redis_url: str) 
 def run_schemathesis(url: str, out: Path, *extra: str, examples: int = EXAMPLES) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "schemathesis.cli", "--config-file", str(CONFIG), "--no-color", "run"]
     cmd += [f"{url}/api/v1/openapi.json", "--checks", "all", "--max-examples", str(examples)]
-    cmd += ["--seed", str(SEED), "--workers", "2", "--report", "json", "--report-json-path", str(out)]
+    cmd += ["--seed", str(SEED), "--workers", "1", "--report", "json", "--report-json-path", str(out)]
     # The live stream of a queued case lasts until the case ends (no worker runs here): its checks are
     # in test_events_stream_rejects_bad_input below.
     cmd += ["--exclude-operation-id", "streamCaseEvents", *extra]
