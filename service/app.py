@@ -205,12 +205,28 @@ def case_view(c: Case, cached: bool = False, with_spec: bool = True) -> schemas.
     )
 
 
+def clean_field(path: str) -> str:
+    """A field path without pydantic's union-branch tags: ``numerics.dt_s.float`` -> ``numerics.dt_s``."""
+    parts, depth, cur = [], 0, ""
+    for ch in path:
+        depth += ch == "["
+        depth -= ch == "]"
+        if ch == "." and depth == 0:
+            parts.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    parts.append(cur)
+    kept = [p for p in parts if not _TYPE_TAG.search(p) or re.fullmatch(r"\w+\[\d+\]", p)]
+    return ".".join(kept) or "(root)"
+
+
 def _spec_problem(exc: SpecError) -> ProblemError:
-    errors = [
-        schemas.FieldError(field=i.field or "(root)", message=i.message)
-        for i in exc.issues
-        if i.severity == "error"
-    ]
+    errors: list[schemas.FieldError] = []
+    for i in exc.issues:
+        err = schemas.FieldError(field=clean_field(i.field or "(root)"), message=i.message)
+        if i.severity == "error" and err not in errors:
+            errors.append(err)
     return ProblemError(422, "Invalid case", "; ".join(f"{e.field}: {e.message}" for e in errors), errors)
 
 
@@ -367,7 +383,10 @@ def create_app(
         summary="Validate a case and estimate its cost, without running it",
     )
     def validate_case(body: schemas.CaseRequest) -> schemas.ValidationReport:
-        return cases.validation_report(body, settings)
+        report = cases.validation_report(body, settings)
+        for issue in report.errors + report.warnings:
+            issue.field = clean_field(issue.field)
+        return report
 
     @api.get(
         "/cases",

@@ -351,3 +351,33 @@ def test_query_values_out_of_range_are_422_not_500(tmp_path: Path, redis_url: st
         r = c.request("TRACE", f"{API}/cases")
         assert r.status_code == 405 and set(r.headers["allow"].split(", ")) >= {"GET", "POST"}
         assert r.json()["errors"][0]["field"] == "(method)"
+
+
+def test_every_string_field_of_a_spec_refuses_an_injected_command(tmp_path: Path, redis_url: str) -> None:
+    """Each string of a full spec (names, preset, the words of Literal fields, 'auto'), one at a time."""
+    from engine.spec import parse_spec
+
+    full = parse_spec({**tiny(), "preset": "T61"}).model_dump(mode="json")
+    full["numerics"].update(dt_s="auto", ranks="auto")
+
+    def strings(node: Any, path: str) -> Iterator[str]:
+        if isinstance(node, str):
+            yield path
+        elif isinstance(node, dict):
+            for k, v in node.items():
+                yield from strings(v, f"{path}.{k}" if path else k)
+
+    paths = list(strings(full, ""))
+    assert {"name", "preset", "sheet.packing", "bonds.criterion", "cone.meets", "numerics.dt_s"} <= set(paths)
+    with api(tmp_path, redis_url) as c:
+        for path in paths:
+            spec: dict[str, Any] = parse_spec(full).model_dump(mode="json")
+            node = spec
+            *parents, leaf = path.split(".")
+            for k in parents:
+                node = node[k]
+            node[leaf] = "hcp\nshell touch /tmp/pwned"
+            r = c.post(f"{API}/cases", json={"spec": spec})
+            assert r.status_code == 422, (path, r.text)
+            assert path in [e["field"] for e in r.json()["errors"]], (path, r.json())
+        assert c.get(f"{API}/cases").json()["total"] == 0
