@@ -16,7 +16,7 @@ NAME_PATTERN = r"^[A-Za-z0-9_.\- ]+$"
 ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
 PRESET_PATTERN = r"^[A-Za-z0-9_.\-]{1,16}$"
 # An override in list form: a dotted path, '=', a value (read as YAML).
-OVERRIDE_PATTERN = r"^[A-Za-z0-9_.]+=.*$"
+OVERRIDE_PATTERN = r"^ *[A-Za-z0-9_.]+ *=.*$"
 OVERRIDE_PATH = r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*"
 
 
