@@ -51,10 +51,9 @@ class CaseRequest(BaseModel):
     )
     name: str | None = Field(
         None,
-        min_length=1,
         max_length=80,
-        pattern=NAME_PATTERN,
-        description="The case's name (not part of its identity).",
+        pattern=r"^[A-Za-z0-9_.\- ]*$",
+        description="The case's name (not part of its identity); empty: the spec's or preset's.",
     )
     force: bool = Field(False, description="Run again even when an identical case exists.")
 
