@@ -392,11 +392,63 @@ def _sweep(argv: Sequence[str]) -> int:
     return _client_call(go)
 
 
+def _calibrate(argv: Sequence[str]) -> int:
+    import json
+
+    from engine import calibration
+
+    parser = argparse.ArgumentParser(
+        prog="rubble calibrate",
+        description="Three-point bending of a bonded strip: flexural strength and effective modulus for "
+        "given bond parameters, and the sigma_max for a target flexural strength.",
+    )
+    parser.add_argument("--layers", type=int, default=1)
+    parser.add_argument("--thickness", type=float, default=1.0, help="sheet thickness h, m")
+    parser.add_argument("--sigma-max", type=float, default=9e4, help="bond strength sigma_max, Pa")
+    parser.add_argument("--youngs-modulus", type=float, default=1e9, help="E, Pa (kn = E/d)")
+    parser.add_argument("--span", type=float, default=12.0, help="span between the supports, m")
+    parser.add_argument("--target", type=float, help="target flexural strength, Pa: prints sigma_max for it")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    test = calibration.BendTest(
+        layers=args.layers,
+        thickness_m=args.thickness,
+        span_m=args.span,
+        youngs_modulus_pa=args.youngs_modulus,
+        sigma_max_pa=args.sigma_max,
+    )
+    try:
+        res = calibration.bend(test)
+    except calibration.CalibrationError as exc:
+        print(f"rubble calibrate: {exc}", file=sys.stderr)
+        return 1
+    out = res.as_dict()
+    if args.target:
+        out["sigma_max_for_target_pa"] = calibration.sigma_max_for(args.target, res)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"strip: {res.particles} particles, {args.layers} layer(s), span {args.span:g} m")
+    print(
+        f"flexural strength  {res.flexural_strength_pa:.4g} Pa  "
+        f"({res.flexural_strength_pa / args.sigma_max:.3f} x sigma_max)"
+    )
+    print(f"effective modulus  {res.effective_modulus_pa:.4g} Pa")
+    print(f"peak load          {res.peak_force_n:.4g} N at {1e3 * res.deflection_at_peak_m:.3g} mm")
+    if args.target:
+        print(
+            f"sigma_max for a flexural strength of {args.target:.4g} Pa: "
+            f"{out['sigma_max_for_target_pa']:.4g} Pa"
+        )
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int], str]] = {
     "presets": (_presets, "list the reference's cases"),
     "show": (_show, "print a case's resolved spec and derived values"),
     "run": (_run, "run a case from a preset or a spec file"),
     "verify": (_verify, "run the verification cases of the bond and contact models"),
+    "calibrate": (_calibrate, "three-point bending: flexural strength for given bond parameters"),
     "build-native": (_build_native, "build the native LIGGGHTS driver"),
     "serve": (_serve, "run the HTTP API (--redis, --worker start those too)"),
     "worker": (_worker, "run a worker that takes cases from the queue"),
