@@ -381,13 +381,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reads", type=int, default=500)
     p.add_argument("--read-concurrency", type=int, default=4)
     p.add_argument("--db", default=None, help="database URL (default: SQLite in a temporary folder)")
+    p.add_argument(
+        "--postgres",
+        action="store_true",
+        help="a fresh PostgreSQL database on the server of RUBBLE_TEST_PG_URL, dropped afterwards",
+    )
     p.add_argument("--json", type=Path, default=None, help="write the result here too")
     a = p.parse_args(argv)
     if not (1 <= a.submissions <= 5000 and 1 <= a.distinct <= a.submissions and a.reads <= 20_000):
         p.error("bounded: 1-5000 submissions, distinct <= submissions, at most 20,000 reads")
     t0 = time.monotonic()
-    res = run(a.submissions, a.distinct, a.concurrency, a.stored, a.reads, a.read_concurrency, a.db)
-    out = {**res.__dict__, "ok": res.ok, "total_wall_s": round(time.monotonic() - t0, 1)}
+    with contextlib.ExitStack() as stack:
+        db_url = stack.enter_context(testing.postgres_database()) if a.postgres else a.db
+        res = run(a.submissions, a.distinct, a.concurrency, a.stored, a.reads, a.read_concurrency, db_url)
+    database = "postgresql" if a.postgres or (a.db or "").startswith("postgres") else "sqlite"
+    out = {
+        **res.__dict__,
+        "database": database,
+        "ok": res.ok,
+        "total_wall_s": round(time.monotonic() - t0, 1),
+    }
     print(json.dumps(out, indent=1))
     print(f"\n{'endpoint':32} {'n':>6} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8} {'max ms':>8}")
     rows = {"createCase (the storm)": res.submit_latency_ms, **res.latency_ms}
