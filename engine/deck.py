@@ -52,6 +52,8 @@ class Deck:
     """A LIGGGHTS input script built from commented sections."""
 
     def __init__(self, title: str) -> None:
+        if any(c in title for c in "\n\r"):
+            raise ValueError(f"a deck title is one line, got {title!r}")  # it is written after '#'
         self.title = title
         self._sections: list[tuple[str, list[str]]] = []
 

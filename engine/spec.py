@@ -195,7 +195,9 @@ class CaseSpec(_Model):
     """A complete case."""
 
     name: str = Field("case", min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.\- ]+$")
-    preset: str | None = Field(None, description="The preset this case started from, if any.")
+    preset: str | None = Field(
+        None, pattern=r"^[A-Za-z0-9_.\-]{1,16}$", description="The preset this case started from, if any."
+    )
     spec_version: int = SPEC_VERSION
     sheet: Sheet = Sheet()
     particles: Particles = Particles()

@@ -110,33 +110,43 @@ async function submitPage(_, params) {
   }
   function renderFields(spec) {
     form.replaceChildren();
-    for (const [section, vals] of Object.entries(spec)) {
-      if (!vals || typeof vals !== "object" || Array.isArray(vals)) continue;
-      const fs = h("fieldset", {}, h("legend", {}, section));
+    // one fieldset per section; nested models (numerics.far_field) get a fieldset of their own inside
+    function fieldset(title, vals, prefix) {
+      const fs = h("fieldset", {}, h("legend", {}, title));
       for (const [k, v] of Object.entries(vals)) {
-        const path = `${section}.${k}`;
+        const path = `${prefix}.${k}`;
+        if (v && typeof v === "object" && !Array.isArray(v)) { fs.append(fieldset(k, v, path)); continue; }
         const input = typeof v === "boolean"
           ? h("input", { type: "checkbox", checked: v, "data-path": path, "data-kind": "bool", onchange: changed })
           : h("input", { type: "text", value: v === null ? "" : String(v), placeholder: v === null ? "(none)" : "",
               "data-path": path, "data-kind": typeof v === "number" || v === null ? "number" : "string", oninput: changed });
         fs.append(h("div", { class: "field", "data-field": path }, h("label", { for: path }, k), input, h("span", { class: "msg" })));
       }
-      form.append(fs);
+      return fs;
+    }
+    for (const [section, vals] of Object.entries(spec)) {
+      if (!vals || typeof vals !== "object" || Array.isArray(vals)) continue;
+      form.append(fieldset(section, vals, section));
     }
     validate();
+  }
+  const getPath = (obj, path) => path.split(".").reduce((o, k) => (o == null ? undefined : o[k]), obj);
+  function setPath(obj, path, v) {
+    const keys = path.split("."), last = keys.pop();
+    keys.reduce((o, k) => o[k], obj)[last] = v;
   }
   function values() {
     const spec = structuredClone(base), overrides = {};
     for (const inp of form.querySelectorAll("input[data-path]")) {
-      const [sec, key] = inp.dataset.path.split(".");
+      const path = inp.dataset.path;
       let v;
       if (inp.dataset.kind === "bool") v = inp.checked;
       else if (inp.dataset.kind === "number") v = inp.value.trim() === "" ? null : (isNaN(Number(inp.value)) ? inp.value : Number(inp.value));
       else v = inp.value;
-      const changedV = JSON.stringify(v) !== JSON.stringify(base[sec][key]);
+      const changedV = JSON.stringify(v) !== JSON.stringify(getPath(base, path));
       inp.closest(".field").classList.toggle("changed", changedV);
-      if (changedV) overrides[inp.dataset.path] = v;
-      spec[sec][key] = v;
+      if (changedV) overrides[path] = v;
+      setPath(spec, path, v);
     }
     return { spec, overrides };
   }

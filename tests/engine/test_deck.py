@@ -39,3 +39,12 @@ def test_deck_text_is_commented_and_ordered() -> None:
     assert text.startswith("# title")
     assert text.index("atom_style granular") < text.index("timestep 1e-05")
     assert "communicate single vel yes" in text
+
+
+def test_no_spec_string_can_start_a_new_deck_line() -> None:
+    from engine import spec as sp
+
+    with pytest.raises(sp.SpecError, match="preset"):
+        sp.parse_spec({"preset": "x\nshell touch /tmp/p"})
+    with pytest.raises(ValueError, match="one line"):
+        dk.Deck("case\nshell touch /tmp/p")
