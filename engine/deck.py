@@ -200,8 +200,11 @@ def bonds(
     breaks_file: str = "breaks.txt",
     group: str = "all",
     append: bool = False,
+    skip_group: str | None = None,
 ) -> None:
-    """Potyondy & Cundall parallel bonds between all particles closer than cutoff (r_i + r_j)."""
+    """Potyondy & Cundall parallel bonds between all particles closer than cutoff (r_i + r_j).
+
+    ``skip_group``: bonds with both ends in this group are not computed (the frozen far field)."""
     deck.add(
         "Parallel bonds (native driver): R_b = lambda min(r_i, r_j), stiffness per area kn, kt (N/m^3),\n"
         "strengths sigma_max, tau_max (Pa), breakage by reference eqs. 2-3.",
@@ -212,7 +215,8 @@ def bonds(
         f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
         f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)}"
         f" ratio_every {int(model.ratio_every)} group {word(group)}"
-        f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}",
+        f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}"
+        + (f" skip_group {word(skip_group)}" if skip_group else ""),
     )
 
 
@@ -351,6 +355,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,
+            skip_group="frozen" if far else None,
         )
     if far:
         ff = spec.numerics.far_field

@@ -53,3 +53,24 @@ def test_a_margin_that_covers_the_sheet_changes_nothing(tiny_spec, tmp_path: Pat
     for c in ("x", "y", "z", "vx", "vz"):
         np.testing.assert_array_equal(a[c], b[c])
     assert base.final_metrics == wide.final_metrics
+
+
+def test_skipping_bonds_between_frozen_particles_changes_nothing(tiny_spec, tmp_path: Path) -> None:
+    from engine import native
+    from engine.run import prepare
+
+    spec = tiny_spec(
+        numerics__duration_s=1.5, numerics__far_field__enabled="true", numerics__far_field__margin_m=3
+    )
+    finals = []
+    for name, keep_skip in (("skip", True), ("all", False)):
+        folder = tmp_path / name
+        _scene, plan, deck = prepare(spec, folder)
+        text = deck.read_text()
+        assert "skip_group frozen" in text
+        if not keep_skip:
+            deck.write_text(text.replace(" skip_group frozen", ""))
+        assert native.launch(deck, ranks=plan.ranks, cwd=folder, log_name="log").ok
+        finals.append(_frames(folder)[-1])
+    for c in ("x", "y", "z", "vx", "vy", "vz", "omegax"):
+        np.testing.assert_array_equal(finals[0][c], finals[1][c])

@@ -8,7 +8,8 @@
 //   rubble_bonds key value ...       parallel bonds (see parallel_bond.h); keys: kn kt sigma_max
 //                                    tau_max [lambda 1] [criterion abs|tension] [damping 0]
 //                                    [cutoff 1.1] [form_step 0] [max_bonds 12] [max_stretch 0.5]
-//                                    [group all] [stats FILE] [breaks FILE] [append no]
+//                                    [group all] [skip_group G] [stats FILE] [breaks FILE]
+//                                    [append no]
 //   rubble_run steps N | upto STEP   run in chunks, with after each chunk: bond statistics and
 //              [every M]             break events to their files, a progress line on stdout
 //              [checkpoint FILE]     ("RUBBLE_PROGRESS step=... target=... time=... wall=..."),

@@ -126,7 +126,7 @@ ParallelBonds::~ParallelBonds() {
 void ParallelBonds::configure(int narg, char** arg) {
   if (configured()) lmp_->error->all(FLERR, "rubble_bonds: bonds are already configured");
   if (narg % 2 != 0) lmp_->error->all(FLERR, "rubble_bonds: expected key value pairs");
-  std::string criterion = "abs", group = "all";
+  std::string criterion = "abs", group = "all", skip_group;
   bool append = false;
   bool have_kn = false, have_kt = false, have_smax = false, have_tmax = false;
   for (int i = 0; i < narg; i += 2) {
@@ -163,6 +163,8 @@ void ParallelBonds::configure(int narg, char** arg) {
       max_stretch_ = parse_double(lmp_, "max_stretch", val);
     } else if (key == "group") {
       group = val;
+    } else if (key == "skip_group") {
+      skip_group = val;
     } else if (key == "stats") {
       stats_path_ = val;
     } else if (key == "breaks") {
@@ -192,6 +194,11 @@ void ParallelBonds::configure(int narg, char** arg) {
   const int igroup = lmp_->group->find(group.c_str());
   if (igroup < 0) lmp_->error->all(FLERR, ("rubble_bonds: no group " + group).c_str());
   groupbit_ = lmp_->group->bitmask[igroup];
+  if (!skip_group.empty()) {
+    const int iskip = lmp_->group->find(skip_group.c_str());
+    if (iskip < 0) lmp_->error->all(FLERR, ("rubble_bonds: no group " + skip_group).c_str());
+    skip_bit_ = lmp_->group->bitmask[iskip];
+  }
 
   if (lmp_->comm->me == 0) {
     const char* mode = append ? "a" : "w";
@@ -733,6 +740,10 @@ void ParallelBonds::rebuild(bigint step) {
       }
       const bool i_is_a = ti < tj;
       if (!i_is_a && j < nlocal) continue;  // listed from the lower-tag atom
+      // Both ends held still (the frozen far field): no relative motion, so no increment and, as such
+      // bonds are frozen unloaded, no load. Left out until an end is released (which forces a
+      // re-neighbouring, so a rebuild here); its row keeps its state and it still counts as intact.
+      if (skip_bit_ && (atom->mask[i] & skip_bit_) && (atom->mask[j] & skip_bit_)) continue;
       // The partner's slot of this bond when the partner is owned here too; slot[10] remembers it
       // (slots never move once formed).
       int q = -1;

@@ -100,6 +100,7 @@ class ParallelBonds {
   LAMMPS_NS::bigint form_step_ = 0;
   int maxb_ = 12;
   int groupbit_ = 1;
+  int skip_bit_ = 0;  // bonds with both ends in this group are left out of the list (far field)
   double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
   LAMMPS_NS::bigint ratio_every_ = 1;  // exact stress ratios (outputs) on steps that are multiples of this
   std::string stats_path_, breaks_path_;
