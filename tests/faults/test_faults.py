@@ -245,3 +245,44 @@ def test_full_results_disk_fails_the_case_with_that_reason_and_keeps_earlier_res
         assert (small_disk / second / "spec.json").is_file(), "the failed case's folder is kept"
         third = st.submit(tiny(0.4))
         assert st.wait_done(third, 90)["status"] == "succeeded"
+
+
+TAKER = """
+import sys, time
+from kombu import Connection
+with Connection(sys.argv[1]) as conn:
+    chan = conn.channel()
+    for _ in range(200):
+        m = chan.basic_get(sys.argv[2], no_ack=False)  # taken, never acknowledged
+        if m is not None:
+            print(m.headers["id"], flush=True)
+            break
+        time.sleep(0.05)
+    time.sleep(600)  # killed here, like a worker that dies before it claims the case
+"""
+
+
+def test_a_message_taken_by_a_consumer_that_died_is_sent_again(
+    tmp_path: Path, redis_url: str, stack_maker: Any
+) -> None:
+    import sys
+
+    with stack_maker(tmp_path / "data", redis_url) as st:
+        cid = st.submit(tiny(0.4))
+        taker = subprocess.Popen(
+            [sys.executable, "-c", TAKER, st.settings.redis_url, st.settings.queue],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert taker.stdout is not None
+            taken = taker.stdout.readline().strip()
+        finally:
+            taker.kill()  # SIGKILL: no chance to give the message back
+            taker.wait()
+        waiting, delivered = cases.broker_task_ids(st.settings)
+        assert taken in delivered and taken not in waiting  # unacknowledged, redelivered only in 49 h
+        st.start_worker("t1")
+        done = st.wait_done(cid, 60)
+        assert done["status"] == "succeeded" and done["attempts"] == 1, done
+        assert "broker lost its task message; sent again" in done["note"]
