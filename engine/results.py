@@ -427,9 +427,68 @@ def read_metrics(path: Path) -> dict[str, NDArray[np.float64]]:
         return {k: np.asarray(v[:]) for k, v in h["metrics"].items() if isinstance(v, h5py.Dataset)}
 
 
+def _finite(x: Any) -> float | None:
+    v = float(x)
+    return v if np.isfinite(v) else None
+
+
+def read_analysis(path: Path) -> dict[str, Any]:
+    """Loads, pile, slabs and events of a results file as plain JSON-able values (NaN as None).
+
+    Keys: ``loads`` (first_contact_s; horizontal/vertical statistics; analytic methods when computed),
+    ``pile`` (time_s, sector_deg, height_profile of the last frame, ride_up, porosity, solid and bulk
+    volume, cleared per frame), ``slabs`` (time_s, count, largest_size, largest_tilt_deg, size_bins,
+    size_distribution of the last frame) and ``events`` (time_s, kind, value, detail each).
+    Files written before these groups existed give empty sections.
+    """
+    out: dict[str, Any] = {"loads": {}, "pile": {}, "slabs": {}, "events": []}
+
+    def series(group: h5py.Group, name: str) -> list[float | None]:
+        return [_finite(v) for v in group[name][:]]
+
+    with h5py.File(path, "r") as h:
+        if "loads" in h:
+            g = h["loads"]
+            loads: dict[str, Any] = {"first_contact_s": _finite(g.attrs["first_contact_s"])}
+            for comp in ("horizontal", "vertical"):
+                loads[comp] = {k: _finite(v) for k, v in g[comp].attrs.items()}
+            if "analytic" in g:
+                loads["analytic"] = {
+                    name: {k: (v if isinstance(v, str) else _finite(v)) for k, v in sub.attrs.items()}
+                    for name, sub in g["analytic"].items()
+                }
+            out["loads"] = loads
+        if "pile" in h:
+            g = h["pile"]
+            out["pile"] = {
+                "time_s": series(g, "time_s"),
+                "sector_deg": series(g, "sector_deg"),
+                "height_profile_last": [_finite(v) for v in g["height_profile"][-1]],
+                **{
+                    k: series(g, k) for k in ("ride_up", "porosity", "solid_volume", "bulk_volume", "cleared")
+                },
+            }
+        if "slabs" in h:
+            g = h["slabs"]
+            out["slabs"] = {
+                **{k: series(g, k) for k in ("time_s", "count", "largest_size", "largest_tilt_deg")},
+                "size_bins": [int(v) for v in g["size_bins"][:]],
+                "size_distribution_last": [int(v) for v in g["size_distribution"][-1]],
+            }
+        if "events" in h:
+            g = h["events"]
+            kinds = g["kind"].asstr()[:]
+            details = g["detail"].asstr()[:]
+            out["events"] = [
+                {"time_s": float(t), "kind": str(k), "value": _finite(v), "detail": str(d)}
+                for t, k, v, d in zip(g["time_s"][:], kinds, g["value"][:], details, strict=True)
+            ]
+    return out
+
+
 def spec_of(path: Path) -> dict[str, Any]:
     with h5py.File(path, "r") as h:
         return dict(json.loads(h.attrs["spec"]))
 
 
-__all__ = ["collect", "final_metrics", "read_metrics", "spec_of"]
+__all__ = ["collect", "final_metrics", "read_analysis", "read_metrics", "spec_of"]

@@ -575,6 +575,18 @@ def create_app(
         return schemas.Metrics(case_id=case_id, units=units, series=series)
 
     @api.get(
+        "/cases/{case_id}/analysis",
+        operation_id="getCaseAnalysis",
+        response_model=schemas.Analysis,
+        responses={**NOT_FOUND, 409: _problem("The case has not succeeded (yet).")},
+        summary="Loads on the cone (simulated, ISO 19906, Ralston), pile geometry, slabs, events",
+    )
+    def case_analysis(case_id: CaseId) -> schemas.Analysis:
+        from engine.results import read_analysis
+
+        return schemas.Analysis(case_id=case_id, **read_analysis(results_of(case_id)))
+
+    @api.get(
         "/cases/{case_id}/artifacts",
         operation_id="listArtifacts",
         response_model=schemas.ArtifactList,

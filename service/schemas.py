@@ -168,6 +168,17 @@ class Metrics(BaseModel):
     series: dict[str, list[float]]
 
 
+class Analysis(BaseModel):
+    """Loads on the cone, pile geometry, slabs and formation events of a case (engine.results.read_analysis;
+    SI units, docs/results.md). Missing values (NaN) are null."""
+
+    case_id: str
+    loads: dict[str, Any]
+    pile: dict[str, Any]
+    slabs: dict[str, Any]
+    events: list[dict[str, Any]]
+
+
 class SweepRequest(BaseModel):
     """A grid over a base case (every combination of ``grid``'s values), or the reference's test matrix."""
 

@@ -84,6 +84,11 @@ def test_tiny_case_runs_and_serves_metrics_and_hdf5(stack: Any) -> None:
     lines = csv.text.splitlines()
     assert lines[0].startswith("time (s),") and len(lines) == len(m["series"]["time"]) + 1
 
+    an = http.get(f"/cases/{cid}/analysis").json()
+    assert an["loads"]["first_contact_s"] > 0 and an["loads"]["horizontal"]["peak_n"] != 0
+    assert len(an["pile"]["sector_deg"]) == len(an["pile"]["height_profile_last"]) == 24
+    assert len(an["slabs"]["count"]) == len(an["pile"]["time_s"]) and isinstance(an["events"], list)
+
     names = {a["name"] for a in http.get(f"/cases/{cid}/artifacts").json()["items"]}
     assert {"results.h5", "in.case", "log.in.case", "cone.stl", "spec.json"} <= names
     h5 = http.get(f"/cases/{cid}/artifacts/results.h5")
