@@ -1,6 +1,6 @@
 // rubble viewer: a hash-routed single page (#/cases, #/submit, #/case/ID, #/compare?ids=A,B, #/sweep/ID).
 import { api, API, h, fmt, duration, badge, bar, setBar, METRICS } from "./api.js";
-import { metricPlots, COLOURS } from "./plots.js";
+import { metricPlots, xyPlot, COLOURS } from "./plots.js";
 
 const app = document.getElementById("app");
 let cleanup = [];
@@ -214,8 +214,9 @@ async function casePage([id]) {
   const previews = h("div", { class: "card preview", id: "previews" });
   const view = h("div", { class: "card", id: "view" }, h("p", { class: "muted" }, "The 3D view appears when the case has succeeded."));
   const downloads = h("div", { class: "card", id: "downloads" });
+  const analysis = h("div", { class: "card", id: "analysis" }, h("p", { class: "muted" }, "Loads and pile geometry appear when the case has succeeded."));
   app.append(h("h1", {}, `Case ${c.name} `, h("span", { class: "muted" }, id)), head,
-    h("h2", {}, "Metrics"), plots, h("h2", {}, "3D view"), view,
+    h("h2", {}, "Metrics"), plots, h("h2", {}, "Ice loads, pile and events"), analysis, h("h2", {}, "3D view"), view,
     h("h2", {}, "Previews"), previews, h("h2", {}, "Log (tail)"), log, h("h2", {}, "Downloads"), downloads);
   const bigBar = bar(0, true);
   function renderHead() {
@@ -252,6 +253,7 @@ async function casePage([id]) {
     loaded = true;
     const m = await api(`/cases/${id}/metrics`);
     metricPlots(plots, [{ label: c.name, metrics: m }]);
+    showAnalysis(analysis, await api(`/cases/${id}/analysis`));
     await show3d(view, id);
   }
   async function refreshFiles() {
@@ -279,6 +281,41 @@ async function casePage([id]) {
   }
   await refreshFiles();
   await onDone();
+}
+
+// Loads on the cone (simulated statistics beside ISO 19906 and Ralston), the pile's height profile around
+// the cone, ride-up and porosity over time, the fragment sizes and the formation events (GET /analysis).
+function showAnalysis(el, an) {
+  const parts = [];
+  const L = an.loads || {};
+  const row = (name, s) => h("tr", {}, h("td", {}, name), h("td", {}, fmt(s?.mean_n)), h("td", {}, fmt(s?.peak_n)),
+    h("td", {}, fmt(s?.std_n)), h("td", {}, fmt(s?.dominant_frequency_hz)));
+  const analytic = Object.values(L.analytic || {});
+  parts.push(h("table", { class: "bounds", id: "loads-table" },
+    h("thead", {}, h("tr", {}, ...["load on the cone", "mean, N", "peak, N", "std, N", "dominant frequency, Hz"].map((t) => h("th", {}, t)))),
+    h("tbody", {}, row("horizontal (simulated)", L.horizontal), row("vertical (simulated)", L.vertical),
+      ...analytic.map((a) => h("tr", { class: "analytic" }, h("td", {}, `horizontal, ${a.method}`), h("td", {}, "–"), h("td", {}, fmt(a.horizontal_n)), h("td", {}, "–"), h("td", {}, "–"))))));
+  parts.push(h("p", { class: "muted" }, `From the first contact at ${fmt(L.first_contact_s)} s.` +
+    (analytic.length ? ` Analytic loads with rubble height ${fmt(analytic[0].rubble_height_m)} m.` : " Give analysis.flexural_strength_pa for the ISO 19906 and Ralston loads.")));
+  const P = an.pile || {};
+  const plotsEl = h("div", { class: "plots" });
+  parts.push(plotsEl);
+  el.replaceChildren(...parts);
+  if (P.sector_deg) {
+    xyPlot(plotsEl, { id: "pile-profile", title: "pile height around the cone, last frame (m)", xlabel: "angle from +x (deg)",
+      x: P.sector_deg, series: [{ label: "height", values: P.height_profile_last }] });
+    xyPlot(plotsEl, { id: "ride-up", title: "ride-up on the cone (m) and pile porosity", xlabel: "time (s)",
+      x: P.time_s, series: [{ label: "ride-up (m)", values: P.ride_up }, { label: "porosity", values: P.porosity }] });
+  }
+  const S = an.slabs || {};
+  if (S.size_bins) {
+    el.append(h("p", { id: "fragment-sizes" }, "Fragments by size (last frame): ",
+      ...S.size_bins.map((b, i) => h("span", { style: { marginRight: "10px" } }, `${b}${i + 1 < S.size_bins.length ? "–" + (S.size_bins[i + 1] - 1) : "+"}: ${S.size_distribution_last[i]}`))));
+  }
+  const ev = an.events || [];
+  el.append(h("div", { id: "events" }, h("strong", {}, `Formation events (${ev.length})`),
+    ev.length ? h("ul", {}, ...ev.map((e) => h("li", {}, `${fmt(e.time_s)} s — ${e.kind}: ${fmt(e.value)} (${e.detail})`)))
+      : h("p", { class: "muted" }, "No rotation, sliding or collapse event detected.")));
 }
 
 // Preview images: the renderer's previews/ folder (GET /previews) and any image at the top of the case

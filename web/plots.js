@@ -42,3 +42,20 @@ export function metricPlots(container, cases, keys = Object.keys(METRICS)) {
   container.replaceChildren();
   return keys.map((k) => metricPlot(container, k, cases));
 }
+
+// A plot of any y series against one x series (pile profile against angle, ride-up against time).
+// spec: {id, title, xlabel, x: [...], series: [{label, values: [...]}]}
+export function xyPlot(container, spec, width) {
+  const wrap = h("div", { class: "plot", "data-plot": spec.id });
+  container.append(wrap);
+  const w = width || Math.max(360, wrap.clientWidth - 12);
+  const opts = {
+    title: spec.title, width: w, height: 220,
+    scales: { x: { time: false } },
+    axes: [{ label: spec.xlabel }, { size: 70 }],
+    series: [{ label: spec.xlabel }, ...spec.series.map((s, i) => ({ label: s.label, stroke: COLOURS[i % COLOURS.length], width: 1.5, spanGaps: true }))],
+  };
+  const plot = new uPlot(opts, [spec.x, ...spec.series.map((s) => s.values)], wrap);
+  wrap.dataset.points = String(spec.x.length);
+  return plot;
+}

@@ -94,6 +94,12 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     )
     assert {m for m, _ in metrics} >= {"z_max", "z_min", "sum_abs_dz", "broken_bonds", "force_x"}
     assert all(n > 50 for _, n in metrics), metrics  # force_interval 0.01 s over 1.2 s
+    # loads, pile profile and events of the finished case
+    page.wait_for_selector("#analysis .plot[data-plot=pile-profile] canvas", timeout=TIMEOUT_MS)
+    loads = page.text_content("#loads-table")
+    assert loads is not None and "horizontal (simulated)" in loads and "vertical (simulated)" in loads
+    assert page.eval_on_selector("#analysis .plot[data-plot=pile-profile]", "e => +e.dataset.points") == 24
+    assert "Formation events" in (page.text_content("#events") or "")
     page.wait_for_selector("canvas#view3d[data-frame]", timeout=TIMEOUT_MS)
     drawn = page.evaluate("() => window.rubbleView.nonBackgroundFraction()")
     assert drawn > 0.02, drawn
