@@ -76,16 +76,16 @@ class CalibrationError(RuntimeError):
     """A bending test that could not be run or read."""
 
 
-def bend(test: BendTest, folder: Path | None = None) -> BendResult:
+def bend(test: BendTest, folder: Path | None = None, timeout_s: float = 1800.0) -> BendResult:
     """Run one three-point bending test (in ``folder``, or a temporary one) and read its results."""
     if folder is None:
         with tempfile.TemporaryDirectory(prefix="rubble-bend-") as tmp:
-            return _bend(test, Path(tmp))
+            return _bend(test, Path(tmp), timeout_s)
     folder.mkdir(parents=True, exist_ok=True)
-    return _bend(test, folder)
+    return _bend(test, folder, timeout_s)
 
 
-def _bend(t: BendTest, folder: Path) -> BendResult:
+def _bend(t: BendTest, folder: Path, timeout_s: float) -> BendResult:
     d = physics.particle_diameter(t.thickness_m, t.layers)
     r = d / 2
     length = t.span_m + 2 * d
@@ -164,7 +164,7 @@ def _bend(t: BendTest, folder: Path) -> BendResult:
         f"run {steps}",
     )
     path = deck.write(folder / "in.bend")
-    res = native.launch(path, cwd=folder, log_name="log.bend", timeout_s=600)
+    res = native.launch(path, cwd=folder, log_name="log.bend", timeout_s=timeout_s)
     if not res.ok:
         raise CalibrationError(native.failure_reason(res))
     data = np.loadtxt(folder / "load.txt", skiprows=1, ndmin=2)
