@@ -20,6 +20,7 @@ gives the requested e at a reference impact speed (the cone speed by default). S
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -130,9 +131,21 @@ def _rebound(zeta: float) -> float:
     return float(abs(sol.y_events[0][0][1]) / v0)
 
 
-@lru_cache(maxsize=64)
+_DAMPING_LOCK = threading.Lock()
+
+
 def damping_number_for_restitution(restitution: float) -> float:
-    """The damping number zeta of :func:`_rebound` that gives ``restitution`` (0 < e <= 1)."""
+    """The damping number zeta of :func:`_rebound` that gives ``restitution`` (0 < e <= 1).
+
+    About a second of ODE solving the first time for each e, then cached. Threads (the service's
+    request handlers) asking at once wait for the first one instead of all solving it.
+    """
+    with _DAMPING_LOCK:
+        return _damping_number(restitution)
+
+
+@lru_cache(maxsize=64)
+def _damping_number(restitution: float) -> float:
     if not 0.0 < restitution <= 1.0:
         raise ValueError(f"restitution must be in (0, 1], got {restitution}")
     if restitution == 1.0:
