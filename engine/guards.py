@@ -78,9 +78,14 @@ _PATTERNS = [
 ]
 
 
+INSTABILITY_PREFIX = "numerical instability: "
+"""How :func:`explain` starts the reason of every guard stop (what RunError carries)."""
+
+
 def is_instability(reason: str) -> bool:
-    """Whether a failure reason is one of the guards' (an unstable run, not a bad deck or a crash)."""
-    return any(pattern.search(reason) for pattern, _ in _PATTERNS)
+    """Whether a failure reason is one of the guards' (an unstable run, not a bad deck or a crash):
+    a raw guard message from the log, or the one-line reason :func:`explain` made of it."""
+    return reason.startswith(INSTABILITY_PREFIX) or any(pattern.search(reason) for pattern, _ in _PATTERNS)
 
 
 def explain(reason: str, derived: Derived | None) -> str:

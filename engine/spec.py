@@ -250,8 +250,9 @@ def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
     """Critical time steps, s, of every limit that applies to the scene (engine.timestep).
 
     Keys: ``p_wave`` (reference eq. 4), ``rayleigh``, ``hertz_contact`` (at :func:`impact_speed`),
-    with bonds ``bond_axial`` and ``bond_lattice`` (the bonded lattice's highest mode, rotations
-    included), with water ``buoyancy`` and, with drag, ``drag``.
+    with bonds ``bond_axial``, ``bond_lattice`` (the bonded lattice's highest mode, rotations
+    included) and ``bonds_and_contacts`` (the lattice together with the contacts of a particle pinched
+    by its neighbours at the cone's speed), with water ``buoyancy`` and, with drag, ``drag``.
     """
     p = spec.particles
     d = physics.particle_diameter(spec.sheet.thickness_m, spec.sheet.layers)
@@ -278,6 +279,12 @@ def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
         bounds["bond_lattice"] = timestep.bond_lattice_timestep(
             spec.sheet.layers, m, kn, kt, rb, r, cutoff=b.cutoff, damping=b.damping
         )
+        # bonds and the contacts of a particle pinched by its neighbours (cone speed) together
+        pinched = min(
+            timestep.hertz_timestep(e, nu, p.restitution, r / 2, m / 2, spec.motion.cone_speed_m_s),
+            timestep.hertz_timestep(e, nu, restitution, r, m, spec.motion.cone_speed_m_s),
+        ) / math.sqrt(timestep.contact_coordination(spec.sheet.layers))
+        bounds["bonds_and_contacts"] = timestep.combined_timestep(bounds["bond_lattice"], pinched)
     if spec.water.enabled:
         bounds["buoyancy"] = timestep.buoyancy_timestep(r, m, spec.water.density_kg_m3)
         if spec.water.drag and spec.water.viscosity_pa_s > 0:

@@ -18,6 +18,8 @@ The bounds:
   scaled; :func:`bond_axial_timestep` is the same with the normal springs and translations only.
 * :func:`hertz_timestep`: a Hertz-Mindlin contact at the peak overlap of an impact at a given speed,
   normal and tangential (with the rolling the tangential mode excites), with the contact's damping.
+* :func:`combined_timestep`: bonds and contacts acting on the same particles (a particle pinched by
+  its neighbours while its bonds still hold), as springs in parallel.
 * :func:`buoyancy_timestep` and :func:`drag_timestep`: the water's restoring and drag terms (they never
   govern for ice, but a scene with water has them).
 """
@@ -125,7 +127,10 @@ def _lattice_eigenvalue(layers: int, kt_over_kn: float, lam: float, cutoff: floa
         # rotations carry no stiffness here; keep only the translational dofs
         keep = np.concatenate([np.arange(6 * p, 6 * p + 3) for p in range(n_p)])
         a = a[keep][:, keep]
-    lam_max = eigsh(a, k=1, which="LA", return_eigenvectors=False, tol=1e-8)[0]
+    # a fixed start vector: ARPACK's default is random, which made the bound differ in its last bits
+    # from one process to the next (and so the auto dt and the spec's runs)
+    v0 = np.ones(a.shape[0])
+    lam_max = eigsh(a, k=1, which="LA", return_eigenvectors=False, tol=1e-8, v0=v0)[0]
     return float(lam_max)
 
 
@@ -206,6 +211,26 @@ def hertz_contact_time(
         youngs_modulus_pa, poisson_ratio, youngs_modulus_pa, poisson_ratio
     )
     return 2.868 * (m_eff_kg**2 / (r_eff_m * y_eff**2 * impact_speed_m_s)) ** 0.2
+
+
+def combined_timestep(*critical_steps_s: float) -> float:
+    """Critical step, s, of stiffnesses acting together: 1 / sqrt(sum 1/dt_i^2).
+
+    By Weyl's inequality the largest eigenvalue of a sum of stiffness matrices is at most the sum of
+    their largest eigenvalues, and omega^2 = (2/dt)^2, so this is a safe (never too large) step for
+    bonds and contacts loading the same particles at once.
+    """
+    return 1.0 / math.sqrt(sum(1.0 / d**2 for d in critical_steps_s))
+
+
+CONTACT_COORDINATION = {1: 1.0, 2: 2.0}
+"""How many times stiffer the contacts of a particle pinched by its neighbours are than one impact's,
+by layer count (1 layer; 2 and more): a loose particle in a multi-layer sheet has neighbours above and
+below too (docs/timestep.md, docs/benchmarks/stability.md)."""
+
+
+def contact_coordination(layers: int) -> float:
+    return CONTACT_COORDINATION[1 if layers <= 1 else 2]
 
 
 def buoyancy_timestep(radius_m: float, mass_kg: float, water_density_kg_m3: float) -> float:

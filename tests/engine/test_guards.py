@@ -50,11 +50,12 @@ def test_every_guard_reads_as_one_line_with_a_time_step_to_try(raw: str, start: 
     assert guards.is_instability(raw)
     text = guards.explain(raw, _derived(2e-3))
     assert text.startswith(start) and "\n" not in text
-    assert "time step 0.002 s is above 'auto' (0.000142 s" in text
+    assert "time step 0.002 s is above 'auto' (0.00013 s" in text
     assert text.endswith("try numerics.dt_s = 'auto' or 0.001 s")
     # at or below auto the suggestion is half of it, and a plea for the case
     at_auto = guards.explain(raw, _derived("auto"))
-    assert "try numerics.dt_s = 7.09e-05 s and please report the case" in at_auto
+    assert "try numerics.dt_s = 6.49e-05 s and please report the case" in at_auto
+    assert guards.is_instability(text) and guards.is_instability(at_auto)  # what RunError carries
 
 
 def test_other_failures_pass_through_unchanged() -> None:

@@ -105,7 +105,9 @@ def test_auto_is_below_every_bound_of_every_preset(name: str) -> None:
     assert der.dt_s == pytest.approx(sp.AUTO_DT_SAFETY * der.dt_bounds_s[der.dt_governing])
     expected = {"p_wave", "rayleigh", "hertz_contact", "buoyancy", "drag"}
     if preset.bonds.enabled:
-        expected |= {"bond_axial", "bond_lattice"}
+        expected |= {"bond_axial", "bond_lattice", "bonds_and_contacts"}
+        # bonds and pinched contacts together are never less strict than the lattice alone
+        assert der.dt_bounds_s["bonds_and_contacts"] < der.dt_bounds_s["bond_lattice"]
     assert set(der.dt_bounds_s) == expected
     # the reference's dt = 1e-5 is far below every bound
     assert sp.derive(preset).dt_s < min(der.dt_bounds_s.values())
@@ -113,7 +115,7 @@ def test_auto_is_below_every_bound_of_every_preset(name: str) -> None:
 
 def test_which_bound_governs() -> None:
     bonded = sp.derive(sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=auto"]))
-    assert bonded.dt_governing == "bond_lattice"
+    assert bonded.dt_governing == "bonds_and_contacts"
     unbonded = sp.derive(sp.apply_overrides(presets.preset("T52"), ["numerics.dt_s=auto"]))
     assert unbonded.dt_governing == "hertz_contact"
     dry = sp.derive(sp.apply_overrides(presets.preset("T61"), ["water.enabled=false"]))
@@ -128,5 +130,16 @@ def test_a_dt_above_the_critical_step_is_a_warning_that_names_the_bound() -> Non
     spec = sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=5e-4"])
     warnings = [i for i in sp.validate(spec) if i.field == "numerics.dt_s"]
     assert len(warnings) == 1 and warnings[0].severity == "warning"
-    assert "bond_lattice critical step 0.000284 s" in warnings[0].message
-    assert "'auto' gives 0.000142 s" in warnings[0].message
+    assert "bonds_and_contacts critical step 0.000259 s" in warnings[0].message
+    assert "'auto' gives 0.00013 s" in warnings[0].message
+
+
+def test_combined_step_is_springs_in_parallel_and_reproducible() -> None:
+    assert timestep.combined_timestep(3.0, 4.0) == pytest.approx(1 / math.sqrt(1 / 9 + 1 / 16))
+    assert timestep.combined_timestep(2.0) == 2.0
+    assert timestep.contact_coordination(1) == 1.0 and timestep.contact_coordination(3) == 2.0
+    # the lattice eigenvalue is the same bits every time (fixed ARPACK start vector)
+    timestep._lattice_eigenvalue.cache_clear()
+    a = timestep.bond_lattice_timestep(2, 1.0, 1.0, 1.0, 0.5, 0.5)
+    timestep._lattice_eigenvalue.cache_clear()
+    assert timestep.bond_lattice_timestep(2, 1.0, 1.0, 1.0, 0.5, 0.5) == a

@@ -68,9 +68,9 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     )
     est = page.text_content("#estimate")
     assert est is not None and "149" in est  # the tiny case's particles
-    # the time step and its bounds: the tiny case's dt 1e-4 s against the bonded lattice's 2.84e-4 s
+    # the time step and its bounds: the tiny case's dt 1e-4 s against bonds and contacts' 2.59e-4 s
     steps = page.text_content("#timestep")
-    assert steps is not None and "bond_lattice (governs)" in steps and "2.84e-4" in steps
+    assert steps is not None and "bonds_and_contacts (governs)" in steps and "2.59e-4" in steps
     shot(page, stack, "submit")
     page.click("#submit")
     page.wait_for_url("**#/case/*")
