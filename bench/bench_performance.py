@@ -49,6 +49,14 @@ from engine.spec import CaseSpec, apply_overrides, derive  # noqa: E402
 
 TARGET_T61_WALL_S = 600.0
 TARGET_SPEEDUP = 30.0
+TOLERANCE = 0.05
+"""Largest relative difference of a window mean from the reference's for a setting to count as accurate."""
+
+
+def _max_abs_diff(row: dict[str, Any]) -> float:
+    return max(abs(row[f"rel_diff_{m}"]) for m in METRICS)
+
+
 METRICS = ("z_max", "z_min", "sum_abs_dz", "force_x")
 
 SETTINGS: dict[str, list[str]] = {
@@ -149,14 +157,23 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
                 **{f"rel_diff_{m}": diffs[m] for m in METRICS},
             }
         )
+    within = [k for k, r in zip(out, rows[-len(out) :], strict=True) if _max_abs_diff(r) <= TOLERANCE]
     fastest = min(out, key=lambda k: out[k].summary.wall_s)
-    speed = ref.summary.wall_s / out[fastest].summary.wall_s
-    lines += [
-        "",
-        f"Time-to-solution of the fastest setting ({fastest}) against the reference protocol on this window: "
-        f"**{speed:.1f}x** (target {TARGET_SPEEDUP:g}x, stretch 50x).",
-        "",
-    ]
+    best = min(within, key=lambda k: out[k].summary.wall_s) if within else None
+    lines += [""]
+    if best is not None:
+        lines.append(
+            f"Fastest setting whose window means stay within {100 * TOLERANCE:g} % of the reference's: "
+            f"**{best}, {ref.summary.wall_s / out[best].summary.wall_s:.1f}x** the reference protocol's "
+            f"time-to-solution (target {TARGET_SPEEDUP:g}x, stretch 50x)."
+        )
+    if fastest != best:
+        worst = _max_abs_diff(rows[-len(out) + list(out).index(fastest)])
+        lines.append(
+            f"The fastest of all, {fastest}, is {ref.summary.wall_s / out[fastest].summary.wall_s:.1f}x, "
+            f"with a largest difference of {100 * worst:.1f} %."
+        )
+    lines.append("")
     return lines
 
 
