@@ -112,8 +112,15 @@ def build_scene(spec: CaseSpec) -> Scene:
     x_far = s.length_m + 0.5 * d
     travel = spec.motion.cone_speed_m_s * spec.numerics.duration_s
     margin = 2.0 * d + 1.0
+    # Behind the cone, room for ice that goes round it and is pushed out backwards between the cone and
+    # the side walls (a T61 run to 100 s put a particle 13 m behind the cone's start by t = 39 s):
+    # the sheet's length more.
     lo = np.array(
-        [cone.bounds[0, 0] - margin, min(y_walls[0], cone.bounds[0, 1]) - margin, cone.bounds[0, 2] - margin]
+        [
+            cone.bounds[0, 0] - margin - s.length_m,
+            min(y_walls[0], cone.bounds[0, 1]) - margin,
+            cone.bounds[0, 2] - margin,
+        ]
     )
     hi = np.array(
         [
