@@ -19,6 +19,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -191,12 +192,15 @@ class Analysis(_Model):
     rubble_porosity: float = Field(0.3, ge=0, lt=1, description="Rubble porosity e for ISO 19906.")
 
 
+PRESET_PATTERN = re.compile(r"^[A-Za-z0-9_.\-]{1,16}$")
+
+
 class CaseSpec(_Model):
     """A complete case."""
 
     name: str = Field("case", min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.\- ]+$")
     preset: str | None = Field(
-        None, pattern=r"^[A-Za-z0-9_.\-]{1,16}$", description="The preset this case started from, if any."
+        None, description="The preset this case started from, if any (1 to 16 of A-Z a-z 0-9 _ . -)."
     )
     spec_version: int = SPEC_VERSION
     sheet: Sheet = Sheet()
@@ -208,6 +212,14 @@ class CaseSpec(_Model):
     numerics: Numerics = Numerics()
     outputs: Outputs = Outputs()
     analysis: Analysis = Analysis()
+
+    @field_validator("preset")
+    @classmethod
+    def _preset_is_a_word(cls, v: str | None) -> str | None:
+        # it is written into the deck's first line: no line breaks, no deck syntax
+        if v is not None and not PRESET_PATTERN.match(v):
+            raise ValueError(f"{v!r} is not allowed: a preset is 1 to 16 of A-Z a-z 0-9 _ . -")
+        return v
 
 
 # --- derived values --------------------------------------------------------------------------------
