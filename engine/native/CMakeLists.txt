@@ -40,7 +40,7 @@ else()
   set(RUBBLE_BATCH_OBJECTS $<TARGET_OBJECTS:rubble-batch>)
 endif()
 
-add_executable(rubble-liggghts src/main.cpp src/parallel_bond.cpp src/water_drag.cpp ${RUBBLE_BATCH_OBJECTS})
+add_executable(rubble-liggghts src/main.cpp src/parallel_bond.cpp src/water_drag.cpp src/fix_styles.cpp ${RUBBLE_BATCH_OBJECTS})
 target_include_directories(rubble-liggghts PRIVATE ${LIGGGHTS_INCLUDE_DIR} src)
 target_link_libraries(rubble-liggghts PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX)
 target_compile_options(rubble-liggghts PRIVATE ${RUBBLE_FP_FLAGS} -Wall -Wextra -Wno-unused-parameter)

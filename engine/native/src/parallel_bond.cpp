@@ -1,4 +1,5 @@
 #include "parallel_bond.h"
+#include "fix_styles.h"
 
 #include <mpi.h>
 
@@ -73,26 +74,6 @@ class FixRubbleSync : public LAMMPS_NS::Fix {
   }
   ParallelBonds* owner = nullptr;
 };
-
-LAMMPS_NS::Fix* create_sync_fix(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
-  return new FixRubbleSync(lmp, narg, arg);
-}
-
-// Modify keeps its style table private; an explicit instantiation may name a private member, so
-// this template hands out a pointer to it (standard C++, no change to LIGGGHTS).
-using FixCreator = LAMMPS_NS::Fix* (*)(LAMMPS_NS::LAMMPS*, int, char**);
-using FixMapMember = std::map<std::string, FixCreator>* LAMMPS_NS::Modify::*;
-FixMapMember fix_map_member();
-template <FixMapMember M>
-struct FixMapAccess {
-  friend FixMapMember fix_map_member() { return M; }
-};
-template struct FixMapAccess<&LAMMPS_NS::Modify::fix_map>;
-
-void register_sync_style(LAMMPS_NS::LAMMPS* lmp) {
-  std::map<std::string, FixCreator>* styles = lmp->modify->*fix_map_member();
-  (*styles)["rubble/sync"] = &create_sync_fix;
-}
 
 }  // namespace
 
@@ -225,7 +206,7 @@ void ParallelBonds::configure(int narg, char** arg) {
   run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
-  register_sync_style(lmp_);
+  register_fix_style<FixRubbleSync>(lmp_, "rubble/sync");
   run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync");
   static_cast<FixRubbleSync*>(lmp_->modify->fix[lmp_->modify->find_fix(kFixSync)])->owner = this;
   fix_state_ = find_property(lmp_, kFixState);
