@@ -230,12 +230,9 @@ def run_case(
         should_cancel=cancel,
         timeout_s=timeout_s,
     )
-    if monitor is not None and monitor.reason:
-        reason = guards.explain(monitor.reason, der)
-        _collect_partial(folder, scene, reason)
-        raise RunError(reason)
-    if not result.ok:
-        reason = guards.explain(native.failure_reason(result), der)
+    found = monitor.reason if monitor is not None else None
+    if found or not result.ok:
+        reason = guards.explain(found or native.failure_reason(result), der)
         _collect_partial(folder, scene, reason)
         raise RunError(reason)
     results_path = None

@@ -272,15 +272,18 @@ def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
     m = physics.sphere_mass(d, p.density_kg_m3)
     e, nu, rho = p.youngs_modulus_pa, p.poisson_ratio, p.density_kg_m3
     restitution = min(p.restitution, spec.cone.restitution)
-    v_imp = impact_speed(spec)
+
+    def contact(speed_m_s: float) -> float:
+        # sphere-sphere (R* = r/2, M* = m/2) and sphere-cone (R* = r, M* = m): the stricter
+        return min(
+            timestep.hertz_timestep(e, nu, p.restitution, r / 2, m / 2, speed_m_s),
+            timestep.hertz_timestep(e, nu, restitution, r, m, speed_m_s),
+        )
+
     bounds = {
         "p_wave": physics.p_wave_timestep(d, e, nu, rho),
         "rayleigh": physics.rayleigh_timestep(r, e, nu, rho),
-        # the sphere-cone contact (R* = r, M* = m) is the stiffer per unit mass of the two
-        "hertz_contact": min(
-            timestep.hertz_timestep(e, nu, p.restitution, r / 2, m / 2, v_imp),
-            timestep.hertz_timestep(e, nu, restitution, r, m, v_imp),
-        ),
+        "hertz_contact": contact(impact_speed(spec)),
     }
     if spec.bonds.enabled:
         b = spec.bonds
@@ -292,10 +295,9 @@ def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
             spec.sheet.layers, m, kn, kt, rb, r, cutoff=b.cutoff, damping=b.damping
         )
         # bonds and the contacts of a particle pinched by its neighbours (cone speed) together
-        pinched = min(
-            timestep.hertz_timestep(e, nu, p.restitution, r / 2, m / 2, spec.motion.cone_speed_m_s),
-            timestep.hertz_timestep(e, nu, restitution, r, m, spec.motion.cone_speed_m_s),
-        ) / math.sqrt(timestep.contact_coordination(spec.sheet.layers))
+        pinched = contact(spec.motion.cone_speed_m_s) / math.sqrt(
+            timestep.contact_coordination(spec.sheet.layers)
+        )
         bounds["bonds_and_contacts"] = timestep.combined_timestep(bounds["bond_lattice"], pinched)
     if spec.water.enabled:
         bounds["buoyancy"] = timestep.buoyancy_timestep(r, m, spec.water.density_kg_m3)
