@@ -221,7 +221,7 @@ def deck_text(
         "boundary f f f",
         "newton off",
         "communicate single vel yes",
-        "processors * * 1",
+        "processors 1 * 1",  # across the travel, as engine.deck (docs/performance.md)
         f"read_data {files.data}",
         f"neighbor {spec.skin_factor * d:.6g} bin",
         "neigh_modify delay 0",

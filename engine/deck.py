@@ -266,9 +266,11 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     d = Deck(f"rubble case {spec.name}" + (f" (preset {spec.preset})" if spec.preset else ""))
     ranks = plan.ranks
     far = plan.far_field_every > 0
-    # Ranks split the box along the travel, except with a frozen far field: then the far ranks would
-    # idle, so they split it across (each rank gets near and far ice).
-    header(d, ((1, ranks, 1) if far else (ranks, 1, 1)) if ranks > 1 else None)
+    # Ranks split the box across the travel (y), never along it: the box reaches a sheet length
+    # behind the cone, so an x split leaves the first rank the empty water and the cone, and as the
+    # pile grows at the cone it stays on one rank. Across, each rank holds half of the sheet, of
+    # the pile (symmetric about the cone's axis) and of the frozen far field. docs/performance.md.
+    header(d, (1, ranks, 1) if ranks > 1 else None)
     if plan.resume:
         d.add(
             "Continue from the last checkpoint (positions, velocities, contacts, bond state).",

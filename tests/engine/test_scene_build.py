@@ -38,6 +38,8 @@ def test_full_size_deck_is_accepted_by_liggghts(name: str, tmp_path: Path) -> No
     plan = plan_for(scene)
     assert plan.ranks == min(os.cpu_count() or 1, scene.n_particles // 2500)  # numerics.ranks = auto
     deck = dk.case_deck(scene, files, plan)
+    # several ranks split the box across the travel (y), so the pile at the cone is shared
+    assert (f"processors 1 {plan.ranks} 1" in deck.text()) == (plan.ranks > 1)
     text = deck.text().replace(f"rubble_run upto {plan.total_steps}", "rubble_run upto 20")
     path = tmp_path / "in.case"
     path.write_text(text)
