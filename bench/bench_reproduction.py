@@ -35,6 +35,7 @@ import json
 import math
 import os
 import platform
+import re
 import shlex
 import sys
 from collections.abc import Callable, Sequence
@@ -113,6 +114,7 @@ class Member:
     first_contact_s: float = float("nan")
     mean_fx_n: float = float("nan")
     peak_fx_n: float = float("nan")
+    user_cpu_s: float = float("nan")  # from RUNS/NAME.log when /usr/bin/time wrote one
 
     @property
     def usable(self) -> bool:
@@ -152,6 +154,7 @@ def load_member(presetname: str, folder: Path, allow_mismatch: bool) -> Member:
         return mem
     mem.spec = _json(folder / "spec.json")
     mem.summary = _json(folder / "summary.json")
+    mem.user_cpu_s = _user_cpu(folder.parent / f"{folder.name}.log")
     named = str(mem.spec.get("preset") or mem.spec.get("name") or "?")
     if named.upper() != presetname and not allow_mismatch:
         mem.status = "missing"
@@ -201,6 +204,15 @@ def load_member(presetname: str, folder: Path, allow_mismatch: bool) -> Member:
     else:
         mem.status = "ok"
     return mem
+
+
+def _user_cpu(log: Path) -> float:
+    """User CPU seconds from a ``/usr/bin/time -f "%e s wall %U user ..."`` line, if the log has one."""
+    try:
+        found = re.findall(r"([\d.]+) s wall ([\d.]+) user", log.read_text(errors="replace"))
+    except OSError:
+        return float("nan")
+    return float(found[-1][1]) if found else float("nan")
 
 
 def _progress_note(folder: Path, spec: dict[str, Any]) -> str:
@@ -1100,8 +1112,8 @@ def estimate_cost(runs: dict[str, list[Member]], name: str) -> str:
 def runs_table(runs: dict[str, list[Member]]) -> list[str]:
     lines = [
         "| preset | folder | status | particles | dt, s | simulated / asked / reference, s | ranks "
-        "| wall, s | wall per simulated s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| wall, s | wall per simulated s | user CPU, s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, ms in runs.items():
         for m in ms or [Member(name, Path("-"), "missing", "no folder mapped")]:
@@ -1114,11 +1126,11 @@ def runs_table(runs: dict[str, list[Member]]) -> list[str]:
                     f"| {m.n} | "
                     f"{m.dt_s:.3g} | {m.t_end:.1f} / {s.get('duration_s', float('nan')):g} / {ref:g} | "
                     f"{s.get('ranks', '?')} | {fmt(wall, 4) if wall else 'n/a'} | "
-                    f"{fmt(wall / m.t_end, 3) if wall and m.t_end else 'n/a'} |"
+                    f"{fmt(wall / m.t_end, 3) if wall and m.t_end else 'n/a'} | {fmt(m.user_cpu_s, 4)} |"
                 )
             else:
                 lines.append(
-                    f"| {name} | `{m.folder.name}` | {m.status}: {m.note} | | | – / – / {ref:g} | | | |"
+                    f"| {name} | `{m.folder.name}` | {m.status}: {m.note} | | | – / – / {ref:g} | | | | |"
                 )
     return lines
 
@@ -1203,7 +1215,8 @@ def write_report(
     L += ["## Runs", "", *runs_table(runs), ""]
     L += [
         f"Machine: the summaries do not record the host; this report was generated on {machine()}. "
-        "The wall times are those in each `summary.json` (a resumed run's covers its last segment only).",
+        "The wall times are those in each `summary.json` (a resumed run's covers its last segment only); "
+        "user CPU from `/usr/bin/time` in the run's log `RUNS/NAME.log` where there is one.",
         "",
         "Commands (from each folder's spec.json: the preset plus what differs from it):",
         "",
@@ -1218,7 +1231,8 @@ def write_report(
     if not_run:
         L += ["Not run, and what a run would cost:", ""]
         for n in not_run:
-            L.append(f"- {n}: {estimate_cost(runs, n)}.")
+            started = any(m.status == "no results" for m in runs.get(n, []))
+            L.append(f"- {n}{' (started, not finished)' if started else ''}: {estimate_cost(runs, n)}.")
         L += [
             "",
             "For scale, the reference: " + "; ".join(REFERENCE_WALL.values()) + ".",
