@@ -625,6 +625,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gap-m", type=float, default=0.5, help="gap between the cone and the sheet, m")
     ap.add_argument("--ensemble", type=int, default=4, help="runs per setting (seeds 1..N); 1: single runs")
     ap.add_argument("--jobs", type=int, default=1, help="simulations at once (1 rank each)")
+    ap.add_argument(
+        "--primary",
+        choices=["auto", "wall", "cpu"],
+        default="auto",
+        help="cost measure of the speed-ups: auto = CPU time with --jobs > 1, else wall time; cpu when "
+        "other work shares the machine",
+    )
     ap.add_argument("--jitter-m", type=float, default=1e-5, help="sheet.jitter_m of every run, m")
     ap.add_argument("--dts", nargs="*", default=["2e-5", "5e-5", "1e-4", "2e-4", "auto"])
     ap.add_argument("--variant", action="append", default=[], help="LABEL:PATH=VALUE[,PATH=VALUE...]")
@@ -692,7 +699,7 @@ def main(argv: list[str] | None = None) -> int:
         e.whole = compare(e.whole_mean, e.whole_se, ref.whole_mean, ref.whole_se, ranges, args.target)
         compare_break(e, ref, break_scale, args.target, e.whole)
 
-    primary = "cpu_s" if args.jobs > 1 else "wall_s"
+    primary = "cpu_s" if args.primary == "cpu" or (args.primary == "auto" and args.jobs > 1) else "wall_s"
     write_csvs(args, ens, records, ref, wins)
     cands = [e for e in ens if e.kind != "reference" and e.ok and e.windows.within()]
     best = min(cands, key=lambda e: e.time_s(primary)) if cands else None
@@ -961,8 +968,13 @@ def report(x: ReportContext) -> str:
         "the setting's, wall time from RunSummary.wall_s (setup and results collection included), CPU "
         "time of the solver processes. "
         + (
-            f"**{args.jobs} runs at once on {os.cpu_count()} cores: the runs' wall times share the machine "
-            "and do not compare, so the CPU speed-up is the primary one.**"
+            (
+                f"**{args.jobs} runs at once on {os.cpu_count()} cores: the runs' wall times share the "
+                "machine and do not compare, so the CPU speed-up is the primary one.**"
+                if args.jobs > 1
+                else "**Runs one after another, but other work shared the machine (`--primary cpu`): the "
+                "CPU speed-up is the primary one.**"
+            )
             if x.primary == "cpu_s"
             else "Runs one after another, seed by seed: the wall speed-up is the primary one (CPU "
             "speed-up less sensitive to other work on the machine)."
