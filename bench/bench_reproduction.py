@@ -611,10 +611,10 @@ def check_thickness(ctx: Ctx) -> Check:
         "to a rubble pile of greater height and depth.)"
     )
     computed = (
-        f"at T, the volume of the largest broken-off slab (engine.pile: fragments of ≥ 3 particles other "
-        f"than the parent sheet; particles × πd³/6); the steady-state means of H and D (t ≥ "
-        f"{ctx.steady_from:g} T); and the share of the thinner sheet's broken-off particles that are single "
-        "particles at T. Holds when all four go the reference's way (larger slab, higher, deeper, share > "
+        f"means over the steady state (t ≥ {ctx.steady_from:g} T; particle frames for the first and last) "
+        "of: the volume of the largest broken-off slab (engine.pile: fragments of ≥ 3 particles other than "
+        "the parent sheet; particles × πd³/6), H, D, and the share of the broken-off particles that are "
+        "single particles. Holds when all four go the reference's way (larger slab, higher, deeper, share > "
         "50 %), partly when some do"
     )
     title = "Thickness: 1 m (T61) vs 0.5 m (T65)"
@@ -624,14 +624,14 @@ def check_thickness(ctx: Ctx) -> Check:
     a_runs, b_runs = usable(ctx.runs, thick), usable(ctx.runs, thin)
     t = common_t([a_runs, b_runs])
     a = ctx.steady_from * t
-    vol_a, _ = ens(a_runs, lambda m: frame_at(m, "slab_largest_size", t) * math.pi * m.d**3 / 6)
-    vol_b, _ = ens(b_runs, lambda m: frame_at(m, "slab_largest_size", t) * math.pi * m.d**3 / 6)
+    vol_a, _ = ens(a_runs, lambda m: frame_mean(m, "slab_largest_size", a, t) * math.pi * m.d**3 / 6)
+    vol_b, _ = ens(b_runs, lambda m: frame_mean(m, "slab_largest_size", a, t) * math.pi * m.d**3 / 6)
     h_a, _ = ens(a_runs, lambda m: window_mean(m, m.height(), a, t))
     h_b, _ = ens(b_runs, lambda m: window_mean(m, m.height(), a, t))
     d_a, _ = ens(a_runs, lambda m: window_mean(m, m.depth(), a, t))
     d_b, _ = ens(b_runs, lambda m: window_mean(m, m.depth(), a, t))
-    s_a, _ = ens(a_runs, lambda m: frame_at(m, "single_share", t))
-    s_b, _ = ens(b_runs, lambda m: frame_at(m, "single_share", t))
+    s_a, _ = ens(a_runs, lambda m: frame_mean(m, "single_share", a, t))
+    s_b, _ = ens(b_runs, lambda m: frame_mean(m, "single_share", a, t))
     tests = [vol_a > vol_b, h_a > h_b, d_a > d_b, s_b > 0.5]
     verdict = "holds" if all(tests) else ("partly" if any(tests) else "does not hold")
     fig = (
@@ -852,7 +852,10 @@ def fig_slope(runs: dict[str, list[Member]], path: Path) -> bool:
         ax.set_xlabel("time t, s")
         ax.set_title(f"{a} (52°) vs {b} (30°), {'unbonded' if a == 'T52' else 'bonded'}")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+        else:
+            ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center")
     axes[0].set_ylabel("particle centre height above waterline, m")
     _finish(fig, path)
     return True
@@ -936,6 +939,7 @@ def fig_snapshots(runs: dict[str, list[Member]], names: Sequence[str], title: st
     t = common_t([usable(runs, n) for n in have])
     fig, axes = plt.subplots(len(have), 2, figsize=(13, 3.6 * len(have)), squeeze=False)
     cmap = plt.get_cmap("tab20")
+    palette = [cmap(i) for i in range(20) if i not in (14, 15)]  # no greys: grey is the parent sheet
     for row, n in zip(axes, have):
         m = usable(runs, n)[0]
         k = max(int(np.searchsorted(m.f["time"], t + 1e-9, side="right")) - 1, 0)
@@ -946,7 +950,7 @@ def fig_snapshots(runs: dict[str, list[Member]], names: Sequence[str], title: st
             cx = float(np.interp(tf, h["cone/time_s"][:], h["cone/position_m"][:, 0]))
         counts = np.bincount(lab)
         parent = int(np.argmax(counts))
-        colour = np.array([cmap(int(x) % 20) for x in lab])
+        colour = np.array([palette[int(x) % len(palette)] for x in lab])
         colour[lab == parent] = (0.75, 0.75, 0.75, 1.0)
         colour[counts[lab] == 1] = (0.0, 0.0, 0.0, 1.0)
         near = (pos[:, 0] > cx - 25) & (pos[:, 0] < cx + 30)
