@@ -1096,20 +1096,30 @@ def estimate_cost(runs: dict[str, list[Member]], name: str) -> str:
             s = m.summary
             if not (m.status == "ok" and s.get("wall_s") and s.get("steps") and s.get("particles")):
                 continue
-            if preset(other).bonds.enabled != bonded:
-                continue
-            if best is None or s["steps"] * s["particles"] > best[1]["steps"] * best[1]["particles"]:
-                best = (m, s)
+            same = preset(other).bonds.enabled == bonded
+            key = (same, s["steps"] * s["particles"])
+            if best is None or key > best[0]:
+                best = (key, m, s)
     est = f"{n} particles, {der.steps} steps at auto dt = {der.dt_s:.3g} s"
     if best is None:
-        return est + "; no finished run of the same kind to scale a wall time from"
-    m, s = best
+        return est + "; no finished run to scale a wall time from"
+    (same, _), m, s = best
     wall = s["wall_s"] * (n * der.steps) / (s["particles"] * s["steps"])
+    caveats = []
+    if not same:
+        caveats.append(
+            "the source run is bonded, and bonds cost more per step (docs/benchmarks/bond_cost.md): high"
+            if not bonded
+            else "the source run is unbonded, and bonds cost more per step (docs/benchmarks/bond_cost.md): low"
+        )
+    if spec.sheet.layers > 1:
+        caveats.append("a 3-layer sheet has more bonds and contacts per particle: low")
+    if m.t_end < 0.5 * TABLE_2[m.preset].duration_s:
+        caveats.append("the source run is short, with fewer contacts per step than a full run: low")
     return (
         f"{est}: about {wall / 3600:.1f} h on {s['ranks']} rank(s), scaled by particles × steps from "
         f"{m.preset} ({m.folder.name}: {s['wall_s']:.0f} s for {s['particles']} particles × "
-        f"{s['steps']} steps, "
-        f"{m.t_end:.0f} s simulated; a short run has fewer contacts per step, so this is a lower bound)"
+        f"{s['steps']} steps, {m.t_end:.0f} s simulated)" + (f"; but {'; '.join(caveats)}" if caveats else "")
     )
 
 
