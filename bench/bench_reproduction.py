@@ -1110,7 +1110,7 @@ def estimate_cost(runs: dict[str, list[Member]], name: str) -> str:
         caveats.append(
             "the source run is bonded, and bonds cost more per step (docs/benchmarks/bond_cost.md): high"
             if not bonded
-            else "the source run is unbonded, and bonds cost more per step (docs/benchmarks/bond_cost.md): low"
+            else "the source run is unbonded; bonds cost more per step (docs/benchmarks/bond_cost.md): low"
         )
     if spec.sheet.layers > 1:
         caveats.append("a 3-layer sheet has more bonds and contacts per particle: low")
