@@ -9,6 +9,8 @@ BIN  := $(VENV)/bin
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 1
+# and no core binding: each mpirun would pin its rank 0 to core 0, so runs side by side shared a core
+export OMPI_MCA_hwloc_base_binding_policy := none
 
 # What `make run` starts: the API, one worker and (when nothing listens on the broker's port) a
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.

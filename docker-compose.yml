@@ -10,6 +10,7 @@ x-rubble-env: &rubble-env
   OMPI_ALLOW_RUN_AS_ROOT: "1"
   OMPI_ALLOW_RUN_AS_ROOT_CONFIRM: "1"
   OMPI_MCA_rmaps_base_oversubscribe: "1"
+  OMPI_MCA_hwloc_base_binding_policy: none
 
 services:
   redis:

@@ -31,6 +31,9 @@ MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
     "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
     "OMPI_MCA_rmaps_base_oversubscribe": "1",
+    # No core binding: OpenMPI binds rank 0 of every mpirun to core 0, so two runs side by side (two
+    # workers, a sweep, the tests) shared one core while the other idled. The OS spreads them.
+    "OMPI_MCA_hwloc_base_binding_policy": "none",
 }
 
 _PROGRESS = re.compile(r"RUBBLE_PROGRESS step=(\d+) start=(\d+) target=(\d+) time=(\S+) wall=(\S+)")

@@ -1,6 +1,10 @@
 """The native driver: its kernel unit test, error reporting, cancel without orphans."""
 
+import json
+import os
+import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -21,6 +25,18 @@ def test_bond_kernel_unit_checks_pass() -> None:
 def test_driver_reports_version() -> None:
     out = subprocess.run([str(native.driver_path()), "--version"], capture_output=True, text=True, check=True)
     assert out.stdout.startswith("rubble-liggghts")
+
+
+def test_mpirun_leaves_ranks_free_to_use_every_core() -> None:
+    # OpenMPI's default pins rank 0 of every mpirun to core 0: two cases side by side then share it.
+    mpirun = shutil.which("mpirun")
+    assert mpirun, "openmpi-bin is missing"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("OMPI_MCA_hwloc")}
+    probe = [sys.executable, "-c", "import os; print(sorted(os.sched_getaffinity(0)))"]
+    out = subprocess.run(
+        [mpirun, "-np", "1", *probe], env={**env, **native.MPI_ENV}, capture_output=True, text=True, check=True
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == sorted(os.sched_getaffinity(0))
 
 
 def _tiny_deck(folder: Path, extra: list[str]) -> Path:
