@@ -58,12 +58,10 @@ import json
 import math
 import multiprocessing
 import os
-import platform
 import re
 import resource
 import shlex
 import shutil
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -75,6 +73,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from provenance import cpu_model, git_commit, load_average  # noqa: E402
 
 from engine import guards, native  # noqa: E402
 from engine.presets import REFERENCE_DT_S, preset  # noqa: E402
@@ -492,36 +492,6 @@ def compare_break(e: Ensemble, ref: Ensemble, scale: float, target: float, c: Co
 # --- report -----------------------------------------------------------------------------------------
 
 
-def machine_line() -> str:
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores (shared with other work)"
-
-
-def load_line() -> str:
-    a, b, c = os.getloadavg()
-    return f"{a:.2f} {b:.2f} {c:.2f}"
-
-
-def git_head() -> str:
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True, text=True
-        ).stdout.strip()
-        return head + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def snapshot_driver(work: Path) -> tuple[Path, str]:
     src = native.driver_path()
     sha = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
@@ -649,7 +619,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t_start = time.monotonic()
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    load_before = load_line()
+    load_before = load_average()
     args.work.mkdir(parents=True, exist_ok=True)
     args.out.mkdir(parents=True, exist_ok=True)
     driver, driver_hash = snapshot_driver(args.work)
@@ -890,8 +860,9 @@ def report(x: ReportContext) -> str:
         "",
         f"Command: `{x.cmd}`  ",
         f"Started {x.started}; total wall time {x.total_s / 60:.1f} min.  ",
-        f"Machine: {machine_line()}; load average {x.load_before} at the start, {load_line()} at the end.  ",
-        f"Commit {git_head()}; driver snapshot sha256 {x.driver_hash}… (copied from build/native at the "
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores (shared with other work); load average "
+        f"{x.load_before} at the start, {load_average()} at the end.  ",
+        f"Commit {git_commit()}; driver snapshot sha256 {x.driver_hash}… (copied from build/native at the "
         "start).",
         "",
         "## Scene",

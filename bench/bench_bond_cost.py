@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import platform
 import re
 import resource
 import shlex
@@ -50,6 +49,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
+from provenance import cpu_model, git_commit, load_average  # noqa: E402
 
 MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
@@ -126,34 +126,6 @@ def run_deck(exe: Path | str, deck: Path, ranks: int, workdir: Path, log: str, t
     return Timing(float(secs) / int(steps), int(steps), int(atoms), wall, cpu)
 
 
-def machine_line() -> str:
-    """CPU model, cores and load, for the report."""
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg()
-    return f"{model}, {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
-
-
-def git_head() -> str:
-    """Short commit of the repository (``-dirty`` if it has local changes), for the report."""
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True, text=True
-        ).stdout.strip()
-        return head + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def fmt(x: str | int | float | None, spec: str = ".3e") -> str:
     """Format a value for the table, a dash for a missing one."""
     return "-" if x is None else format(x, spec)
@@ -186,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             "timing stock LIGGGHTS only",
             file=sys.stderr,
         )
-    head = git_head()  # at the start: other work may commit while the bench runs
+    head = git_commit()  # at the start: other work may commit while the bench runs
     work = args.workdir or Path(tempfile.mkdtemp(prefix="rubble-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     total = args.warmup + args.steps
@@ -334,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Command: `{cmdline.strip()}`",
         "",
-        f"Machine: {machine_line()} (at the end of the run).",
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average {load_average()} "
+        "(at the end of the run).",
         f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`; "
         f"repository at `{head}` (at the start).",
         f"Each run: {args.warmup} warm-up steps, then {args.steps} timed steps at dt = 1e-5 s "

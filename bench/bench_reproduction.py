@@ -54,6 +54,7 @@ import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from provenance import cpu_model  # noqa: E402
 
 from engine import metrics  # noqa: E402
 from engine import results as rs  # noqa: E402
@@ -1067,18 +1068,6 @@ def particles(name: str) -> int:
     return sheet_particle_count(preset(name))
 
 
-def machine() -> str:
-    model = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{platform.node()}: {model or platform.processor()}, {os.cpu_count()} cores, {platform.system()}"
-
-
 def estimate_cost(runs: dict[str, list[Member]], name: str) -> str:
     """Rough wall time of a not-run preset at auto dt, scaled by particles × steps from a finished run."""
     try:
@@ -1228,7 +1217,8 @@ def write_report(
                 L += [f"![{f}]({figs[f]})", ""]
     L += ["## Runs", "", *runs_table(runs), ""]
     L += [
-        f"Machine: the summaries do not record the host; this report was generated on {machine()}. "
+        f"Machine: the summaries do not record the host; this report was generated on "
+        f"{platform.node()}: {cpu_model()}, {os.cpu_count()} cores. "
         "The wall times are those in each `summary.json` (a resumed run's covers its last segment only); "
         "user CPU from `/usr/bin/time` in the run's log `RUNS/NAME.log` where there is one.",
         "",

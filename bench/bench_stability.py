@@ -44,6 +44,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from provenance import git_commit  # noqa: E402
+
 from engine import guards, physics  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
 from engine.scene.build import WATER_LEVEL_Z_M, sheet_particle_count  # noqa: E402
@@ -563,24 +565,11 @@ def _shown_args(argv: list[str]) -> list[str]:
 
 def _engine_note() -> str:
     """Which engine ran: the repository's commit and whether engine/ had local changes."""
-    import subprocess
-
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(REPO), "status", "--porcelain", "engine"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
+    commit = git_commit("engine")
+    if commit == "unknown":
         return "engine commit unknown (not a git checkout)"
-    return f"engine at commit {head}" + (" with local changes in engine/" if dirty else "")
+    changed = " with local changes in engine/" if commit.endswith("-dirty") else ""
+    return f"engine at commit {commit.removesuffix('-dirty')}{changed}"
 
 
 def write_md(
