@@ -278,7 +278,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         )
     else:
         read_data(d, files.data.name)
-    neighbor(d, 0.3 * der.diameter_m)
+    neighbor(d, spec.numerics.neighbor_skin_d * der.diameter_m)
     if far:
         groups = [] if plan.resume else ["group active type 1", "group frozen subtract all active"]
         d.add(

@@ -153,6 +153,12 @@ class Numerics(_Model):
     checkpoint_wall_s: float = Field(
         300.0, gt=0, description="Checkpoint at most every this many s of wall time."
     )
+    neighbor_skin_d: float = Field(
+        0.3,
+        ge=0.05,
+        le=2.0,
+        description="Neighbour-list skin, in particle diameters (docs/performance.md has the measurement).",
+    )
     far_field: FarField = FarField()
 
     @field_validator("ranks")

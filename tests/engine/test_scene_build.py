@@ -10,6 +10,7 @@ from engine import native, presets
 from engine.run import plan_for
 from engine.scene.build import build_scene, write_scene
 from engine.scene.cone import signed_distance_convex
+from engine.spec import apply_overrides
 
 
 @pytest.mark.parametrize("name", presets.preset_names())
@@ -47,3 +48,12 @@ def test_full_size_deck_is_accepted_by_liggghts(name: str, tmp_path: Path) -> No
     assert result.ok, native.failure_reason(result)
     stats = (tmp_path / "bonds.txt").read_text().splitlines()
     assert int(float(stats[-1].split()[2])) == (16703 if name == "T61" else 235752)
+
+
+def test_neighbour_skin_follows_the_spec(tmp_path: Path) -> None:
+    for skin_d, d_m, name in [(0.3, 1.0, "T61"), (0.1, 1.0, "T61"), (0.6, 0.5, "T65")]:
+        spec = apply_overrides(presets.preset(name), [f"numerics.neighbor_skin_d={skin_d}"])
+        scene = build_scene(spec)
+        files = write_scene(scene, tmp_path / f"{name}-{skin_d}")
+        lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
+        assert f"neighbor {skin_d * d_m:g} bin" in lines
