@@ -1231,6 +1231,28 @@ def write_report(
             if m.spec:
                 L.append(command_for(m))
     L += ["```", ""]
+    short = [
+        (name, m)
+        for name, ms in runs.items()
+        for m in ms
+        if m.usable and m.t_end < 0.999 * TABLE_2[name].duration_s and m.summary.get("wall_s")
+    ]
+    if short:
+        L += [
+            "Shortened runs, and what their full length would cost at their own rate (wall time per "
+            "simulated second, which grows as the pile does, so these err low). They were cut to fit the "
+            "session's machine time: 2 cores for about 3 hours, shared by every run and benchmark:",
+            "",
+        ]
+        for name, m in short:
+            ref_s = TABLE_2[name].duration_s
+            rate = m.summary["wall_s"] / m.t_end
+            L.append(
+                f"- {name} (`{m.folder.name}`): {m.t_end:.0f} s of the reference's {ref_s:g} s; "
+                f"{rate:.3g} s of wall per simulated s on {m.summary.get('ranks', '?')} rank(s), so about "
+                f"{rate * ref_s / 3600:.1f} h for {ref_s:g} s."
+            )
+        L.append("")
     not_run = [n for n in runs if not usable(runs, n)]
     if not_run:
         L += ["Not run, and what a run would cost:", ""]
