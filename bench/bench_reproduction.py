@@ -1037,8 +1037,9 @@ def command_for(m: Member) -> str:
     def walk(a: Any, b: Any, path: str) -> None:
         nonlocal duration, ranks
         if isinstance(a, dict) and isinstance(b, dict):
-            for k in sorted(set(a) | set(b)):
-                walk(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+            # A key the run's spec lacks is one added to the spec since: the run had its default.
+            for k in sorted(b):
+                walk(a.get(k), b[k], f"{path}.{k}" if path else k)
             return
         if a == b or path in ("name", "spec_version", "preset"):
             return
@@ -1112,6 +1113,13 @@ def estimate_cost(runs: dict[str, list[Member]], name: str) -> str:
     )
 
 
+def shared_mark(m: Member) -> str:
+    """A dagger when a 1-rank run's wall time is over 1.5x its CPU time: it waited for a core."""
+    wall, cpu = m.summary.get("wall_s"), m.user_cpu_s
+    shared = m.summary.get("ranks") == 1 and wall and cpu and math.isfinite(cpu) and wall > 1.5 * cpu
+    return " †" if shared else ""
+
+
 def runs_table(runs: dict[str, list[Member]]) -> list[str]:
     lines = [
         "| preset | folder | status | particles | dt, s | simulated / asked / reference, s | ranks "
@@ -1128,7 +1136,7 @@ def runs_table(runs: dict[str, list[Member]]) -> list[str]:
                     f"| {name} | `{m.folder.name}` | {m.status}{' (' + m.note + ')' if m.note else ''} "
                     f"| {m.n} | "
                     f"{m.dt_s:.3g} | {m.t_end:.1f} / {s.get('duration_s', float('nan')):g} / {ref:g} | "
-                    f"{s.get('ranks', '?')} | {fmt(wall, 4) if wall else 'n/a'} | "
+                    f"{s.get('ranks', '?')} | {fmt(wall, 4) if wall else 'n/a'}{shared_mark(m)} | "
                     f"{fmt(wall / m.t_end, 3) if wall and m.t_end else 'n/a'} | {fmt(m.user_cpu_s, 4)} |"
                 )
             else:
@@ -1215,7 +1223,16 @@ def write_report(
         for f in fig_for.get(c.key, []):
             if f in figs:
                 L += [f"![{f}]({figs[f]})", ""]
-    L += ["## Runs", "", *runs_table(runs), ""]
+    L += [
+        "## Runs",
+        "",
+        *runs_table(runs),
+        "",
+        "† wall time over 1.5x the user CPU time on one rank: the run waited for a core (until 16:10 UTC on "
+        "2026-12-12 OpenMPI bound every run to core 0, so runs side by side shared it; docs/performance.md). "
+        "Its CPU time is the better measure of its cost.",
+        "",
+    ]
     L += [
         f"Machine: the summaries do not record the host; this report was generated on "
         f"{platform.node()}: {cpu_model()}, {os.cpu_count()} cores. "
