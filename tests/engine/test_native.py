@@ -33,9 +33,8 @@ def test_mpirun_leaves_ranks_free_to_use_every_core() -> None:
     assert mpirun, "openmpi-bin is missing"
     env = {k: v for k, v in os.environ.items() if not k.startswith("OMPI_MCA_hwloc")}
     probe = [sys.executable, "-c", "import os; print(sorted(os.sched_getaffinity(0)))"]
-    out = subprocess.run(
-        [mpirun, "-np", "1", *probe], env={**env, **native.MPI_ENV}, capture_output=True, text=True, check=True
-    )
+    env.update(native.MPI_ENV)
+    out = subprocess.run([mpirun, "-np", "1", *probe], env=env, capture_output=True, text=True, check=True)
     assert json.loads(out.stdout.strip().splitlines()[-1]) == sorted(os.sched_getaffinity(0))
 
 
