@@ -369,7 +369,12 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
             f"fix farfield all rubble/farfield active active frozen frozen every {int(plan.far_field_every)} "
             f"cone_x {num(scene.cone_axis_x_m)} cone_v {num(spec.motion.cone_speed_m_s)} "
             f"radius {num(spec.cone.waterline_diameter_m / 2)} margin {num(der.far_field_margin_m)}{ratio} "
-            f"initial {'no' if plan.resume else 'yes'} log farfield.txt",
+            f"initial {'no' if plan.resume else 'yes'} log farfield.txt"
+            + (
+                f" band {num(min(ff.band_m, der.far_field_margin_m))} damp {num(ff.band_damping_per_s)}"
+                if ff.band_m > 0
+                else ""
+            ),
         )
     z0 = scene.positions[:, 2].max()
     names = ["step", "z_max", "z_min", "sum_abs_dz", "cone_fx", "cone_fy", "cone_fz", "cone_x"]

@@ -134,6 +134,15 @@ class FarField(_Model):
     release_ratio: float = Field(
         0.5, gt=0, le=1, description="A frozen particle whose bond stress ratio reaches this is released."
     )
+    band_m: float = Field(
+        0.0,
+        ge=0,
+        le=1000,
+        description="Width of a damped band just before the frozen ice, m (0: none; at most the margin).",
+    )
+    band_damping_per_s: float = Field(
+        2.0, ge=0, le=1000, description="Viscous damping rate at the band's frozen side, 1/s."
+    )
 
 
 FAR_FIELD_MARGIN_LENGTHS = 3.0

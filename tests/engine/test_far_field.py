@@ -74,3 +74,25 @@ def test_skipping_bonds_between_frozen_particles_changes_nothing(tiny_spec, tmp_
         finals.append(_frames(folder)[-1])
     for c in ("x", "y", "z", "vx", "vy", "vz", "omegax"):
         np.testing.assert_array_equal(finals[0][c], finals[1][c])
+
+
+def test_damped_band_slows_only_the_ice_before_the_frozen_edge(tiny_spec, tmp_path: Path) -> None:
+    from engine.run import prepare
+
+    runs = {}
+    for name, band in (("plain", 0.0), ("band", 2.0)):
+        spec = tiny_spec(
+            numerics__duration_s=1.5,
+            numerics__far_field__enabled="true",
+            numerics__far_field__margin_m=3,
+            numerics__far_field__band_m=band,
+            numerics__far_field__band_damping_per_s=50,
+        )
+        _scene, _plan, deck = prepare(spec, tmp_path / f"deck-{name}")
+        assert (" band 2 damp 50" in deck.read_text()) == (band > 0)
+        run_case(spec, tmp_path / name)
+        runs[name] = _frames(tmp_path / name)[-1]
+    a, b = runs["plain"], runs["band"]
+    speed = {k: np.sqrt(r["vx"] ** 2 + r["vy"] ** 2 + r["vz"] ** 2) for k, r in runs.items()}
+    assert not np.array_equal(a["z"], b["z"])  # the band acted
+    assert speed["band"].sum() < speed["plain"].sum()  # and it takes energy out

@@ -3,6 +3,7 @@
 //
 //   fix ID all rubble/farfield active GA frozen GF every N cone_x X0 cone_v V radius R margin M
 //                              [ratio Q] [ratio_fix NAME] [initial yes|no] [log FILE]
+//                              [band W damp C]
 //
 // Particles in group GF ("frozen") are not integrated (the deck integrates GA only) and their pairs
 // with each other are excluded from the neighbour lists (`neigh_modify exclude group GF GF`); the bond
@@ -18,6 +19,11 @@
 // A released particle stays released. When anything changed, the fix asks for a neighbour-list
 // rebuild on the next step so the pairs it had with other frozen particles appear. With `log FILE`
 // rank 0 appends `step time active frozen` after every change (and at set-up).
+//
+// With `band W damp C` (W > 0), active particles in the last W before the frozen ice (distance d to
+// the cone's waterline circle in (M - W, M], on the side the cone moves towards) feel a viscous force
+// -g m v and torque -g I omega, g = C s^2, s = (d - (M - W)) / W: a layer that absorbs the waves a
+// clamped frozen edge would reflect, rising from zero so that it reflects little itself.
 #pragma once
 
 #include <mpi.h>
@@ -56,10 +62,14 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
       else if (k == "ratio_fix") ratio_fix_ = v;
       else if (k == "initial") initial_ = std::string(v) == "yes";
       else if (k == "log") log_path_ = v;
+      else if (k == "band") band_ = std::atof(v);
+      else if (k == "damp") damp_ = std::atof(v);
       else error->all(FLERR, ("fix rubble/farfield: unknown keyword " + k).c_str());
     }
     if (nevery < 1) error->all(FLERR, "fix rubble/farfield: every must be >= 1");
     if (margin_ < 0 || radius_ < 0) error->all(FLERR, "fix rubble/farfield: radius and margin must be >= 0");
+    if (band_ < 0 || damp_ < 0 || band_ > margin_)
+      error->all(FLERR, "fix rubble/farfield: band must be in [0, margin] and damp >= 0");
     const int ga = group->find(active.c_str()), gf = group->find(frozen.c_str());
     if (ga < 0 || gf < 0) error->all(FLERR, "fix rubble/farfield: active and frozen must name groups");
     active_bit_ = group->bitmask[ga];
@@ -68,7 +78,35 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
     next_reneighbor = -1;
   }
 
-  int setmask() override { return LAMMPS_NS::FixConst::END_OF_STEP; }
+  int setmask() override {
+    return LAMMPS_NS::FixConst::END_OF_STEP | (band_ > 0 && damp_ > 0 ? LAMMPS_NS::FixConst::POST_FORCE : 0);
+  }
+
+  void post_force(int) override {
+    const double ax = cone_axis_x(), inner = margin_ - band_;
+    double** x = atom->x;
+    double** v = atom->v;
+    double** f = atom->f;
+    double** w = atom->omega;
+    double** t = atom->torque;
+    const double* m = atom->rmass;
+    const double* r = atom->radius;
+    const int* mask = atom->mask;
+    for (int i = 0; i < atom->nlocal; ++i) {
+      if (!(mask[i] & active_bit_)) continue;
+      const double dx = x[i][0] - ax;
+      if (dx * speed_ <= 0.0) continue;
+      const double d = std::sqrt(dx * dx + x[i][1] * x[i][1]) - radius_;
+      if (d <= inner) continue;
+      const double s = d >= margin_ ? 1.0 : (d - inner) / band_;
+      const double gm = damp_ * s * s * m[i];
+      const double gi = 0.4 * gm * r[i] * r[i];  // solid sphere: I = 2/5 m r^2
+      for (int k = 0; k < 3; ++k) {
+        f[i][k] -= gm * v[i][k];
+        t[i][k] -= gi * w[i][k];
+      }
+    }
+  }
 
   void setup(int) override {
     if (initial_ && !initialised_) {
@@ -148,6 +186,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
 
   int active_bit_ = 0, frozen_bit_ = 0;
   double x0_ = 0.0, speed_ = 0.0, radius_ = 0.0, margin_ = 0.0, ratio_ = 0.0;
+  double band_ = 0.0, damp_ = 0.0;  // absorbing band before the frozen ice: width, m; rate, 1/s
   std::string ratio_fix_ = "rubbleBondRatio";
   std::string log_path_;
   bool initial_ = true, initialised_ = false;
