@@ -8,13 +8,9 @@ from pathlib import Path
 
 import pytest
 
-# OpenMPI refuses to start as root, and to put more ranks than cores on a node, unless told.
-MPI_ENV = {
-    "OMPI_ALLOW_RUN_AS_ROOT": "1",
-    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-    "OMPI_MCA_rmaps_base_oversubscribe": "1",
-    "OMPI_MCA_hwloc_base_binding_policy": "none",
-}
+# What engine.native gives every mpirun (run as root, oversubscribe, no core binding), set for the
+# tests' own subprocesses too.
+from engine.native import MPI_ENV
 
 
 @pytest.fixture(scope="session", autouse=True)
