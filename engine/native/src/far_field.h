@@ -94,10 +94,8 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
     const int* mask = atom->mask;
     for (int i = 0; i < atom->nlocal; ++i) {
       if (!(mask[i] & active_bit_)) continue;
-      const double dx = x[i][0] - ax;
-      if (dx * speed_ <= 0.0) continue;
-      const double d = std::sqrt(dx * dx + x[i][1] * x[i][1]) - radius_;
-      if (d <= inner) continue;
+      const double d = ahead_of_cone(x[i], ax);
+      if (d <= inner) continue;  // behind the axis too (d = -1 <= inner)
       const double s = d >= margin_ ? 1.0 : (d - inner) / band_;
       const double gm = damp_ * s * s * m[i];
       const double gi = 0.4 * gm * r[i] * r[i];  // solid sphere: I = 2/5 m r^2
@@ -126,12 +124,16 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
  private:
   double cone_axis_x() const { return x0_ + speed_ * static_cast<double>(update->ntimestep) * update->dt; }
 
-  // Within the margin of the cone's waterline circle, or already passed by the cone's axis.
-  bool near_cone(const double* x, double axis_x) const {
+  // Distance of x from the cone's waterline circle on the side the cone moves towards; -1 where the
+  // cone's axis has already passed it.
+  double ahead_of_cone(const double* x, double axis_x) const {
     const double dx = x[0] - axis_x;
-    if (dx * speed_ <= 0.0) return true;
-    return std::sqrt(dx * dx + x[1] * x[1]) - radius_ < margin_;
+    if (dx * speed_ <= 0.0) return -1.0;
+    return std::sqrt(dx * dx + x[1] * x[1]) - radius_;
   }
+
+  // Within the margin of the cone's waterline circle, or already passed by the cone's axis (margin >= 0).
+  bool near_cone(const double* x, double axis_x) const { return ahead_of_cone(x, axis_x) < margin_; }
 
   void freeze_far() {
     const double ax = cone_axis_x();
