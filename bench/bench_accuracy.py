@@ -1060,28 +1060,26 @@ def report(x: ReportContext) -> str:
     # The same question on the one whole window from first contact: the 2 s windows are shorter than
     # the cycle of a slab breaking off, riding up and falling (several seconds), the whole window is not.
     whole_ok = [e for e in ens if e.kind != "reference" and e.ok and e.whole.within()]
+    whole_ok.sort(key=lambda e: e.time_s(x.primary))
     if whole_ok:
-        wb = min(whole_ok, key=lambda e: e.time_s(x.primary))
-        w = wb.whole
         means = [k for k in ERROR_KEYS if k.endswith("_mean")]
+
+        def on_means(e: Ensemble) -> str:
+            return ", ".join(f"{KEY_LABELS[k]} {pct(e.whole.errors[k])} %" for k in means)
+
+        wb = whole_ok[0]
         lines += [
             "",
             f"On the **one whole window** from first contact ({wins[0][0]:.3g} to {wins[-1][1]:.3g} s), "
-            + ", ".join(f"**{e.label}**" for e in sorted(whole_ok, key=lambda e: e.time_s(x.primary)))
+            + ", ".join(f"**{e.label}**" for e in whole_ok)
             + f" stay within the noise floor; the fastest, **{wb.label}** (dt = {wb.dt_s:.3g} s), at "
             f"**{ref.time_s(x.primary) / wb.time_s(x.primary):.1f}x** in {prim_word} time "
             f"({ref.wall_s / wb.wall_s:.1f}x wall, {ref.cpu_s / wb.cpu_s:.1f}x CPU), largest error "
-            f"{pct(w.max_error())} %; its errors on the means: "
-            + ", ".join(f"{KEY_LABELS[k]} {pct(w.errors[k])} %" for k in means)
-            + ".",
+            f"{pct(wb.whole.max_error())} %; its errors on the means: {on_means(wb)}.",
         ]
-        for e in sorted(whole_ok, key=lambda e: e.time_s(x.primary))[1:]:
+        for e in whole_ok[1:]:
             speed = ref.time_s(x.primary) / e.time_s(x.primary)
-            lines[-1] += (
-                f" {e.label} (dt = {e.dt_s:.3g} s): {speed:.1f}x, means "
-                + ", ".join(f"{KEY_LABELS[k]} {pct(e.whole.errors[k])} %" for k in means)
-                + "."
-            )
+            lines[-1] += f" {e.label} (dt = {e.dt_s:.3g} s): {speed:.1f}x, means {on_means(e)}."
     if big:
         lines += [
             "",
