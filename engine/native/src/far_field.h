@@ -23,7 +23,8 @@
 // With `band W damp C` (W > 0), active particles in the last W before the frozen ice (distance d to
 // the cone's waterline circle in (M - W, M], on the side the cone moves towards) feel a viscous force
 // -g m v and torque -g I omega, g = C s^2, s = (d - (M - W)) / W: a layer that absorbs the waves a
-// clamped frozen edge would reflect, rising from zero so that it reflects little itself.
+// clamped frozen edge would reflect, rising from zero so that it reflects little itself. Active ice
+// beyond M (released early by its bond load) gets the full rate, s = 1.
 #pragma once
 
 #include <mpi.h>
