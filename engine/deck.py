@@ -189,8 +189,9 @@ class BondModel:
     form_step: int = 0
     max_bonds: int = 12
     max_stretch: float = 0.5
-    ratio_every: int = 1
-    """Exact stress ratios for outputs every this many steps (the break test is exact every step)."""
+    ratio_every: int = 0
+    """> 0: per-atom stress ratios also every this many steps (the far field's release check reads
+    them); 0: only with outputs. The break test is exact every step either way."""
 
 
 def bonds(
@@ -353,7 +354,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 criterion=spec.bonds.criterion,
                 damping=spec.bonds.damping,
                 cutoff=spec.bonds.cutoff,
-                ratio_every=plan.far_field_every if far else plan.frame_every,
+                ratio_every=plan.far_field_every if far else 0,
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,

@@ -96,3 +96,23 @@ def test_damped_band_slows_only_the_ice_before_the_frozen_edge(tiny_spec, tmp_pa
     speed = {k: np.sqrt(r["vx"] ** 2 + r["vy"] ** 2 + r["vz"] ** 2) for k, r in runs.items()}
     assert not np.array_equal(a["z"], b["z"])  # the band acted
     assert speed["band"].sum() < speed["plain"].sum()  # and it takes energy out
+
+
+def test_ice_is_released_by_its_bond_load_between_frames(tiny_spec, tmp_path: Path) -> None:
+    # The release check reads the per-atom bond stress ratio every check interval (rubble_bonds
+    # ratio_every), not only at the frames: with one frame per second, a low release ratio must
+    # free more ice than the distance rule alone before the second frame.
+    frozen_before_frame = {}
+    for name, ratio in (("load", 0.01), ("distance", 1.0)):
+        spec = tiny_spec(
+            numerics__duration_s=1.0,
+            numerics__output_interval_s=1.0,
+            numerics__far_field__enabled="true",
+            numerics__far_field__margin_m=3,
+            numerics__far_field__release_ratio=ratio,
+        )
+        run_case(spec, tmp_path / name)
+        log = _log(tmp_path / name)  # step time active frozen
+        before = log[log[:, 1] < 0.999]
+        frozen_before_frame[name] = int(before[-1, 3])
+    assert frozen_before_frame["load"] < frozen_before_frame["distance"]

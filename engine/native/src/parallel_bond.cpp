@@ -139,7 +139,7 @@ void ParallelBonds::configure(int narg, char** arg) {
       maxb_ = static_cast<int>(parse_double(lmp_, "max_bonds", val));
     } else if (key == "ratio_every") {
       ratio_every_ = static_cast<bigint>(parse_double(lmp_, "ratio_every", val));
-      if (ratio_every_ < 1) lmp_->error->all(FLERR, "rubble_bonds: ratio_every must be >= 1");
+      if (ratio_every_ < 0) lmp_->error->all(FLERR, "rubble_bonds: ratio_every must be >= 0");
     } else if (key == "max_stretch") {
       max_stretch_ = parse_double(lmp_, "max_stretch", val);
     } else if (key == "group") {
@@ -434,6 +434,7 @@ void ParallelBonds::compute(bigint step, double** fext) {
   // read the per-atom arrays: make them current.
   if (profile_) tp[4] = now_s();
   if (!increment || step == lmp_->output->next) write_rows_and_ratios();
+  else if (ratio_every_ > 0 && step % ratio_every_ == 0) write_ratios();
   if (profile_) {
     tp[5] = now_s();
     for (int k = 0; k < 5; ++k) prof_[k] += tp[k + 1] - tp[k];
@@ -592,6 +593,20 @@ void ParallelBonds::write_rows_and_ratios() {
       if (si[0] < 0.0) continue;
       rmax = std::max(rmax, si[9]);
     }
+    ratio_atom[i] = rmax;
+  }
+}
+
+void ParallelBonds::write_ratios() {
+  // The per-atom largest stress ratio of the intact bonds in the list, between outputs (the far
+  // field's release check reads it every ratio_every steps; rows are written only for outputs).
+  // Bonds left out of the list (both ends frozen) are unloaded and count as 0.
+  double* ratio_atom = fix_ratio_->vector_atom;
+  const int* ent = ent_.data();
+  for (int i = 0; i < list_nlocal_; ++i) {
+    double rmax = 0.0;
+    for (int k = start_[i], e = start_[i + 1]; k < e; ++k)
+      if (ent[k] >= 0) rmax = std::max(rmax, ratio_of(ent[k] >> 1));
     ratio_atom[i] = rmax;
   }
 }

@@ -87,6 +87,7 @@ class ParallelBonds {
   void write_rows_by_tag();       // old list -> rows of the atoms owned now (after a migration/sort)
   void write_row(int i);          // list -> row of owned atom i (by the list's local indices)
   void write_rows_and_ratios();   // list -> every owned row, stress ratios, per-atom max ratio
+  void write_ratios();            // list -> per-atom max stress ratio only (every ratio_every steps)
   double ratio_of(int b) const;   // exact stress ratio of bond b from its state
   const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
   void scalar_bond(int b, LAMMPS_NS::bigint step, bool increment, double dt);
@@ -102,7 +103,7 @@ class ParallelBonds {
   int groupbit_ = 1;
   int skip_bit_ = 0;  // bonds with both ends in this group are left out of the list (far field)
   double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
-  LAMMPS_NS::bigint ratio_every_ = 1;  // exact stress ratios (outputs) on steps that are multiples of this
+  LAMMPS_NS::bigint ratio_every_ = 0;  // > 0: per-atom stress ratios also on multiples of this step
   std::string stats_path_, breaks_path_;
   FILE* stats_fp_ = nullptr;
   FILE* breaks_fp_ = nullptr;
