@@ -63,6 +63,9 @@ SETTINGS: dict[str, list[str]] = {
     "reference (dt 1e-5, 1 rank)": ["numerics.dt_s=1e-5", "numerics.ranks=1"],
     "auto dt, 1 rank": ["numerics.dt_s=auto", "numerics.ranks=1"],
     "auto dt, ranks auto": ["numerics.dt_s=auto", "numerics.ranks=auto"],
+    # The largest dt the ensemble accuracy benchmark found within its noise floor
+    # (docs/benchmarks/accuracy.md).
+    "dt 2e-4, ranks auto": ["numerics.dt_s=2e-4", "numerics.ranks=auto"],
     "auto dt, far field, 1 rank": [
         "numerics.dt_s=auto",
         "numerics.ranks=1",

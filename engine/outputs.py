@@ -20,6 +20,19 @@ class DumpFrame:
         return self.columns[name]
 
 
+def _numbers(rows: list[str], ncols: int) -> NDArray[np.float64]:
+    """``rows`` of ``ncols`` whitespace-separated numbers as an (n, ncols) array.
+
+    numpy's C parser: several times faster than splitting in Python, and the same values (both
+    round each number correctly). Raises ValueError on a word or a row of another length."""
+    if not rows:
+        return np.empty((0, ncols))
+    data = np.loadtxt(rows, dtype=np.float64, ndmin=2, comments=None)
+    if data.shape[1] != ncols:
+        raise ValueError(f"expected {ncols} columns, found {data.shape[1]}")
+    return data
+
+
 def read_dump(path: Path) -> list[DumpFrame]:
     """All frames of a LIGGGHTS ``dump custom`` text file."""
     frames: list[DumpFrame] = []
@@ -35,8 +48,7 @@ def read_dump(path: Path) -> list[DumpFrame]:
         if header[:2] != ["ITEM:", "ATOMS"]:
             raise ValueError(f"{path}: unexpected dump layout at line {i + 9}")
         names = header[2:]
-        rows = lines[i + 9 : i + 9 + natoms]
-        data = np.array([r.split() for r in rows], dtype=np.float64).reshape(natoms, len(names))
+        data = _numbers(lines[i + 9 : i + 9 + natoms], len(names))
         frames.append(DumpFrame(step, {n: data[:, k] for k, n in enumerate(names)}))
         i += 9 + natoms
     return frames
@@ -51,6 +63,12 @@ def read_table(path: Path) -> dict[str, NDArray[np.float64] | list[str]]:
     if not lines:
         return {}
     names = lines[0].split()
+    try:
+        data = _numbers(lines[1:], len(names))
+    except ValueError:  # a column of words (the break criterion): column by column
+        pass
+    else:
+        return {name: data[:, k] for k, name in enumerate(names)}
     rows = [ln.split() for ln in lines[1:]]
     out: dict[str, NDArray[np.float64] | list[str]] = {}
     for k, name in enumerate(names):
