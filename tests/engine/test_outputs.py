@@ -10,7 +10,9 @@ from engine import outputs
 
 def test_numeric_table_reads_every_column_exactly(tmp_path: Path) -> None:
     values = np.random.default_rng(1).normal(size=(50, 3)) * 1e5
-    lines = ["# a comment", "step x y"] + [f"{i} {float(a)!r} {float(b)!r}" for i, (a, b, _) in enumerate(values)]
+    lines = ["# a comment", "step x y"] + [
+        f"{i} {float(a)!r} {float(b)!r}" for i, (a, b, _) in enumerate(values)
+    ]
     (tmp_path / "t.txt").write_text("\n".join(lines) + "\n")
     table = outputs.read_table(tmp_path / "t.txt")
     assert list(table) == ["step", "x", "y"]
