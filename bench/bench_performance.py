@@ -160,6 +160,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
                 **{f"rel_diff_{m}": diffs[m] for m in METRICS},
             }
         )
+    _plot_window([rows[-len(out) :]], Path(ARGS.out) / "window.png")
     within = [k for k, r in zip(out, rows[-len(out) :], strict=True) if _max_abs_diff(r) <= TOLERANCE]
     fastest = min(out, key=lambda k: out[k].summary.wall_s)
     best = min(within, key=lambda k: out[k].summary.wall_s) if within else None
@@ -378,6 +379,52 @@ def _plot(pts: dict[int, list[tuple[int, float]]], path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+def _plot_window(runs: list[list[dict[str, Any]]], path: Path) -> None:
+    """Speed-up against the largest window-mean difference, one marker per setting and run."""
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    markers = "os^D"
+    for k, rows in enumerate(runs):
+        for i, r in enumerate(r for r in rows if r["setting"] != next(iter(SETTINGS))):
+            diff = 100 * _max_abs_diff(r)
+            ax.plot(
+                float(r["speedup"]),
+                diff,
+                markers[k % 4],
+                color=f"C{i}",
+                ms=8,
+                label=r["setting"] if k == 0 else None,
+            )
+    ax.axhline(100 * TOLERANCE, color="k", lw=0.8, ls="--")
+    ax.axvline(TARGET_SPEEDUP, color="k", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.set_xticks([10, 15, 20, 30, 40, 50])
+    ax.set_xlabel("time-to-solution speed-up over the reference protocol (dt 1e-5 s, 1 rank)")
+    ax.set_ylabel("largest window-mean difference, %")
+    ax.set_title(f"T61 side by side (markers: {len(runs)} benchmark run(s)); dashed: 5 %, dotted: 30x")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 0.15))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def _read_window_rows(csv_path: str) -> list[dict[str, Any]]:
+    with open(csv_path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["part"] == "window"]
+    for r in rows:
+        for k in list(r):
+            if k.startswith("rel_diff_") or k == "speedup":
+                r[k] = float(r[k])
+    return rows
+
+
 ARGS: argparse.Namespace
 
 
@@ -395,9 +442,18 @@ def main() -> None:
     ap.add_argument("--size-window-s", type=float, default=0.2, help="simulated time of each size run, s")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--out", default=str(REPO / "docs" / "benchmarks"))
+    ap.add_argument(
+        "--plot-window",
+        nargs="+",
+        metavar="CSV",
+        help="only draw window.png in --out from these performance.csv files (one marker per file)",
+    )
     ARGS = ap.parse_args()
     out = Path(ARGS.out)
     out.mkdir(parents=True, exist_ok=True)
+    if ARGS.plot_window:
+        _plot_window([_read_window_rows(c) for c in ARGS.plot_window], out / "window.png")
+        return
     rows: list[dict[str, Any]] = []
     t0 = time.monotonic()
     head = [
