@@ -371,6 +371,14 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
             f"cone_x {num(scene.cone_axis_x_m)} cone_v {num(spec.motion.cone_speed_m_s)} "
             f"radius {num(spec.cone.waterline_diameter_m / 2)} margin {num(der.far_field_margin_m)}{ratio} "
             f"initial {'no' if plan.resume else 'yes'} log farfield.txt"
+            + (" rigid yes" if ff.rigid else "")
+            + (
+                f" freeze_box -1e30 {num(scene.far_wall_x_m - ff.wall_band_m)}"
+                f" {num(scene.side_walls_y_m[0] + ff.wall_band_m)}"
+                f" {num(scene.side_walls_y_m[1] - ff.wall_band_m)}"
+                if ff.wall_band_m > 0
+                else ""
+            )
             + (
                 f" band {num(min(ff.band_m, der.far_field_margin_m))} damp {num(ff.band_damping_per_s)}"
                 if ff.band_m > 0

@@ -143,6 +143,17 @@ class FarField(_Model):
     band_damping_per_s: float = Field(
         2.0, ge=0, le=1000, description="Viscous damping rate at the band's frozen side, 1/s."
     )
+    rigid: bool = Field(
+        False,
+        description="Frozen ice moves as one rigid body (carries the load on to the walls) instead of "
+        "being held in place.",
+    )
+    wall_band_m: float = Field(
+        0.0,
+        ge=0,
+        le=1000,
+        description="Ice within this distance of the side and far walls is never frozen, m (0: none).",
+    )
 
 
 FAR_FIELD_MARGIN_LENGTHS = 3.0

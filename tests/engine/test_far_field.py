@@ -116,3 +116,69 @@ def test_ice_is_released_by_its_bond_load_between_frames(tiny_spec, tmp_path: Pa
         before = log[log[:, 1] < 0.999]
         frozen_before_frame[name] = int(before[-1, 3])
     assert frozen_before_frame["load"] < frozen_before_frame["distance"]
+
+
+def test_rigid_frozen_ice_moves_as_one_body(tiny_spec, tmp_path: Path) -> None:
+    # Held ice does not move at all (first test); rigid ice moves, and every pair of particles still
+    # frozen at the end keeps its distance: a rigid motion, driven by the load on the body.
+    spec = tiny_spec(
+        numerics__duration_s=1.5,
+        numerics__far_field__enabled="true",
+        numerics__far_field__margin_m=3,
+        numerics__far_field__rigid="true",
+    )
+    run_case(spec, tmp_path)
+    log = _log(tmp_path)
+    still = int(log[-1, 3])
+    assert still > 20
+    frames = _frames(tmp_path)
+    first, last = frames[0], frames[-1]
+    p0 = np.c_[first["x"], first["y"], first["z"]]
+    p1 = np.c_[last["x"], last["y"], last["z"]]
+    moved = np.linalg.norm(p1 - p0, axis=1)
+    # the frozen ones all spin with the body's angular velocity, exactly
+    spin = np.c_[last["omegax"], last["omegay"], last["omegaz"]]
+    values, counts = np.unique(spin, axis=0, return_counts=True)
+    assert counts.max() == still
+    body = np.flatnonzero((spin == values[np.argmax(counts)]).all(axis=1))
+    d0 = np.linalg.norm(p0[body, None] - p0[None, body], axis=2)
+    d1 = np.linalg.norm(p1[body, None] - p1[None, body], axis=2)
+    assert np.abs(d1 - d0).max() < 1e-7
+    assert moved[body].max() > 1e-4  # and it did move
+
+
+def test_wall_band_keeps_the_ice_along_the_walls_active(tiny_spec, tmp_path: Path) -> None:
+    from engine.run import prepare
+
+    counts = {}
+    for band in (0.0, 1.5):
+        spec = tiny_spec(
+            numerics__duration_s=0.2,
+            numerics__far_field__enabled="true",
+            numerics__far_field__margin_m=3,
+            numerics__far_field__rigid="true",
+            numerics__far_field__wall_band_m=band,
+        )
+        _scene, _plan, deck = prepare(spec, tmp_path / f"deck-{band}")
+        assert ("freeze_box" in deck.read_text()) == (band > 0)
+        run_case(spec, tmp_path / f"run-{band}")
+        counts[band] = int(_log(tmp_path / f"run-{band}")[0, 3])
+    assert 0 < counts[1.5] < counts[0.0]
+
+
+def test_rigid_far_field_on_two_ranks_agrees_with_one(tiny_spec, tmp_path: Path) -> None:
+    # The body's sums are reduced over the ranks, in another order than on one rank: round-off only.
+    last = {}
+    for ranks in (1, 2):
+        spec = tiny_spec(
+            numerics__duration_s=1.5,
+            numerics__far_field__enabled="true",
+            numerics__far_field__margin_m=3,
+            numerics__far_field__rigid="true",
+            numerics__ranks=ranks,
+        )
+        assert run_case(spec, tmp_path / str(ranks)).ranks == ranks
+        last[ranks] = _frames(tmp_path / str(ranks))[-1]
+    for c in ("x", "y", "z"):
+        np.testing.assert_allclose(last[1][c], last[2][c], rtol=0, atol=1e-9)
+    assert not np.array_equal(last[1]["z"], _frames(tmp_path / "1")[0]["z"])
