@@ -59,11 +59,7 @@ def _max_abs_diff(row: dict[str, Any]) -> float:
 
 METRICS = ("z_max", "z_min", "sum_abs_dz", "force_x")
 
-RIGID_FAR_FIELD = [
-    "numerics.far_field.enabled=true",
-    "numerics.far_field.rigid=true",
-    "numerics.far_field.wall_band_m=4",
-]
+RIGID_FAR_FIELD = ["numerics.far_field.enabled=true", "numerics.far_field.rigid=true"]
 
 SETTINGS: dict[str, list[str]] = {
     "reference (dt 1e-5, 1 rank)": ["numerics.dt_s=1e-5", "numerics.ranks=1"],
@@ -82,8 +78,13 @@ SETTINGS: dict[str, list[str]] = {
         "numerics.ranks=auto",
         "numerics.far_field.enabled=true",
     ],
-    "auto dt, rigid far field + 4 m wall band, ranks auto": [
+    "auto dt, rigid far field, ranks auto": [
         "numerics.dt_s=auto",
+        "numerics.ranks=auto",
+        *RIGID_FAR_FIELD,
+    ],
+    "dt 2e-4, rigid far field, ranks auto": [
+        "numerics.dt_s=2e-4",
         "numerics.ranks=auto",
         *RIGID_FAR_FIELD,
     ],
@@ -91,6 +92,7 @@ SETTINGS: dict[str, list[str]] = {
         "numerics.dt_s=2e-4",
         "numerics.ranks=auto",
         *RIGID_FAR_FIELD,
+        "numerics.far_field.wall_band_m=4",
     ],
 }
 FASTEST = "auto dt, far field, ranks auto"

@@ -144,9 +144,9 @@ class FarField(_Model):
         2.0, ge=0, le=1000, description="Viscous damping rate at the band's frozen side, 1/s."
     )
     rigid: bool = Field(
-        False,
-        description="Frozen ice moves as one rigid body (carries the load on to the walls) instead of "
-        "being held in place.",
+        True,
+        description="Frozen ice moves as one rigid body (carries the load on to the walls); false: "
+        "held in place (an anchor, not accurate in a bounded sheet).",
     )
     wall_band_m: float = Field(
         0.0,

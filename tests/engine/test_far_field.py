@@ -4,6 +4,7 @@ changes nothing."""
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from engine import outputs
 from engine.run import run_case
@@ -18,11 +19,12 @@ def _log(folder: Path) -> np.ndarray:
     return np.loadtxt(folder / "farfield.txt", ndmin=2)
 
 
-def test_frozen_ice_holds_still_and_is_released_as_the_cone_comes(tiny_spec, tmp_path: Path) -> None:
+def test_held_frozen_ice_holds_still_and_is_released_as_the_cone_comes(tiny_spec, tmp_path: Path) -> None:
     spec = tiny_spec(
         numerics__duration_s=2,
         numerics__far_field__enabled="true",
         numerics__far_field__margin_m=3,
+        numerics__far_field__rigid="false",
     )
     run_case(spec, tmp_path)
     log = _log(tmp_path)  # step time active frozen
@@ -55,12 +57,21 @@ def test_a_margin_that_covers_the_sheet_changes_nothing(tiny_spec, tmp_path: Pat
     assert base.final_metrics == wide.final_metrics
 
 
-def test_skipping_bonds_between_frozen_particles_changes_nothing(tiny_spec, tmp_path: Path) -> None:
+@pytest.mark.parametrize("rigid", [False, True])
+def test_skipping_bonds_between_frozen_particles_changes_nothing(
+    tiny_spec, tmp_path: Path, rigid: bool
+) -> None:
+    # Held ice: those bonds see no motion at all, so skipping them changes no bit. Rigid ice: a
+    # rigid motion moves their ends together up to round-off, so only round-off may differ; that
+    # is compared before the cone's contact, which would amplify it (fracture is chaotic).
     from engine import native
     from engine.run import prepare
 
     spec = tiny_spec(
-        numerics__duration_s=1.5, numerics__far_field__enabled="true", numerics__far_field__margin_m=3
+        numerics__duration_s=0.4 if rigid else 1.5,
+        numerics__far_field__enabled="true",
+        numerics__far_field__margin_m=3,
+        numerics__far_field__rigid=str(rigid).lower(),
     )
     finals = []
     for name, keep_skip in (("skip", True), ("all", False)):
@@ -68,12 +79,16 @@ def test_skipping_bonds_between_frozen_particles_changes_nothing(tiny_spec, tmp_
         _scene, plan, deck = prepare(spec, folder)
         text = deck.read_text()
         assert "skip_group frozen" in text
+        assert (" rigid yes" in text) == rigid
         if not keep_skip:
             deck.write_text(text.replace(" skip_group frozen", ""))
         assert native.launch(deck, ranks=plan.ranks, cwd=folder, log_name="log").ok
         finals.append(_frames(folder)[-1])
     for c in ("x", "y", "z", "vx", "vy", "vz", "omegax"):
-        np.testing.assert_array_equal(finals[0][c], finals[1][c])
+        if rigid:
+            np.testing.assert_allclose(finals[0][c], finals[1][c], rtol=1e-8, atol=1e-9)  # 9 printed digits
+        else:
+            np.testing.assert_array_equal(finals[0][c], finals[1][c])
 
 
 def test_damped_band_slows_only_the_ice_before_the_frozen_edge(tiny_spec, tmp_path: Path) -> None:
@@ -180,5 +195,5 @@ def test_rigid_far_field_on_two_ranks_agrees_with_one(tiny_spec, tmp_path: Path)
         assert run_case(spec, tmp_path / str(ranks)).ranks == ranks
         last[ranks] = _frames(tmp_path / str(ranks))[-1]
     for c in ("x", "y", "z"):
-        np.testing.assert_allclose(last[1][c], last[2][c], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(last[1][c], last[2][c], rtol=1e-8, atol=1e-9)  # 9 printed digits
     assert not np.array_equal(last[1]["z"], _frames(tmp_path / "1")[0]["z"])
