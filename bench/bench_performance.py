@@ -68,15 +68,18 @@ SETTINGS: dict[str, list[str]] = {
     # The largest dt the ensemble accuracy benchmark found within its noise floor
     # (docs/benchmarks/accuracy.md).
     "dt 2e-4, ranks auto": ["numerics.dt_s=2e-4", "numerics.ranks=auto"],
-    "auto dt, far field, 1 rank": [
+    # The far field held in place (before the rigid one; "far field" in the runs of 2026-12-12).
+    "auto dt, held far field, 1 rank": [
         "numerics.dt_s=auto",
         "numerics.ranks=1",
         "numerics.far_field.enabled=true",
+        "numerics.far_field.rigid=false",
     ],
-    "auto dt, far field, ranks auto": [
+    "auto dt, held far field, ranks auto": [
         "numerics.dt_s=auto",
         "numerics.ranks=auto",
         "numerics.far_field.enabled=true",
+        "numerics.far_field.rigid=false",
     ],
     "auto dt, rigid far field, ranks auto": [
         "numerics.dt_s=auto",
@@ -407,16 +410,20 @@ def _plot_window(runs: list[list[dict[str, Any]]], path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     markers = "os^D"
+    colour: dict[str, str] = {}  # one colour per setting, in the order they first appear
     for k, rows in enumerate(runs):
-        for i, r in enumerate(r for r in rows if r["setting"] != next(iter(SETTINGS))):
-            diff = 100 * _max_abs_diff(r)
+        for r in rows:
+            if r["setting"] == next(iter(SETTINGS)):
+                continue
+            new = r["setting"] not in colour
+            colour.setdefault(r["setting"], f"C{len(colour) % 10}")
             ax.plot(
                 float(r["speedup"]),
-                diff,
+                100 * _max_abs_diff(r),
                 markers[k % 4],
-                color=f"C{i}",
+                color=colour[r["setting"]],
                 ms=8,
-                label=r["setting"] if k == 0 else None,
+                label=r["setting"] if new else None,
             )
     ax.axhline(100 * TOLERANCE, color="k", lw=0.8, ls="--")
     ax.axvline(TARGET_SPEEDUP, color="k", lw=0.8, ls=":")
