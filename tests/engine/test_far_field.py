@@ -19,11 +19,15 @@ def _log(folder: Path) -> np.ndarray:
     return np.loadtxt(folder / "farfield.txt", ndmin=2)
 
 
+def _far(tiny_spec, **changes: object):
+    """The tiny case with the far field on, 3 m margin (most of the sheet frozen), and ``changes``."""
+    return tiny_spec(numerics__far_field__enabled="true", numerics__far_field__margin_m=3, **changes)
+
+
 def test_held_frozen_ice_holds_still_and_is_released_as_the_cone_comes(tiny_spec, tmp_path: Path) -> None:
-    spec = tiny_spec(
+    spec = _far(
+        tiny_spec,
         numerics__duration_s=2,
-        numerics__far_field__enabled="true",
-        numerics__far_field__margin_m=3,
         numerics__far_field__rigid="false",
     )
     run_case(spec, tmp_path)
@@ -67,10 +71,9 @@ def test_skipping_bonds_between_frozen_particles_changes_nothing(
     from engine import native
     from engine.run import prepare
 
-    spec = tiny_spec(
+    spec = _far(
+        tiny_spec,
         numerics__duration_s=0.4 if rigid else 1.5,
-        numerics__far_field__enabled="true",
-        numerics__far_field__margin_m=3,
         numerics__far_field__rigid=str(rigid).lower(),
     )
     finals = []
@@ -96,10 +99,9 @@ def test_damped_band_slows_only_the_ice_before_the_frozen_edge(tiny_spec, tmp_pa
 
     runs = {}
     for name, band in (("plain", 0.0), ("band", 2.0)):
-        spec = tiny_spec(
+        spec = _far(
+            tiny_spec,
             numerics__duration_s=1.5,
-            numerics__far_field__enabled="true",
-            numerics__far_field__margin_m=3,
             numerics__far_field__band_m=band,
             numerics__far_field__band_damping_per_s=50,
         )
@@ -119,11 +121,10 @@ def test_ice_is_released_by_its_bond_load_between_frames(tiny_spec, tmp_path: Pa
     # free more ice than the distance rule alone before the second frame.
     frozen_before_frame = {}
     for name, ratio in (("load", 0.01), ("distance", 1.0)):
-        spec = tiny_spec(
+        spec = _far(
+            tiny_spec,
             numerics__duration_s=1.0,
             numerics__output_interval_s=1.0,
-            numerics__far_field__enabled="true",
-            numerics__far_field__margin_m=3,
             numerics__far_field__release_ratio=ratio,
         )
         run_case(spec, tmp_path / name)
@@ -136,10 +137,9 @@ def test_ice_is_released_by_its_bond_load_between_frames(tiny_spec, tmp_path: Pa
 def test_rigid_frozen_ice_moves_as_one_body(tiny_spec, tmp_path: Path) -> None:
     # Held ice does not move at all (first test); rigid ice moves, and every pair of particles still
     # frozen at the end keeps its distance: a rigid motion, driven by the load on the body.
-    spec = tiny_spec(
+    spec = _far(
+        tiny_spec,
         numerics__duration_s=1.5,
-        numerics__far_field__enabled="true",
-        numerics__far_field__margin_m=3,
         numerics__far_field__rigid="true",
     )
     run_case(spec, tmp_path)
@@ -167,10 +167,9 @@ def test_wall_band_keeps_the_ice_along_the_walls_active(tiny_spec, tmp_path: Pat
 
     counts = {}
     for band in (0.0, 1.5):
-        spec = tiny_spec(
+        spec = _far(
+            tiny_spec,
             numerics__duration_s=0.2,
-            numerics__far_field__enabled="true",
-            numerics__far_field__margin_m=3,
             numerics__far_field__rigid="true",
             numerics__far_field__wall_band_m=band,
         )
@@ -185,10 +184,9 @@ def test_rigid_far_field_on_two_ranks_agrees_with_one(tiny_spec, tmp_path: Path)
     # The body's sums are reduced over the ranks, in another order than on one rank: round-off only.
     last = {}
     for ranks in (1, 2):
-        spec = tiny_spec(
+        spec = _far(
+            tiny_spec,
             numerics__duration_s=1.5,
-            numerics__far_field__enabled="true",
-            numerics__far_field__margin_m=3,
             numerics__far_field__rigid="true",
             numerics__ranks=ranks,
         )
