@@ -110,11 +110,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
   // Rigid frozen ice: first half kick with the forces of the last step, then drift (velocity Verlet).
   void initial_integrate(int) override {
     if (body_mass_ <= 0.0) return;
-    for (int k = 0; k < 3; ++k) {
-      body_v_[k] += dtf_ * body_f_[k] / body_mass_;
-      body_l_[k] += dtf_ * body_t_[k];
-    }
-    set_body_velocities();
+    half_kick();
     const double dt = update->dt;
     double** x = atom->x;
     double** v = atom->v;
@@ -129,11 +125,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
   void final_integrate() override {
     if (body_mass_ <= 0.0) return;
     body_forces();
-    for (int k = 0; k < 3; ++k) {
-      body_v_[k] += dtf_ * body_f_[k] / body_mass_;
-      body_l_[k] += dtf_ * body_t_[k];
-    }
-    set_body_velocities();
+    half_kick();
   }
 
   void post_force(int) override {
@@ -166,20 +158,14 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
       initialised_ = true;
     }
     count_and_log(true);
-    if (rigid_) {
-      build_body();
-      if (body_mass_ > 0.0) body_forces();  // the set-up forces, for the first half kick
-    }
+    if (rigid_) build_body();
   }
 
   void end_of_step() override {
     if (release() > 0) {
       next_reneighbor = update->ntimestep + 1;
       count_and_log(false);
-      if (rigid_) {
-        build_body();
-        if (body_mass_ > 0.0) body_forces();
-      }
+      if (rigid_) build_body();
     }
   }
 
@@ -194,6 +180,11 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
     return std::sqrt(dx * dx + x[1] * x[1]) - radius_;
   }
 
+  // Inside the box of `freeze_box` (everywhere without one).
+  bool in_freeze_box(const double* x) const {
+    return !has_box_ || (x[0] > box_[0] && x[0] < box_[1] && x[1] > box_[2] && x[1] < box_[3]);
+  }
+
   // Within the margin of the cone's waterline circle, or already passed by the cone's axis (margin >= 0).
   bool near_cone(const double* x, double axis_x) const { return ahead_of_cone(x, axis_x) < margin_; }
 
@@ -203,7 +194,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
     int* mask = atom->mask;
     for (int i = 0; i < atom->nlocal; ++i) {
       if (!(mask[i] & active_bit_) || near_cone(x[i], ax)) continue;
-      if (has_box_ && !(x[i][0] > box_[0] && x[i][0] < box_[1] && x[i][1] > box_[2] && x[i][1] < box_[3])) continue;
+      if (!in_freeze_box(x[i])) continue;
       mask[i] = (mask[i] & ~active_bit_) | frozen_bit_;
       for (int k = 0; k < 3; ++k) atom->v[i][k] = atom->omega[i][k] = 0.0;
     }
@@ -250,7 +241,8 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
   }
 
   // Mass, centre of mass, inertia tensor (about the centre; the spheres' own 2/5 m r^2 included),
-  // momentum and angular momentum of the frozen particles, from their positions and velocities.
+  // momentum and angular momentum of the frozen particles, from their positions and velocities,
+  // and the forces on them now (for the next first half kick).
   void build_body() {
     double** x = atom->x;
     double** v = atom->v;
@@ -301,6 +293,17 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
     const double inv[9] = {c00, c01, c02, c01, c11, c12, c02, c12, c22};
     for (int k = 0; k < 9; ++k) body_iinv_[k] = inv[k] / det;
     for (int k = 0; k < 3; ++k) body_l_[k] = ai[6 + k];
+    body_forces();
+  }
+
+  // Half a step of the body's momentum and angular momentum under body_f_, body_t_; then its
+  // particles' velocities follow.
+  void half_kick() {
+    for (int k = 0; k < 3; ++k) {
+      body_v_[k] += dtf_ * body_f_[k] / body_mass_;
+      body_l_[k] += dtf_ * body_t_[k];
+    }
+    set_body_velocities();
   }
 
   // Total force and torque (about the centre of mass) on the frozen particles.
