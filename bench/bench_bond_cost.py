@@ -37,6 +37,7 @@ import re
 import resource
 import shlex
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -189,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
                     variants["bonded-1step"] = (driver, bonded1, "log.lammps")
             best: dict[str, Timing] = {}
             best_cpu: dict[str, float] = {}
+            # Every repeat's time per step: a repeat's stock and bonded runs follow each other within
+            # seconds, so their ratio cancels most of a shared host's slow drifts in speed.
+            per_rep: dict[str, list[float]] = {}
             for rep in range(args.repeats):
                 for vname, (exe, deck, log) in variants.items():
                     if vname in best and best[vname].seconds_per_step < 0:
@@ -202,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
                         errors.append(msg)
                         best[vname] = Timing(-1.0, 0, 0, 0.0)
                         continue
+                    per_rep.setdefault(vname, []).append(t.seconds_per_step)
                     if vname not in best or t.seconds_per_step < best[vname].seconds_per_step:
                         best[vname] = t
                     best_cpu[vname] = min(best_cpu.get(vname, t.cpu_s), t.cpu_s)
@@ -236,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
                     if cpu_stock is None or cpu_bnd is None
                     else cpu_bnd / cpu_stock,
                 }
+            stock_reps, bonded_reps = per_rep.get("stock", []), per_rep.get("bonded", [])
+            paired = sorted(b / a for a, b in zip(stock_reps, bonded_reps, strict=False))
             rows.append(
                 {
                     "scene": name,
@@ -247,6 +254,9 @@ def main(argv: list[str] | None = None) -> int:
                     "bonded_s_per_step": bnd,
                     "ratio_bonded_over_stock": None if stock is None or bnd is None else bnd / stock,
                     "ratio_unbonded_over_stock": None if stock is None or unb is None else unb / stock,
+                    "paired_ratio_median": statistics.median(paired) if paired else None,
+                    "paired_ratio_min": paired[0] if paired else None,
+                    "paired_ratio_max": paired[-1] if paired else None,
                     "particle_steps_per_s_stock": None if stock is None else files.n_particles / stock,
                     "particle_steps_per_s_bonded": None if bnd is None else files.n_particles / bnd,
                     "extra_ns_per_bond_step": None
@@ -285,6 +295,20 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for r in rows:
         table.append("| " + " | ".join(fmt(r[key], spec) for key, spec in formats) + " |")
+    paired_table = [
+        "",
+        "Bonded/stock of each repeat (its bonded run over its stock run, seconds apart; "
+        f"{args.repeats} repeats): median and range.",
+        "",
+        "| scene | ranks | median bonded/stock | lowest | highest |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        paired_table.append(
+            f"| {r['scene']} | {r['ranks']} | {fmt(r['paired_ratio_median'], '.2f')} | "
+            f"{fmt(r['paired_ratio_min'], '.2f')} | {fmt(r['paired_ratio_max'], '.2f')} |"
+        )
+    table += paired_table
     cpu_table: list[str] = []
     if args.cpu:
         cpu_table = [

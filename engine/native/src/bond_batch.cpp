@@ -103,7 +103,8 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   for (int b0 = 0; b0 < n; b0 += kBlock) {
   const int m = n - b0 < kBlock ? n - b0 : kBlock;
 #if defined(__AVX512F__)
-  // Hardware gathers (GCC emulates the loop below with scalar loads).
+  if (in.hw_gather) {
+  // Hardware gathers (GCC emulates the plain loop below with scalar loads).
   for (int j = 0; j < m; j += 8) {
     const __mmask8 k = m - j >= 8 ? static_cast<__mmask8>(0xff) : static_cast<__mmask8>((1u << (m - j)) - 1u);
     const __m256i three = _mm256_set1_epi32(3);
@@ -122,7 +123,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
       _mm512_store_pd(&g[6 * q + 5][j], _mm512_mask_i32gather_pd(z, k, b3, P + 2, 8));
     }
   }
-#else
+  } else
+#endif
+  {
   for (int j = 0; j < m; ++j) {
     const int a3 = 3 * ia[b0 + j], b3 = 3 * ib[b0 + j];
     g[0][j] = X[a3]; g[1][j] = X[a3 + 1]; g[2][j] = X[a3 + 2];
@@ -133,7 +136,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     g[15][j] = Ww[b3]; g[16][j] = Ww[b3 + 1]; g[17][j] = Ww[b3 + 2];
   }
   for (int j = 0; j < m; ++j) live64[j] = alive[b0 + j] != 0;
-#endif
+  }
   long nflag = 0;
 #pragma omp simd reduction(+ : nflag)
   for (int j = 0; j < m; ++j) {

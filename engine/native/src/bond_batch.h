@@ -39,6 +39,10 @@ enum BatchConstField {
   kNumBatchConst
 };
 
+// What BatchIn::hw_gather starts as on this CPU: false on AMD, true elsewhere; the environment
+// variable RUBBLE_BATCH_GATHER=hw or =loads overrides it (for benchmarks).
+bool bond_batch_hw_gather();
+
 struct BatchIn {
   int n = 0;
   const int* ia = nullptr;       // local index of a (lower tag) and b
@@ -63,6 +67,10 @@ struct BatchIn {
   // the batch's expressions (bonds that bond_step() advanced too), so a set-up call after a
   // restart gives the loads of the uninterrupted run bit for bit.
   bool increment = true;
+  // AVX-512 build only: how the atoms' x, v, omega reach the per-block arrays. true: hardware
+  // gathers (faster on Intel); false: plain loads and stores (faster on AMD Zen, where a 512-bit
+  // gather is slow). The same values either way, so the results do not depend on it.
+  bool hw_gather = bond_batch_hw_gather();
 };
 
 inline void batch_constants(const BondConst& c, double dt, double len_flag, double* out) {
@@ -87,5 +95,6 @@ int bond_batch(const BatchIn& in, bool uniform, bool damping);
 int bond_batch_base(const BatchIn& in, bool uniform, bool damping);
 int bond_batch_avx512(const BatchIn& in, bool uniform, bool damping);
 const char* bond_batch_isa();  // "avx512" or "baseline": what bond_batch() runs
+
 
 }  // namespace rubble

@@ -1,4 +1,7 @@
 // Picks the build of the bond batch for this CPU (see bond_batch.cpp), once.
+#include <cstdlib>
+#include <cstring>
+
 #include "bond_batch.h"
 
 namespace rubble {
@@ -24,5 +27,21 @@ int bond_batch(const BatchIn& in, bool uniform, bool damping) {
 }
 
 const char* bond_batch_isa() { return use_avx512() ? "avx512" : "baseline"; }
+
+bool bond_batch_hw_gather() {
+  // Measured on the 1-layer bench sheet (docs/benchmarks/bond_cost.md): on AMD Zen 5 the batch
+  // takes 15 % less time with plain loads than with 512-bit gathers; on Intel the gathers win.
+  static const bool hw = [] {
+    const char* e = std::getenv("RUBBLE_BATCH_GATHER");
+    if (e && !std::strcmp(e, "hw")) return true;
+    if (e && !std::strcmp(e, "loads")) return false;
+#if defined(__x86_64__) || defined(__i386__)
+    return !__builtin_cpu_is("amd");
+#else
+    return false;
+#endif
+  }();
+  return hw;
+}
 
 }  // namespace rubble

@@ -156,13 +156,26 @@ int main() {
     in.dt = dt;
     in.sigma_max = q.sigma_max;
     in.tau_max = q.tau_max;
-    long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0;
+    long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0, other_load = 0;
     double worst = 0.0;
     // |a - b| relative to the size of the group it belongs to (a force, a moment or a load).
     auto rel = [](double a, double b, double scale) { return std::fabs(a - b) / (scale + 1e-300); };
     for (int step = 0; step < 200; ++step) {
       pre = st;
       const int nf = batch(in, true, true);
+      // The other way of loading the atoms (gathers or plain loads, AVX-512 build): same bits.
+      {
+        std::vector<double> st4 = pre, out4(9 * nb);
+        std::vector<int> fl4(nb);
+        BatchIn in4 = in;
+        in4.st = st4.data();
+        in4.out = out4.data();
+        in4.flagged = fl4.data();
+        in4.hw_gather = !in.hw_gather;
+        other_load += batch(in4, true, true) != nf;
+        for (int k = 0; k < 8 * nb; ++k) other_load += std::memcmp(&st4[k], &st[k], 8) != 0;
+        for (int k = 0; k < 9 * nb; ++k) other_load += std::memcmp(&out4[k], &out[k], 8) != 0;
+      }
       std::vector<uint8_t> isf(nb, 0);
       for (int k = 0; k < nf; ++k) {
         isf[flagged[k]] = 1;
@@ -294,6 +307,7 @@ int main() {
     check(loads_only == 0, "batch without increment: the step's loads bit for bit, state untouched",
           static_cast<double>(loads_only), 0.0);
     check(broke == 2, "batch flags the two breaking bonds", static_cast<double>(broke), 2.0);
+    check(other_load == 0, "batch: gathers and plain loads give the same bits", static_cast<double>(other_load), 0.0);
   }
   std::printf("%d failed\n", failures);
   return failures ? 1 : 0;
