@@ -98,7 +98,9 @@ SETTINGS: dict[str, list[str]] = {
         "numerics.far_field.wall_band_m=4",
     ],
 }
-FASTEST = "auto dt, far field, ranks auto"
+REFERENCE = "reference (dt 1e-5, 1 rank)"
+# The full-T61 part: the engine's defaults (the far field, off by default, misses T61's far failure).
+FASTEST = "auto dt, ranks auto"
 
 
 @dataclass
@@ -131,16 +133,28 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
         presets.preset("T61"), [f"numerics.duration_s={window_s}", "outputs.bond_frames=true"]
     )
     out: dict[str, Timed] = {}
-    for name, ov in SETTINGS.items():
-        spec = apply_overrides(base, ov)
-        t = time.monotonic()
-        out[name] = _run(spec, work / f"window-{len(out)}")
-        print(
-            f"  {name}: {out[name].summary.wall_s:.1f} s (stepping {out[name].run_wall_s:.1f} s)", flush=True
-        )
-        if not Path(work / f"window-{len(out) - 1}" / "results.h5").is_file():
-            raise SystemExit(f"{name}: no results after {time.monotonic() - t:.0f} s")
-    ref = out[next(iter(SETTINGS))]
+    chosen = [REFERENCE] + [
+        k for k in SETTINGS if k != REFERENCE and (not ARGS.settings or k in ARGS.settings)
+    ]
+    for name in chosen:
+        spec = apply_overrides(base, SETTINGS[name])
+        # The reference runs once (minutes); the fast settings ARGS.fast_repeats times, keeping the run
+        # of median wall time: on a shared host one run's wall time moves by 10-25 %.
+        runs: list[Timed] = []
+        for rep in range(1 if name == REFERENCE else ARGS.fast_repeats):
+            t = time.monotonic()
+            folder = work / f"window-{len(out)}-{rep}"
+            runs.append(_run(spec, folder))
+            print(
+                f"  {name}: {runs[-1].summary.wall_s:.1f} s (stepping {runs[-1].run_wall_s:.1f} s)",
+                flush=True,
+            )
+            if not (folder / "results.h5").is_file():
+                raise SystemExit(f"{name}: no results after {time.monotonic() - t:.0f} s")
+        runs.sort(key=lambda r: r.summary.wall_s)
+        out[name] = runs[len(runs) // 2]
+        out[name].extra["walls_s"] = [r.summary.wall_s for r in runs]
+    ref = out[REFERENCE]
     assert ref.summary.results
     t_contact = _first_contact(ref.summary.results)
     windows = [(max(t_contact, 0.0), window_s)]
@@ -149,7 +163,13 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
         f"### Same window, side by side: T61, t = 0 to {window_s:g} s",
         "",
         f"Statistics over t = {windows[0][0]:.2f} to {windows[0][1]:.2f} s (from the first contact in the "
-        "reference run). Differences are relative to the reference's window mean.",
+        "reference run). Differences are relative to the reference's window mean."
+        + (
+            f" Each setting but the reference ran {ARGS.fast_repeats} times; the run of median wall time is"
+            " shown (all wall times in performance.csv, `walls_s`)."
+            if ARGS.fast_repeats > 1
+            else ""
+        ),
         "",
         "| setting | dt, s | ranks | wall, s | speed-up | " + " | ".join(f"Δ{m}" for m in METRICS) + " |",
         "|---|---|---|---|---|" + "---|" * len(METRICS),
@@ -176,6 +196,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
                 "particles": r.summary.particles,
                 "simulated_s": window_s,
                 "wall_s": r.summary.wall_s,
+                "walls_s": " ".join(f"{w:.1f}" for w in r.extra["walls_s"]),
                 "speedup": speed,
                 **{f"mean_{m}": means[m] for m in METRICS},
                 **{f"rel_diff_{m}": diffs[m] for m in METRICS},
@@ -453,6 +474,17 @@ def _read_window_rows(csv_path: str) -> list[dict[str, Any]]:
 ARGS: argparse.Namespace
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     global ARGS
     if len(sys.argv) == 4 and sys.argv[1] == "--child":
@@ -463,6 +495,18 @@ def main() -> None:
         "--parts", nargs="+", default=["window", "t61", "sizes"], choices=["window", "t61", "sizes"]
     )
     ap.add_argument("--window-s", type=float, default=5.0, help="window of the side-by-side part, s")
+    ap.add_argument(
+        "--settings",
+        nargs="+",
+        choices=[k for k in SETTINGS if k != REFERENCE],
+        help="window part: only these settings besides the reference (default all)",
+    )
+    ap.add_argument(
+        "--fast-repeats",
+        type=int,
+        default=1,
+        help="window part: runs of each non-reference setting; the median wall time is kept (default 1)",
+    )
     ap.add_argument("--t61-duration-s", type=float, default=100.0)
     ap.add_argument("--size-window-s", type=float, default=0.2, help="simulated time of each size run, s")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
@@ -486,7 +530,7 @@ def main() -> None:
         "",
         "Command: `.venv/bin/python bench/bench_performance.py " + " ".join(sys.argv[1:]) + "`",
         "",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average "
+        f"Machine: {_cpu_model()}, {os.cpu_count()} cores, load average "
         f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()}.",
         "",
     ]
