@@ -363,15 +363,29 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     if far:
         ff = spec.numerics.far_field
         ratio = f" ratio {num(ff.release_ratio)}" if spec.bonds.enabled else ""
+        # The whole far field goes when a frozen particle carries load_release_ratio x one bond's
+        # strength (sigma_max A, the smallest bond of the sheet's particles).
+        load_n = 0.0
+        if spec.bonds.enabled and ff.load_release_ratio > 0:
+            r_m = der.diameter_m / 2
+            area = physics.bond_section(r_m, r_m, spec.bonds.radius_multiplier).area_m2
+            load_n = ff.load_release_ratio * spec.bonds.sigma_max_pa * area
         d.add(
             f"Freeze the ice farther than {der.far_field_margin_m:.3g} m from the cone's waterline circle; "
             f"release it every\n{plan.far_field_every} steps as the cone comes within that distance"
-            + (f" or a bond stress ratio reaches {ff.release_ratio:g}." if ratio else "."),
+            + (f" or a bond stress ratio reaches {ff.release_ratio:g}" if ratio else "")
+            + (
+                f";\nall of it when a frozen particle's horizontal load reaches {load_n:.4g} N "
+                f"({ff.load_release_ratio:g} sigma_max A)."
+                if load_n > 0
+                else "."
+            ),
             f"fix farfield all rubble/farfield active active frozen frozen every {int(plan.far_field_every)} "
             f"cone_x {num(scene.cone_axis_x_m)} cone_v {num(spec.motion.cone_speed_m_s)} "
             f"radius {num(spec.cone.waterline_diameter_m / 2)} margin {num(der.far_field_margin_m)}{ratio} "
             f"initial {'no' if plan.resume else 'yes'} log farfield.txt"
             + (" rigid yes" if ff.rigid else "")
+            + (f" load {num(load_n)}" if load_n > 0 else "")
             + (
                 f" freeze_box -1e30 {num(scene.far_wall_x_m - ff.wall_band_m)}"
                 f" {num(scene.side_walls_y_m[0] + ff.wall_band_m)}"

@@ -154,6 +154,13 @@ class FarField(_Model):
         le=1000,
         description="Ice within this distance of the side and far walls is never frozen, m (0: none).",
     )
+    load_release_ratio: float = Field(
+        0.25,
+        ge=0,
+        le=10,
+        description="The whole far field is released when a frozen particle's horizontal load (walls, "
+        "cone, moving ice) reaches this fraction of one bond's strength sigma_max A (0: never).",
+    )
 
 
 FAR_FIELD_MARGIN_LENGTHS = 3.0

@@ -126,6 +126,7 @@ def test_ice_is_released_by_its_bond_load_between_frames(tiny_spec, tmp_path: Pa
             numerics__duration_s=1.0,
             numerics__output_interval_s=1.0,
             numerics__far_field__release_ratio=ratio,
+            numerics__far_field__load_release_ratio=0,  # the per-particle rule alone
         )
         run_case(spec, tmp_path / name)
         log = _log(tmp_path / name)  # step time active frozen
@@ -141,6 +142,7 @@ def test_rigid_frozen_ice_moves_as_one_body(tiny_spec, tmp_path: Path) -> None:
         tiny_spec,
         numerics__duration_s=1.5,
         numerics__far_field__rigid="true",
+        numerics__far_field__load_release_ratio=0,  # keep the body to the end
     )
     run_case(spec, tmp_path)
     log = _log(tmp_path)
@@ -188,6 +190,7 @@ def test_rigid_far_field_on_two_ranks_agrees_with_one(tiny_spec, tmp_path: Path)
             tiny_spec,
             numerics__duration_s=1.5,
             numerics__far_field__rigid="true",
+            numerics__far_field__load_release_ratio=0,  # the body to the end
             numerics__ranks=ranks,
         )
         assert run_case(spec, tmp_path / str(ranks)).ranks == ranks
@@ -195,3 +198,31 @@ def test_rigid_far_field_on_two_ranks_agrees_with_one(tiny_spec, tmp_path: Path)
     for c in ("x", "y", "z"):
         np.testing.assert_allclose(last[1][c], last[2][c], rtol=1e-8, atol=1e-9)  # 9 printed digits
     assert not np.array_equal(last[1]["z"], _frames(tmp_path / "1")[0]["z"])
+
+
+def test_the_whole_far_field_is_released_when_it_carries_load(tiny_spec, tmp_path: Path) -> None:
+    # load_release_ratio: once any frozen particle's horizontal load (walls, cone, moving ice)
+    # reaches that fraction of one bond's strength, all of the far field moves at once. A tiny
+    # ratio trips on the first load the frozen ice takes; off (0), release goes particle by
+    # particle as the cone comes, and ice stays frozen to the end.
+    logs = {}
+    for name, ratio in (("off", 0.0), ("tiny", 1e-6)):
+        spec = _far(
+            tiny_spec,
+            numerics__duration_s=1.0,
+            numerics__far_field__rigid="true",
+            numerics__far_field__load_release_ratio=ratio,
+        )
+        from engine.run import prepare
+
+        _scene, _plan, deck = prepare(spec, tmp_path / f"deck-{name}")
+        assert (" load " in deck.read_text()) == (ratio > 0)
+        run_case(spec, tmp_path / name)
+        logs[name] = _log(tmp_path / name)  # step time active frozen
+    off, tiny = logs["off"], logs["tiny"]
+    assert off[0, 3] == tiny[0, 3] > 20  # the same ice starts frozen
+    assert off[-1, 3] > 0  # without the load rule some stays frozen
+    assert tiny[-1, 3] == 0  # with it, all of it goes
+    gone = int(np.argmax(tiny[:, 3] == 0))
+    assert tiny[gone - 1, 3] > 100  # at once, from most of the sheet still frozen
+    assert tiny[gone, 1] < 1.0  # before the end of the run

@@ -4,6 +4,7 @@
 //   fix ID all rubble/farfield active GA frozen GF every N cone_x X0 cone_v V radius R margin M
 //                              [ratio Q] [ratio_fix NAME] [initial yes|no] [log FILE]
 //                              [band W damp C] [rigid yes|no] [freeze_box XLO XHI YLO YHI]
+//                              [load F]
 //
 // Particles in group GF ("frozen") are not integrated (the deck integrates GA only) and their pairs
 // with each other are excluded from the neighbour lists (`neigh_modify exclude group GF GF`); the bond
@@ -16,6 +17,11 @@
 //   * closer than M to the cone's waterline circle at that time, or behind the axis, or
 //   * whose largest bond stress ratio (per-atom vector NAME, default rubbleBondRatio, if it exists)
 //     reaches Q: load has reached it, so the sheet around it must deform.
+//   * and, with `load F` (F > 0, N), all of them at once when any frozen particle's horizontal load
+//     (the walls, the cone, contacts and bonds with moving ice: everything but the frozen ice
+//     itself) reaches F. Load carried on to the walls is what breaks a bounded sheet far from the
+//     cone (at the far wall's corners, along the travel), which frozen ice cannot do: once the far
+//     field carries a load of the order of a bond's strength, the whole sheet must deform.
 // A released particle stays released. When anything changed, the fix asks for a neighbour-list
 // rebuild on the next step so the pairs it had with other frozen particles appear. With `log FILE`
 // rank 0 appends `step time active frozen` after every change (and at set-up).
@@ -80,6 +86,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
       else if (k == "band") band_ = std::atof(v);
       else if (k == "damp") damp_ = std::atof(v);
       else if (k == "rigid") rigid_ = std::string(v) == "yes";
+      else if (k == "load") load_ = std::atof(v);
       else if (k == "freeze_box") {  // freeze_box XLO XHI YLO YHI: ice outside it is never frozen
         if (i + 4 >= narg) error->all(FLERR, "fix rubble/farfield: freeze_box needs 4 values");
         for (int q = 0; q < 4; ++q) box_[q] = std::atof(arg[i + 1 + q]);
@@ -89,6 +96,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
       else error->all(FLERR, ("fix rubble/farfield: unknown keyword " + k).c_str());
     }
     if (nevery < 1) error->all(FLERR, "fix rubble/farfield: every must be >= 1");
+    if (load_ < 0) error->all(FLERR, "fix rubble/farfield: load must be >= 0 (0: off)");
     if (margin_ < 0 || radius_ < 0) error->all(FLERR, "fix rubble/farfield: radius and margin must be >= 0");
     if (band_ < 0 || damp_ < 0 || band_ > margin_)
       error->all(FLERR, "fix rubble/farfield: band must be in [0, margin] and damp >= 0");
@@ -208,11 +216,22 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
       if (ifix >= 0) ratio = modify->fix[ifix]->vector_atom;
     }
     double** x = atom->x;
+    double** f = atom->f;
     int* mask = atom->mask;
     int changed = 0;
+    // The forces of this step are complete at the end of the step.
+    int overload = 0;
+    if (load_ > 0) {
+      const double lim2 = load_ * load_;
+      for (int i = 0; i < atom->nlocal && !overload; ++i)
+        overload = (mask[i] & frozen_bit_) && f[i][0] * f[i][0] + f[i][1] * f[i][1] >= lim2;
+      int any = 0;
+      MPI_Allreduce(&overload, &any, 1, MPI_INT, MPI_MAX, world);
+      overload = any;
+    }
     for (int i = 0; i < atom->nlocal; ++i) {
       if (!(mask[i] & frozen_bit_)) continue;
-      if (near_cone(x[i], ax) || (ratio && ratio[i] >= ratio_)) {
+      if (overload || near_cone(x[i], ax) || (ratio && ratio[i] >= ratio_)) {
         mask[i] = (mask[i] & ~frozen_bit_) | active_bit_;
         ++changed;
       }
@@ -350,6 +369,7 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
 
   int active_bit_ = 0, frozen_bit_ = 0;
   double x0_ = 0.0, speed_ = 0.0, radius_ = 0.0, margin_ = 0.0, ratio_ = 0.0;
+  double load_ = 0.0;  // release everything when a frozen particle's horizontal load reaches this, N
   double band_ = 0.0, damp_ = 0.0;  // absorbing band before the frozen ice: width, m; rate, 1/s
   std::string ratio_fix_ = "rubbleBondRatio";
   std::string log_path_;
