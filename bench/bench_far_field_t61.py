@@ -29,6 +29,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from provenance import cpu_model, git_commit, load_average  # noqa: E402
 
 from engine import presets  # noqa: E402
 from engine.run import run_case  # noqa: E402
@@ -145,6 +148,10 @@ def main() -> None:
     ap.add_argument("--work", type=Path, default=Path("runs/far_field_t61"))
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     args = ap.parse_args()
+    machine = (
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average {load_average()} at the start; "
+        f"commit {git_commit()}."
+    )
     rows = []
     for setting in args.settings:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
@@ -160,6 +167,8 @@ def main() -> None:
         "# The far field on T61's full sheet",
         "",
         "Command: `.venv/bin/python bench/bench_far_field_t61.py " + " ".join(sys.argv[1:]) + "`",
+        "",
+        machine,
         "",
         f"T61, t = 0 to {args.duration_s:g} s, dt = 2e-4 s, ranks auto; every setting an ensemble of "
         f"{args.seeds} runs (sheet.jitter_m = 1e-5 m, sheet.seed = {args.first_seed}.."

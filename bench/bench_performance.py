@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -41,6 +40,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from provenance import cpu_model, git_commit  # noqa: E402
 
 from engine import native, presets  # noqa: E402
 from engine.run import RunProgress, RunSummary, run_case  # noqa: E402
@@ -474,17 +475,6 @@ def _read_window_rows(csv_path: str) -> list[dict[str, Any]]:
 ARGS: argparse.Namespace
 
 
-def _cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo), else what platform knows."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main() -> None:
     global ARGS
     if len(sys.argv) == 4 and sys.argv[1] == "--child":
@@ -530,8 +520,8 @@ def main() -> None:
         "",
         "Command: `.venv/bin/python bench/bench_performance.py " + " ".join(sys.argv[1:]) + "`",
         "",
-        f"Machine: {_cpu_model()}, {os.cpu_count()} cores, load average "
-        f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()}.",
+        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average "
+        f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()}; commit {git_commit()}.",
         "",
     ]
     body: list[str] = []
