@@ -34,12 +34,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench_accuracy import se_of  # noqa: E402
+from bench_performance import METRICS, first_contact, window_means  # noqa: E402
 from provenance import cpu_model, git_commit, load_average  # noqa: E402
 
 from engine import presets  # noqa: E402
@@ -56,7 +57,7 @@ SETTINGS: dict[str, list[str]] = {
     "ff-load-0.5": [*FAR_FIELD, "numerics.far_field.load_release_ratio=0.5"],
     "ff-no-load": [*FAR_FIELD, "numerics.far_field.load_release_ratio=0"],
 }
-STATS = ("z_max", "z_min", "sum_abs_dz", "force_x", "breaks", "far_breaks")
+STATS = (*METRICS, "breaks", "far_breaks")
 
 
 def run_one(setting: str, seed: int, duration_s: float, folder: Path) -> dict[str, Any]:
@@ -75,11 +76,8 @@ def run_one(setting: str, seed: int, duration_s: float, folder: Path) -> dict[st
         wall = run_case(apply_overrides(presets.preset("T61"), overrides), folder).wall_s
     breaks = np.genfromtxt(folder / "breaks.txt", names=True, dtype=None, encoding=None, ndmin=1)
     far = breaks[breaks["x"] > FAR_X_M] if breaks.size else breaks
-    with h5py.File(folder / "results.h5") as f:
-        t = f["metrics/time"][:]
-        force = f["metrics/force_x"][:]
-        sel = t >= t[np.argmax(np.abs(force) > 0)]  # from the first contact on
-        means = {m: float(np.mean(f[f"metrics/{m}"][:][sel])) for m in STATS[:4]}
+    results = str(folder / "results.h5")
+    means = window_means(results, first_contact(results), math.inf)
     released = None
     log = folder / "farfield.txt"
     if log.is_file():
@@ -100,8 +98,7 @@ def run_one(setting: str, seed: int, duration_s: float, folder: Path) -> dict[st
 
 
 def mean_se(values: list[float]) -> tuple[float, float]:
-    v = np.asarray(values, dtype=float)
-    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(len(v))) if len(v) > 1 else 0.0
+    return float(np.mean(values)), se_of(values)
 
 
 def table(rows: list[dict[str, Any]]) -> list[str]:

@@ -122,7 +122,7 @@ def _run(spec: CaseSpec, folder: Path) -> Timed:
     return Timed(summary, run_wall, max(peak, before) / 1024.0)
 
 
-def _window_means(results_h5: str, t0: float, t1: float) -> dict[str, float]:
+def window_means(results_h5: str, t0: float, t1: float) -> dict[str, float]:
     with h5py.File(results_h5) as f:
         t = f["metrics/time"][:]
         sel = (t >= t0) & (t <= t1)
@@ -157,9 +157,9 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
         out[name].extra["walls_s"] = [r.summary.wall_s for r in runs]
     ref = out[REFERENCE]
     assert ref.summary.results
-    t_contact = _first_contact(ref.summary.results)
+    t_contact = first_contact(ref.summary.results)
     windows = [(max(t_contact, 0.0), window_s)]
-    ref_means = _window_means(ref.summary.results, *windows[0])
+    ref_means = window_means(ref.summary.results, *windows[0])
     lines = [
         f"### Same window, side by side: T61, t = 0 to {window_s:g} s",
         "",
@@ -177,7 +177,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
     ]
     for name, r in out.items():
         assert r.summary.results
-        means = _window_means(r.summary.results, *windows[0])
+        means = window_means(r.summary.results, *windows[0])
         diffs = {
             m: (means[m] - ref_means[m]) / abs(ref_means[m]) if ref_means[m] else float("nan")
             for m in METRICS
@@ -224,7 +224,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
     return lines
 
 
-def _first_contact(results_h5: str) -> float:
+def first_contact(results_h5: str) -> float:
     with h5py.File(results_h5) as f:
         t = f["metrics/time"][:]
         fx = f["metrics/force_x"][:]
@@ -435,7 +435,7 @@ def _plot_window(runs: list[list[dict[str, Any]]], path: Path) -> None:
     colour: dict[str, str] = {}  # one colour per setting, in the order they first appear
     for k, rows in enumerate(runs):
         for r in rows:
-            if r["setting"] == next(iter(SETTINGS)):
+            if r["setting"] == REFERENCE:
                 continue
             new = r["setting"] not in colour
             colour.setdefault(r["setting"], f"C{len(colour) % 10}")

@@ -19,6 +19,11 @@ def _log(folder: Path) -> np.ndarray:
     return np.loadtxt(folder / "farfield.txt", ndmin=2)
 
 
+def _deck(folder: Path) -> str:
+    """The deck a run in ``folder`` ran (run_case writes it there)."""
+    return (folder / "in.case").read_text()
+
+
 def _far(tiny_spec, **changes: object):
     """The tiny case with the far field on, 3 m margin (most of the sheet frozen), and ``changes``."""
     return tiny_spec(numerics__far_field__enabled="true", numerics__far_field__margin_m=3, **changes)
@@ -165,8 +170,6 @@ def test_rigid_frozen_ice_moves_as_one_body(tiny_spec, tmp_path: Path) -> None:
 
 
 def test_wall_band_keeps_the_ice_along_the_walls_active(tiny_spec, tmp_path: Path) -> None:
-    from engine.run import prepare
-
     counts = {}
     for band in (0.0, 1.5):
         spec = _far(
@@ -175,9 +178,8 @@ def test_wall_band_keeps_the_ice_along_the_walls_active(tiny_spec, tmp_path: Pat
             numerics__far_field__rigid="true",
             numerics__far_field__wall_band_m=band,
         )
-        _scene, _plan, deck = prepare(spec, tmp_path / f"deck-{band}")
-        assert ("freeze_box" in deck.read_text()) == (band > 0)
         run_case(spec, tmp_path / f"run-{band}")
+        assert ("freeze_box" in _deck(tmp_path / f"run-{band}")) == (band > 0)
         counts[band] = int(_log(tmp_path / f"run-{band}")[0, 3])
     assert 0 < counts[1.5] < counts[0.0]
 
@@ -213,11 +215,8 @@ def test_the_whole_far_field_is_released_when_it_carries_load(tiny_spec, tmp_pat
             numerics__far_field__rigid="true",
             numerics__far_field__load_release_ratio=ratio,
         )
-        from engine.run import prepare
-
-        _scene, _plan, deck = prepare(spec, tmp_path / f"deck-{name}")
-        assert (" load " in deck.read_text()) == (ratio > 0)
         run_case(spec, tmp_path / name)
+        assert (" load " in _deck(tmp_path / name)) == (ratio > 0)
         logs[name] = _log(tmp_path / name)  # step time active frozen
     off, tiny = logs["off"], logs["tiny"]
     assert off[0, 3] == tiny[0, 3] > 20  # the same ice starts frozen

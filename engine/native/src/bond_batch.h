@@ -96,5 +96,4 @@ int bond_batch_base(const BatchIn& in, bool uniform, bool damping);
 int bond_batch_avx512(const BatchIn& in, bool uniform, bool damping);
 const char* bond_batch_isa();  // "avx512" or "baseline": what bond_batch() runs
 
-
 }  // namespace rubble
