@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The far field on T61's full sheet: does freezing change the result, ensemble against ensemble?
+"""The far field (and other skips) on T61's full sheet: do they change the result, ensemble against ensemble?
 
 T61 (100 m x 50 m, walls on three sides) fails far from the cone at about 7-9 s: its far-wall
 corners and a split along the travel, at 100-300 m/s (docs/performance.md). A far field that keeps
@@ -15,7 +15,9 @@ setting), and compares each setting's ensemble with the ensemble without a far f
 
 Settings (``--settings``): ``none``; ``ff`` (the far field with its defaults: rigid, released whole
 when a frozen particle carries 0.25 of a bond's strength); ``ff-load-0.5``; ``ff-no-load`` (the rigid
-far field without the load rule, as before it existed).
+far field without the load rule, as before it existed); ``gap-1e-6`` (no far field: the lattice
+spaced 1e-6 d beyond touching, numerics.lattice_gap_d; run it with ``--jitter-m`` below half the
+gap, 2e-7, or the jitter closes the gaps it opens).
 
 Writes far_field_t61.md and far_field_t61.csv (one row per run) into ``--out``. Runs are kept in
 ``--work`` and reused when their results exist. Usage::
@@ -56,17 +58,19 @@ SETTINGS: dict[str, list[str]] = {
     "ff": FAR_FIELD,
     "ff-load-0.5": [*FAR_FIELD, "numerics.far_field.load_release_ratio=0.5"],
     "ff-no-load": [*FAR_FIELD, "numerics.far_field.load_release_ratio=0"],
+    # not a far field, compared the same way: intact neighbours 1e-6 d beyond touching
+    "gap-1e-6": ["numerics.lattice_gap_d=1e-6"],
 }
 STATS = (*METRICS, "breaks", "far_breaks")
 
 
-def run_one(setting: str, seed: int, duration_s: float, folder: Path) -> dict[str, Any]:
+def run_one(setting: str, seed: int, duration_s: float, jitter_m: float, folder: Path) -> dict[str, Any]:
     """One run (reused if its results exist) and its statistics."""
     overrides = [
         "numerics.dt_s=2e-4",
         "numerics.ranks=auto",
         f"numerics.duration_s={duration_s}",
-        "sheet.jitter_m=1e-5",
+        f"sheet.jitter_m={jitter_m:g}",
         f"sheet.seed={seed}",
         *SETTINGS[setting],
     ]
@@ -142,6 +146,13 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--duration-s", type=float, default=12.0)
     ap.add_argument("--settings", nargs="+", default=["none", "ff"], choices=list(SETTINGS))
+    ap.add_argument(
+        "--jitter-m",
+        type=float,
+        default=1e-5,
+        help="sheet.jitter_m of every run (default 1e-5 m; below half the lattice gap for gap-1e-6)",
+    )
+    ap.add_argument("--name", default="far_field_t61", help="stem of the .md and .csv written")
     ap.add_argument("--work", type=Path, default=Path("runs/far_field_t61"))
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     args = ap.parse_args()
@@ -152,31 +163,31 @@ def main() -> None:
     rows = []
     for setting in args.settings:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
-            row = run_one(setting, seed, args.duration_s, args.work / f"{setting}-s{seed}")
+            row = run_one(setting, seed, args.duration_s, args.jitter_m, args.work / f"{setting}-s{seed}")
             print(json.dumps({k: v for k, v in row.items() if k != "overrides"}), flush=True)
             rows.append(row)
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "far_field_t61.csv").open("w", newline="") as fh:
+    with (args.out / f"{args.name}.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     text = [
-        "# The far field on T61's full sheet",
+        "# Speed options on T61's full sheet, ensemble against ensemble",
         "",
         "Command: `.venv/bin/python bench/bench_far_field_t61.py " + " ".join(sys.argv[1:]) + "`",
         "",
         machine,
         "",
         f"T61, t = 0 to {args.duration_s:g} s, dt = 2e-4 s, ranks auto; every setting an ensemble of "
-        f"{args.seeds} runs (sheet.jitter_m = 1e-5 m, sheet.seed = {args.first_seed}.."
+        f"{args.seeds} runs (sheet.jitter_m = {args.jitter_m:g} m, sheet.seed = {args.first_seed}.."
         f"{args.first_seed + args.seeds - 1}). Means over t >= first contact; breaks in all and beyond "
-        f"x = {FAR_X_M:g} m; differences from the ensemble without a far field, against the noise "
-        "floor 2 sqrt(SE^2 + SE_ref^2). Rows per run: far_field_t61.csv.",
+        f"x = {FAR_X_M:g} m; differences from the ensemble `none` (no speed option), against the noise "
+        f"floor 2 sqrt(SE^2 + SE_ref^2). Rows per run: {args.name}.csv.",
         "",
         *table(rows),
         "",
     ]
-    (args.out / "far_field_t61.md").write_text("\n".join(text))
+    (args.out / f"{args.name}.md").write_text("\n".join(text))
     print("\n".join(text))
 
 

@@ -186,6 +186,14 @@ class Numerics(_Model):
         le=2.0,
         description="Neighbour-list skin, in particle diameters (docs/performance.md has the measurement).",
     )
+    lattice_gap_d: float = Field(
+        0.0,
+        ge=0.0,
+        le=1e-4,
+        description="Neighbours in the intact sheet start this many particle diameters apart beyond "
+        "touching (bonds form at that length); 0 = touching, as the reference. 1e-6 runs T61 19 % "
+        "faster but changes its result beyond the ensembles' noise (docs/performance.md).",
+    )
     far_field: FarField = FarField()
 
     @field_validator("ranks")
@@ -455,6 +463,20 @@ def validate(spec: CaseSpec) -> list[Issue]:
                 "error",
             )
         )
+    gap = spec.numerics.lattice_gap_d
+    if gap > 0 and spec.bonds.enabled:
+        # Two bonded neighbours first touch after closing the gap; by then the bond carries
+        # k_n * gap * d of compressive stress, which must stay a small part of its strength.
+        gap_stress = der.kn_pa_m * gap * der.diameter_m
+        if gap_stress > 0.1 * spec.bonds.sigma_max_pa:
+            issues.append(
+                Issue(
+                    "numerics.lattice_gap_d",
+                    f"{gap:g} d: bonded neighbours would touch only at a bond stress of {gap_stress:.3g} Pa, "
+                    f"more than 10 % of sigma_max ({spec.bonds.sigma_max_pa:.3g} Pa)",
+                    "error",
+                )
+            )
     if c.upper_slope_deg is not None:
         if c.upper_slope_deg <= c.slope_deg:
             issues.append(

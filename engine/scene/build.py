@@ -88,6 +88,12 @@ def build_scene(spec: CaseSpec) -> Scene:
     # At its floating height (also without water, so a dry case starts from the same place).
     shift = physics.floating_offset(rel[:, 2], r, spec.particles.density_kg_m3, spec.water.density_kg_m3)
     pos = rel + np.array([0.0, 0.0, shift + WATER_LEVEL_Z_M])
+    gap = spec.numerics.lattice_gap_d
+    if gap > 0:
+        # The lattice stretched about the sheet's middle (plan view and height): every neighbour
+        # distance grows from d to d (1 + gap), the sheet stays centred in its footprint.
+        mid = 0.5 * (pos.min(axis=0) + pos.max(axis=0))
+        pos = mid + (pos - mid) * (1.0 + gap)
     if s.jitter_m > 0:
         # Horizontal only: the sheet stays at its floating height (bonds form at the jittered lengths).
         rng = np.random.default_rng(s.seed)

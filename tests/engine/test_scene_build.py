@@ -57,3 +57,29 @@ def test_neighbour_skin_follows_the_spec(tmp_path: Path) -> None:
         files = write_scene(scene, tmp_path / f"{name}-{skin_d}")
         lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
         assert f"neighbor {skin_d * d_m:g} bin" in lines
+
+
+def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength() -> None:
+    from scipy.spatial import cKDTree
+
+    from engine.spec import validate
+
+    touching = build_scene(presets.preset("T61"))
+    spec = apply_overrides(presets.preset("T61"), ["numerics.lattice_gap_d=1e-6"])
+    gapped = build_scene(spec)
+    d = gapped.derived.diameter_m
+    assert gapped.n_particles == touching.n_particles
+    for scene, want in [(touching, d), (gapped, d * (1 + 1e-6))]:
+        dist, _ = cKDTree(scene.positions).query(scene.positions, k=2)
+        nearest = dist[:, 1]
+        assert nearest.min() == pytest.approx(want, rel=1e-12)
+        assert nearest.max() == pytest.approx(want, rel=1e-12)
+    # the stretched sheet stays centred where the touching one was
+    mid = lambda p: 0.5 * (p.min(axis=0) + p.max(axis=0))  # noqa: E731
+    assert mid(gapped.positions) == pytest.approx(mid(touching.positions), abs=1e-9)
+    assert not [i for i in validate(spec) if i.severity == "error"]
+    # T61's bonds (k_n = 1e9 Pa/m, sigma_max = 9e4 Pa) would carry 10 % of their strength after 9e-6 d
+    too_wide = apply_overrides(presets.preset("T61"), ["numerics.lattice_gap_d=2e-5"])
+    errors = [i for i in validate(too_wide) if i.severity == "error"]
+    assert [i.field for i in errors] == ["numerics.lattice_gap_d"]
+    assert "10 % of sigma_max" in errors[0].message
