@@ -9,7 +9,7 @@ import numpy as np
 import psutil
 import pytest
 
-from engine import native, results
+from engine import native, outputs, results
 from engine.run import RunError, RunProgress, run_case
 from engine.scene.build import build_scene
 
@@ -164,3 +164,24 @@ def test_pile_slabs_events_and_loads_in_the_results(bonded_run) -> None:
         assert hz["peak_n"] == pytest.approx(np.max(np.abs(h["metrics/force_x"][:])))
         assert h["loads"].attrs["first_contact_s"] > 0
         assert "analytic" not in h["loads"]  # no flexural strength given
+
+
+def test_checkpoints_do_not_change_the_result(tiny_spec, tmp_path: Path) -> None:
+    # A checkpoint re-neighbours (the restart must hold the current contact history), which changes
+    # the contact forces' last bits; checkpoints fall by wall time, so without the same set-up at
+    # every chunk a run's result would depend on how fast the machine ran it.
+    spec = tiny_spec(numerics__duration_s=2)
+    often = run_case(tiny_spec(numerics__duration_s=2, numerics__checkpoint_wall_s=1e-6), tmp_path / "often")
+    run_case(spec, tmp_path / "never")
+    assert often.final_metrics["broken_bonds"] > 0  # the cone broke ice: contacts and fracture
+    a = (tmp_path / "often" / "metrics.0.txt").read_text()
+    b = (tmp_path / "never" / "metrics.0.txt").read_text()
+    assert a == b
+    last = [
+        outputs.read_dump(
+            max((f / "frames").glob("particles.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
+        )[0]
+        for f in (tmp_path / "often", tmp_path / "never")
+    ]
+    for c in ("x", "y", "z", "vx", "vy", "vz"):
+        np.testing.assert_array_equal(last[0][c], last[1][c])

@@ -151,12 +151,13 @@ class Driver {
     if (bonds_.configured()) bonds_.sync();
   }
 
-  void checkpoint(const std::string& path) {
+  // set_up: first a zero-step run with set-up. LIGGGHTS copies the contacts' tangential history into
+  // its per-atom (restartable) arrays only when it rebuilds neighbour lists; the set-up does that,
+  // so the restart holds the current history, not the one of the last rebuild. rubble_run passes
+  // false: it has just made that set-up itself.
+  void checkpoint(const std::string& path, bool set_up = true) {
     const std::string tmp = path + ".tmp";
-    // LIGGGHTS copies the contacts' tangential history into its per-atom (restartable) arrays only
-    // when it rebuilds neighbour lists; a zero-step run with set-up does that, so the restart
-    // holds the current history, not the one of the last rebuild.
-    if (lmp_->update->first_update) lmp_->input->one("run 0 pre yes post no");
+    if (set_up && lmp_->update->first_update) lmp_->input->one("run 0 pre yes post no");
     sync_bonds();
     lmp_->input->one(("write_restart " + tmp).c_str());
     if (lmp_->comm->me == 0 && std::rename(tmp.c_str(), path.c_str()) != 0)
@@ -202,6 +203,10 @@ class Driver {
       char buf[128];
       std::snprintf(buf, sizeof buf, "run " BIGINT_FORMAT " %s", n, first ? "post no" : "pre no post no");
       lmp_->input->one(buf);
+      // With checkpoints, every chunk ends with the set-up a checkpoint needs (it re-neighbours, and
+      // so changes the contact forces' last bits), whether or not one is written now: the run's
+      // result then does not depend on when, in wall time, its checkpoints fall.
+      if (!ckpt.empty()) lmp_->input->one("run 0 pre yes post no");
       sync_bonds();
       first = false;
       const bigint step = lmp_->update->ntimestep;
@@ -219,7 +224,7 @@ class Driver {
       }
       MPI_Bcast(&stop, 1, MPI_INT, 0, lmp_->world);
       if (!ckpt.empty() && (stop || (ckpt_wall > 0 && MPI_Wtime() - last_ckpt >= ckpt_wall))) {
-        checkpoint(ckpt);
+        checkpoint(ckpt, false);
         last_ckpt = MPI_Wtime();
       }
       if (stop) {
@@ -227,7 +232,7 @@ class Driver {
         break;
       }
     }
-    if (!ckpt.empty() && !stopped) checkpoint(ckpt);
+    if (!ckpt.empty() && !stopped) checkpoint(ckpt, false);
     if (me == 0) {
       std::printf("RUBBLE_DONE step=" BIGINT_FORMAT " stopped=%d wall=%.3f\n", lmp_->update->ntimestep,
                   stopped ? 1 : 0, MPI_Wtime() - t0);
