@@ -232,7 +232,7 @@ class Driver {
         break;
       }
     }
-    if (!ckpt.empty() && !stopped) checkpoint(ckpt, false);
+    if (!ckpt.empty() && !stopped) checkpoint(ckpt, first);  // first: no chunk ran, so no set-up yet
     if (me == 0) {
       std::printf("RUBBLE_DONE step=" BIGINT_FORMAT " stopped=%d wall=%.3f\n", lmp_->update->ntimestep,
                   stopped ? 1 : 0, MPI_Wtime() - t0);
