@@ -46,7 +46,8 @@ PILE_ZONE_M = 10.0
 CRITERIA = {"sigma": 1, "tau": 2, "both": 3}
 
 
-def _frame_files(folder: Path, prefix: str) -> list[tuple[int, Path]]:
+def frame_files(folder: Path, prefix: str = "particles") -> list[tuple[int, Path]]:
+    """A run's frame files ``folder/frames/PREFIX.STEP.txt`` as ``(step, path)``, by step."""
     files = [(int(f.stem.split(".")[-1]), f) for f in (folder / "frames").glob(f"{prefix}.*.txt")]
     return sorted(files)
 
@@ -107,7 +108,7 @@ def collect(folder: Path, scene: Scene) -> Path:
     spec, der = scene.spec, scene.derived
     zw = scene.water_level_z_m
     frames = []
-    for _step, f in _frame_files(folder, "particles"):
+    for _step, f in frame_files(folder, "particles"):
         frames.extend(read_dump(f))
     if not frames:
         raise FileNotFoundError(f"{folder}: the run wrote no particle frames")
@@ -172,7 +173,7 @@ def collect(folder: Path, scene: Scene) -> Path:
     ratio = None
     if has_bonds and spec.outputs.bond_frames and nb:
         ratio = np.full((len(frames), nb), np.nan, dtype=np.float32)
-        by_step = dict(_frame_files(folder, "bonds"))
+        by_step = dict(frame_files(folder, "bonds"))
         by_step.setdefault(0, folder / "bonds_initial.txt")  # the bonds as formed, at step 0
         for k, st in enumerate(steps):
             bond_file = by_step.get(int(st))

@@ -6,13 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from engine import outputs
+from engine import outputs, results
 from engine.run import run_case
 
 
 def _frames(folder: Path) -> list[outputs.DumpFrame]:
-    files = sorted((folder / "frames").glob("particles.*.txt"), key=lambda f: int(f.stem.split(".")[-1]))
-    return [outputs.read_dump(f)[0] for f in files]
+    return [outputs.read_dump(f)[0] for _step, f in results.frame_files(folder)]
 
 
 def _log(folder: Path) -> np.ndarray:

@@ -178,10 +178,7 @@ def test_checkpoints_do_not_change_the_result(tiny_spec, tmp_path: Path) -> None
     b = (tmp_path / "never" / "metrics.0.txt").read_text()
     assert a == b
     last = [
-        outputs.read_dump(
-            max((f / "frames").glob("particles.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
-        )[0]
-        for f in (tmp_path / "often", tmp_path / "never")
+        outputs.read_dump(results.frame_files(f)[-1][1])[0] for f in (tmp_path / "often", tmp_path / "never")
     ]
     for c in ("x", "y", "z", "vx", "vy", "vz"):
         np.testing.assert_array_equal(last[0][c], last[1][c])
