@@ -31,7 +31,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import re
 import resource
@@ -51,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
 from provenance import cpu_model, git_commit, load_average  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
@@ -267,11 +267,7 @@ def main(argv: list[str] | None = None) -> int:
             )
 
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "bond_cost.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    write_csv(args.out / "bond_cost.csv", rows)
 
     header = (
         "| scene | particles | bonds | ranks | stock s/step | driver-unbonded s/step | bonded s/step "

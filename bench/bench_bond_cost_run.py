@@ -29,7 +29,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import re
@@ -44,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
 from provenance import cpu_model, git_commit, load_average  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
 from engine import presets  # noqa: E402
@@ -176,10 +176,7 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / "bond_cost_run.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / "bond_cost_run.csv", rows)
     lines = [
         "# Bond cost along a T61 run (bonded against stock LIGGGHTS from the same states)",
         "",

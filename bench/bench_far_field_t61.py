@@ -28,7 +28,6 @@ Writes far_field_t61.md and far_field_t61.csv (one row per run) into ``--out``. 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -44,6 +43,7 @@ sys.path.insert(0, str(REPO))
 from bench_accuracy import se_of  # noqa: E402
 from bench_performance import METRICS, first_contact, window_means  # noqa: E402
 from provenance import cpu_model, git_commit, load_average  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 from engine import presets  # noqa: E402
 from engine.run import run_case  # noqa: E402
@@ -167,10 +167,7 @@ def main() -> None:
             print(json.dumps({k: v for k, v in row.items() if k != "overrides"}), flush=True)
             rows.append(row)
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / f"{args.name}.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out / f"{args.name}.csv", rows)
     text = [
         "# Speed options on T61's full sheet, ensemble against ensemble",
         "",

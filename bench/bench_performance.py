@@ -42,6 +42,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from provenance import cpu_model, git_commit  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 from engine import native, presets  # noqa: E402
 from engine.run import RunProgress, RunSummary, run_case  # noqa: E402
@@ -539,11 +540,7 @@ def main() -> None:
         "",
     ]
     (out / "performance.md").write_text("\n".join(head + body + tail))
-    keys = sorted({k for r in rows for k in r})
-    with (out / "performance.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(out / "performance.csv", rows, sorted({k for r in rows for k in r}))
     print("\n".join(body + tail))
 
 

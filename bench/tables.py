@@ -1,0 +1,19 @@
+"""Benchmark rows to files: one CSV writer for every bench script."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+
+def write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fieldnames: Sequence[str] | None = None) -> None:
+    """``rows`` as CSV with a header: the columns ``fieldnames`` (default: the first row's keys).
+
+    A missing value or ``None`` is written as an empty cell.
+    """
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(fieldnames if fieldnames is not None else rows[0]))
+        w.writeheader()
+        w.writerows(rows)
