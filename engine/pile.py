@@ -13,7 +13,7 @@ Geometry (:func:`pile_geometry`):
   d x d columns (from the lowest bottom to the highest top in each column); porosity =
   1 - solid/bulk;
 * ride-up: the highest particle top within ``contact_m`` of the cone's surface (the caller gives the
-  distance to the surface, see :func:`engine.scene.cone.signed_distance_convex`);
+  distance to the surface, see :func:`engine.scene.cone.signed_distance_cone`);
 * clearance: particles that have passed the cone's widest point (x below the axis), and their share.
 
 Slabs (:func:`slabs`): fragments of intact bonds other than the parent sheet (the largest fragment),
@@ -58,6 +58,11 @@ class PileGeometry:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+RIDE_UP_CONTACT_D = 0.1
+"""Default gap (in particle diameters) between a particle's surface and the cone's within which it
+counts as on the cone for the ride-up."""
 
 
 def height_profile(
@@ -139,7 +144,7 @@ def pile_geometry(
     ride = float("nan")
     if surface_distance_m is not None:
         gap = np.asarray(surface_distance_m, dtype=np.float64) - r
-        touching = gap <= (contact_m if contact_m is not None else 0.1 * diameter_m)
+        touching = gap <= (contact_m if contact_m is not None else RIDE_UP_CONTACT_D * diameter_m)
         if touching.any():
             ride = float(p[touching, 2].max() + r)
     cleared = int((p[:, 0] < cone_xy[0]).sum())

@@ -37,7 +37,7 @@ from engine import loads as ld
 from engine import pile as pl
 from engine.outputs import read_dump, read_table
 from engine.scene.build import Scene, cone_waterline_circumradius
-from engine.scene.cone import signed_distance_convex
+from engine.scene.cone import signed_distance_cone
 from engine.spec import canonical_json, spec_hash
 
 PILE_ZONE_M = 10.0
@@ -290,13 +290,15 @@ def _pile_and_slabs(
     mesh0 = scene.cone.copy()
     mesh0.apply_translation([0.0, 0.0, -scene.water_level_z_m])  # waterline frame, as pos
     geometry, frame_slabs = [], []
+    reach = (0.5 + pl.RIDE_UP_CONTACT_D) * der.diameter_m * (1.0 + 1e-9)
     for k in range(len(pos)):
         mesh = mesh0.copy()
         mesh.apply_translation([frame_cone_x[k] - scene.cone_axis_x_m, 0.0, 0.0])
         near = np.hypot(pos[k, :, 0] - frame_cone_x[k], pos[k, :, 1]) < cone_r + 2 * PILE_ZONE_M
         dist = np.full(len(pos[k]), np.inf)
         if near.any():
-            dist[near] = signed_distance_convex(mesh, pos[k, near])
+            # exact only where it decides the ride-up (centre within r + the contact gap)
+            dist[near] = signed_distance_cone(mesh, pos[k, near], exact_within_m=reach)
         geometry.append(
             pl.pile_geometry(
                 pos[k],

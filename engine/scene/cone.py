@@ -305,11 +305,71 @@ def signed_distance_convex(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndar
     """Signed distance (m) to a *convex* closed mesh: positive outside, negative inside.
 
     Args:
-        mesh: convex, watertight mesh with outward normals (e.g. from :func:`cone_mesh`).
+        mesh: convex, watertight mesh with outward normals.
         points: ``(N, 3)`` query points (m).
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     plane = (p @ mesh.face_normals.T) - np.einsum("ij,ij->i", mesh.face_normals, mesh.triangles[:, 0])
     inside = plane.max(axis=1) < 0.0
     dist = distance_to_mesh(mesh, p)
+    return np.where(inside, -dist, dist)
+
+
+def _slab_planes(mesh: trimesh.Trimesh) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The planes ``(normals (k, 3), offsets (k,))`` of each slab of a stacked mesh: the part between
+    two consecutive vertex heights, bounded by its side faces and the two horizontal planes."""
+    levels = np.unique(np.round(mesh.vertices[:, 2], 9))
+    normals = np.asarray(mesh.face_normals, dtype=np.float64)
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    side = np.abs(normals[:, 2]) < 1.0 - 1e-9
+    z_lo, z_hi = tri[:, :, 2].min(axis=1), tri[:, :, 2].max(axis=1)
+    tol = 1e-7
+    slabs, assigned = [], np.zeros(len(tri), dtype=bool)
+    for z0, z1 in zip(levels[:-1], levels[1:], strict=True):
+        sel = side & (z_lo >= z0 - tol) & (z_hi <= z1 + tol)
+        assigned |= sel
+        n = np.vstack([normals[sel], [[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]])
+        o = np.concatenate([np.einsum("ij,ij->i", normals[sel], tri[sel, 0]), [-z0, z1]])
+        slabs.append((n, o))
+    if not assigned[side].all():
+        raise ValueError("mesh is not a stack of slabs between its vertex heights (side faces span several)")
+    return slabs
+
+
+def signed_distance_cone(
+    mesh: trimesh.Trimesh, points: np.ndarray, exact_within_m: float | None = None
+) -> np.ndarray:
+    """Signed distance (m) to a cone made by :func:`cone_mesh`: positive outside, negative inside.
+
+    The cone need not be convex (a steeper upper part makes a waist); it is a stack of convex slabs,
+    one between each two of its vertex heights, and that is all this needs. For each slab the largest
+    signed distance to its planes is negative exactly inside it and never exceeds the true distance
+    outside it; the smallest of these over the slabs says inside or outside and bounds the distance
+    from below. The exact distance is the closest point over the mesh's triangles.
+
+    Args:
+        mesh: a watertight stacked mesh with outward normals, as :func:`cone_mesh` makes (moved or
+            not).
+        points: ``(N, 3)`` query points (m).
+        exact_within_m: if given (>= 0), only distances up to this value are exact: a point whose
+            bound exceeds it gets the bound (a value between ``exact_within_m`` and its true
+            distance), so it still compares as farther; the triangle search is then made only for
+            the points near the surface.
+
+    Returns:
+        ``(N,)`` signed distances (m).
+    """
+    if exact_within_m is not None and not exact_within_m >= 0.0:
+        raise ValueError(f"exact_within_m must be >= 0, got {exact_within_m}")
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    bound = np.full(len(p), np.inf)
+    for n, o in _slab_planes(mesh):
+        bound = np.minimum(bound, (p @ n.T - o).max(axis=1))
+    inside = bound < 0.0
+    if exact_within_m is None:
+        dist = distance_to_mesh(mesh, p)
+    else:
+        dist = bound.copy()
+        near = bound <= exact_within_m
+        dist[near] = distance_to_mesh(mesh, p[near])
     return np.where(inside, -dist, dist)

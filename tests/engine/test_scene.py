@@ -16,6 +16,7 @@ from engine.scene.cone import (
     confederation_cone,
     distance_to_mesh,
     side_facet_slopes_deg,
+    signed_distance_cone,
     signed_distance_convex,
     write_stl,
 )
@@ -185,6 +186,36 @@ def test_cone_slope_from_facet_geometry() -> None:
         x.append(pts[np.argmax(outside), 0])
     slope = math.degrees(math.atan2(z1 - z0, x[0] - x[1]))
     assert slope == pytest.approx(52.0, abs=0.05)
+
+
+def test_signed_distance_cone_on_the_waisted_study_cone() -> None:
+    """The study's 52/78 deg cone is not convex; inside/outside from its own profile, |distance| from
+    the triangle search, and the bounded variant exact wherever it is at most its limit."""
+    m = confederation_cone()
+    assert not m.is_convex
+    meta = m.metadata["cone"]
+    zs, aps = np.array(meta["profile"]).T
+    facet_angles = meta["rotation_rad"] + math.pi / 12 * (2 * np.arange(12) + 1)
+    normals = np.column_stack([np.cos(facet_angles), np.sin(facet_angles)])
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([-10.0, -10.0, -5.0], [10.0, 10.0, 12.0], size=(4000, 3))
+    # inside: within the height range and within the 12-gon of the apothem at that height
+    reach = np.max(pts[:, :2] @ normals.T, axis=1)
+    inside = (pts[:, 2] > zs[0]) & (pts[:, 2] < zs[-1]) & (reach < np.interp(pts[:, 2], zs, aps))
+    assert 200 < inside.sum() < 3800
+    d = signed_distance_cone(m, pts)
+    assert np.array_equal(d < 0, inside)
+    np.testing.assert_allclose(np.abs(d), distance_to_mesh(m, pts), rtol=0, atol=1e-12)
+    # the convex variant misclassifies some points of the waist (this is why the cone has its own)
+    assert np.any((signed_distance_convex(m, pts) < 0) != inside)
+    limit = 0.6
+    b = signed_distance_cone(m, pts, exact_within_m=limit)
+    exact = d <= limit
+    assert 50 < exact.sum() < len(pts) - 50
+    np.testing.assert_array_equal(b[exact], d[exact])
+    assert np.all(b[~exact] > limit) and np.all(b[~exact] <= d[~exact] + 1e-12)
+    with pytest.raises(ValueError, match="exact_within_m"):
+        signed_distance_cone(m, pts, exact_within_m=-1.0)
 
 
 def test_cone_waterline_width_and_orientation() -> None:
