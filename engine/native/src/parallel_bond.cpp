@@ -4,6 +4,7 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <charconv>
 #include <ctime>
 #include <cmath>
 #include <cstdlib>
@@ -1005,11 +1006,21 @@ void ParallelBonds::dump_bonds(const char* path) const {
   if (!fp) lmp_->error->one(FLERR, (std::string("rubble_dump_bonds: cannot open ") + path).c_str());
   std::fprintf(fp, "# step " BIGINT_FORMAT " time %.10g\n", lmp_->update->ntimestep, simulated_time(lmp_));
   std::fprintf(fp, "tag_a tag_b intact broke_by ratio fn fs mt mb x y z\n");
+  // The text of printf's "%.0f" x 4 and "%.10g" x 8, made with std::to_chars (specified to give
+  // printf's digits, several times faster: a T61 run writes 200 of these files of 17,000 rows).
+  std::string text;
+  text.reserve(order.size() * 110);
+  char buf[40];
   for (size_t k : order) {
     const double* r = &all[k * kW];
-    std::fprintf(fp, "%.0f %.0f %.0f %.0f %.10g %.10g %.10g %.10g %.10g %.10g %.10g %.10g\n", r[0], r[1], r[2],
-                 r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]);
+    for (int c = 0; c < kW; ++c) {
+      const std::to_chars_result res = c < 4 ? std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::fixed, 0)
+                                             : std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::general, 10);
+      text.append(buf, res.ptr);
+      text.push_back(c + 1 < kW ? ' ' : '\n');
+    }
   }
+  std::fwrite(text.data(), 1, text.size(), fp);
   std::fclose(fp);
 }
 
