@@ -103,6 +103,25 @@ def _bond_table(folder: Path, tag_index: dict[int, int]) -> dict[str, Any]:
     }
 
 
+def bond_frame_ratio(
+    table: dict[str, Any], tags: NDArray[np.int64], index: dict[tuple[int, int], int]
+) -> NDArray[np.float64]:
+    """One bond frame's stress ratios in the order of ``tags`` ``(B, 2)``, the bonds as formed.
+
+    ``table``: the frame's columns (``tag_a``, ``tag_b``, ``ratio``); ``index``: (tag_a, tag_b) ->
+    row of ``tags``. A bond missing from the frame is NaN; rows of bonds not in ``tags`` are ignored.
+    """
+    frame_tags = np.column_stack([np.asarray(table["tag_a"]), np.asarray(table["tag_b"])])
+    values = np.asarray(table["ratio"], dtype=np.float64)
+    if np.array_equal(frame_tags, tags):
+        return values.copy()  # the usual case: every bond as formed, in the same (tag) order
+    out = np.full(len(tags), np.nan)
+    idx = np.array([index.get((int(a), int(b)), -1) for a, b in frame_tags.astype(np.int64)], dtype=np.int64)
+    sel = idx >= 0
+    out[idx[sel]] = values[sel]
+    return out
+
+
 def collect(folder: Path, scene: Scene) -> Path:
     """Gather a finished run in ``folder`` into ``folder/results.h5``; returns its path."""
     spec, der = scene.spec, scene.derived
@@ -182,12 +201,7 @@ def collect(folder: Path, scene: Scene) -> Path:
             t = read_table(bond_file)
             if not t:
                 continue
-            idx = [
-                bonds["index"].get((int(a), int(b)), -1)
-                for a, b in zip(np.asarray(t["tag_a"]), np.asarray(t["tag_b"]), strict=True)
-            ]
-            sel = np.array(idx) >= 0
-            ratio[k, np.array(idx)[sel]] = np.asarray(t["ratio"])[sel]
+            ratio[k] = bond_frame_ratio(t, bonds["tags"], bonds["index"])
         broken = bonds["broken_step"]
         for k, st in enumerate(steps):
             ratio[k, (broken >= 0) & (broken <= st)] = np.nan  # a broken bond carries no stress
