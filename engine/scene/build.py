@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from engine import physics
-from engine.scene.cone import cone_mesh, signed_distance_convex, write_stl
+from engine.scene.cone import cone_mesh, signed_distance_cone, write_stl
 from engine.scene.datafile import Box, write_granular_data
 from engine.scene.hcp import hcp_sheet
 from engine.spec import CaseSpec, Derived, derive
@@ -73,7 +73,7 @@ def _cone_axis_for_gap(mesh: trimesh.Trimesh, front: NDArray[np.float64], radius
     def clearance(ax: float) -> float:
         m = mesh.copy()
         m.apply_translation([ax, 0.0, 0.0])
-        return float(signed_distance_convex(m, front).min() - radius - gap)
+        return float(signed_distance_cone(m, front).min() - radius - gap)
 
     far = float(front[:, 0].min() - mesh.bounds[1, 0] - 2.0 * radius - gap - 1.0)
     return float(brentq(clearance, far, float(front[:, 0].min()), xtol=1e-9))
