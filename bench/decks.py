@@ -45,7 +45,7 @@ from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
 from engine.physics import floating_offset, hertz_stiffness_coefficients
-from engine.scene.cone import cone_mesh, signed_distance_convex, write_stl
+from engine.scene.cone import cone_mesh, signed_distance_cone, write_stl
 from engine.scene.datafile import write_granular_data
 from engine.scene.hcp import hcp_sheet
 
@@ -136,7 +136,7 @@ def _cone_x_for_gap(mesh: trimesh.Trimesh, front: NDArray[np.float64], radius: f
     def clearance(ax: float) -> float:
         m = mesh.copy()
         m.apply_translation([ax, 0.0, 0.0])
-        return float(signed_distance_convex(m, front).min() - radius - gap)
+        return float(signed_distance_cone(m, front).min() - radius - gap)
 
     far = float(front[:, 0].min() - mesh.bounds[1, 0] - 2.0 * radius - gap - 1.0)
     near = float(front[:, 0].min())

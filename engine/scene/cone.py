@@ -301,20 +301,6 @@ def distance_to_mesh(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     return best
 
 
-def signed_distance_convex(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Signed distance (m) to a *convex* closed mesh: positive outside, negative inside.
-
-    Args:
-        mesh: convex, watertight mesh with outward normals.
-        points: ``(N, 3)`` query points (m).
-    """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    plane = (p @ mesh.face_normals.T) - np.einsum("ij,ij->i", mesh.face_normals, mesh.triangles[:, 0])
-    inside = plane.max(axis=1) < 0.0
-    dist = distance_to_mesh(mesh, p)
-    return np.where(inside, -dist, dist)
-
-
 def _slab_planes(mesh: trimesh.Trimesh) -> list[tuple[np.ndarray, np.ndarray]]:
     """The planes ``(normals (k, 3), offsets (k,))`` of each slab of a stacked mesh: the part between
     two consecutive vertex heights, bounded by its side faces and the two horizontal planes."""

@@ -17,7 +17,6 @@ from engine.scene.cone import (
     distance_to_mesh,
     side_facet_slopes_deg,
     signed_distance_cone,
-    signed_distance_convex,
     write_stl,
 )
 from engine.scene.datafile import box_around, read_granular_data, write_granular_data
@@ -182,7 +181,7 @@ def test_cone_slope_from_facet_geometry() -> None:
     for z in (z0, z1):
         # the mesh boundary along +x at height z: a convex-hull section
         pts = np.array([[xx, 0.0, z] for xx in np.linspace(0.0, 15.0, 30001)])
-        outside = signed_distance_convex(m, pts) > 0
+        outside = signed_distance_cone(m, pts) > 0
         x.append(pts[np.argmax(outside), 0])
     slope = math.degrees(math.atan2(z1 - z0, x[0] - x[1]))
     assert slope == pytest.approx(52.0, abs=0.05)
@@ -205,9 +204,10 @@ def test_signed_distance_cone_on_the_waisted_study_cone() -> None:
     assert 200 < inside.sum() < 3800
     d = signed_distance_cone(m, pts)
     assert np.array_equal(d < 0, inside)
+    # some of those inside points lie outside a face's plane (the waist): a single convex test fails there
+    planes = pts @ m.face_normals.T - np.einsum("ij,ij->i", m.face_normals, m.triangles[:, 0])
+    assert (inside & (planes.max(axis=1) > 0)).sum() > 10
     np.testing.assert_allclose(np.abs(d), distance_to_mesh(m, pts), rtol=0, atol=1e-12)
-    # the convex variant misclassifies some points of the waist (this is why the cone has its own)
-    assert np.any((signed_distance_convex(m, pts) < 0) != inside)
     limit = 0.6
     b = signed_distance_cone(m, pts, exact_within_m=limit)
     exact = d <= limit
@@ -223,10 +223,10 @@ def test_cone_waterline_width_and_orientation() -> None:
     face = cone_mesh(facets=12, height_above_m=3.0, facet_facing_ice=True)
     apothem = 7.0
     # distance across flats at z = 0 is D: the facet plane is 7 m from the axis
-    assert signed_distance_convex(face, np.array([[apothem, 0.0, 0.0]]))[0] == pytest.approx(0.0, abs=1e-9)
+    assert signed_distance_cone(face, np.array([[apothem, 0.0, 0.0]]))[0] == pytest.approx(0.0, abs=1e-9)
     # with an edge to the ice, +x reaches the circumradius
     rc = apothem / math.cos(math.pi / 12)
-    assert signed_distance_convex(edge, np.array([[rc, 0.0, 0.0]]))[0] == pytest.approx(0.0, abs=1e-9)
+    assert signed_distance_cone(edge, np.array([[rc, 0.0, 0.0]]))[0] == pytest.approx(0.0, abs=1e-9)
     assert face.bounds[1, 0] < edge.bounds[1, 0]
 
 
@@ -247,7 +247,7 @@ def test_distance_to_mesh_simple() -> None:
     m = cone_mesh(facets=12, height_above_m=3.0, facet_facing_ice=True)
     p = np.array([[0.0, 0.0, 13.0], [0.0, 0.0, -10.0]])
     assert distance_to_mesh(m, p) == pytest.approx([10.0, 6.0])
-    assert signed_distance_convex(m, np.array([[0.0, 0.0, 0.0]]))[0] < 0
+    assert signed_distance_cone(m, np.array([[0.0, 0.0, 0.0]]))[0] < 0
 
 
 def test_write_stl_ascii(tmp_path: Path) -> None:

@@ -9,7 +9,7 @@ from engine import deck as dk
 from engine import native, presets
 from engine.run import plan_for
 from engine.scene.build import build_scene, write_scene
-from engine.scene.cone import signed_distance_convex
+from engine.scene.cone import signed_distance_cone
 from engine.spec import apply_overrides
 
 
@@ -19,7 +19,7 @@ def test_preset_scene_and_deck(name: str, tmp_path: Path) -> None:
     scene = build_scene(spec)
     r = scene.derived.radius_m
     # the sheet clears the cone by the requested gap and lies inside the walls
-    gap = signed_distance_convex(scene.cone, scene.positions[scene.positions[:, 0] < 3.0]).min() - r
+    gap = signed_distance_cone(scene.cone, scene.positions[scene.positions[:, 0] < 3.0]).min() - r
     assert gap == pytest.approx(spec.sheet.gap_to_cone_m, abs=1e-6)
     assert scene.positions[:, 1].min() - r > scene.side_walls_y_m[0]
     assert scene.positions[:, 1].max() + r < scene.side_walls_y_m[1]
