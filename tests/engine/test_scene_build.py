@@ -75,8 +75,9 @@ def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength()
         assert nearest.min() == pytest.approx(want, rel=1e-12)
         assert nearest.max() == pytest.approx(want, rel=1e-12)
     # the stretched sheet stays centred where the touching one was
-    mid = lambda p: 0.5 * (p.min(axis=0) + p.max(axis=0))  # noqa: E731
-    assert mid(gapped.positions) == pytest.approx(mid(touching.positions), abs=1e-9)
+    mid_gapped = 0.5 * (gapped.positions.min(axis=0) + gapped.positions.max(axis=0))
+    mid_touching = 0.5 * (touching.positions.min(axis=0) + touching.positions.max(axis=0))
+    assert mid_gapped == pytest.approx(mid_touching, abs=1e-9)
     assert not [i for i in validate(spec) if i.severity == "error"]
     # T61's bonds (k_n = 1e9 Pa/m, sigma_max = 9e4 Pa) would carry 10 % of their strength after 9e-6 d
     too_wide = apply_overrides(presets.preset("T61"), ["numerics.lattice_gap_d=2e-5"])
