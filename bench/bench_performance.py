@@ -138,24 +138,36 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
     chosen = [REFERENCE] + [
         k for k in SETTINGS if k != REFERENCE and (not ARGS.settings or k in ARGS.settings)
     ]
+    # The reference runs once (minutes); the fast settings ARGS.fast_repeats times, keeping the run
+    # of median wall time: on a shared host one run's wall time moves by 10-25 %, and it drifts over
+    # the reference's minutes, so half of each fast setting's runs come before the reference and the
+    # rest after it.
+    runs: dict[str, list[Timed]] = {name: [] for name in chosen}
+
+    def run_one(name: str, rep: int) -> None:
+        t = time.monotonic()
+        folder = work / f"window-{chosen.index(name)}-{rep}"
+        runs[name].append(_run(apply_overrides(base, SETTINGS[name]), folder))
+        print(
+            f"  {name}: {runs[name][-1].summary.wall_s:.1f} s (stepping {runs[name][-1].run_wall_s:.1f} s)",
+            flush=True,
+        )
+        if not (folder / "results.h5").is_file():
+            raise SystemExit(f"{name}: no results after {time.monotonic() - t:.0f} s")
+
+    fast = chosen[1:]
+    before = ARGS.fast_repeats // 2
+    for rep in range(before):
+        for name in fast:
+            run_one(name, rep)
+    run_one(REFERENCE, 0)
+    for rep in range(before, ARGS.fast_repeats):
+        for name in fast:
+            run_one(name, rep)
     for name in chosen:
-        spec = apply_overrides(base, SETTINGS[name])
-        # The reference runs once (minutes); the fast settings ARGS.fast_repeats times, keeping the run
-        # of median wall time: on a shared host one run's wall time moves by 10-25 %.
-        runs: list[Timed] = []
-        for rep in range(1 if name == REFERENCE else ARGS.fast_repeats):
-            t = time.monotonic()
-            folder = work / f"window-{len(out)}-{rep}"
-            runs.append(_run(spec, folder))
-            print(
-                f"  {name}: {runs[-1].summary.wall_s:.1f} s (stepping {runs[-1].run_wall_s:.1f} s)",
-                flush=True,
-            )
-            if not (folder / "results.h5").is_file():
-                raise SystemExit(f"{name}: no results after {time.monotonic() - t:.0f} s")
-        runs.sort(key=lambda r: r.summary.wall_s)
-        out[name] = runs[len(runs) // 2]
-        out[name].extra["walls_s"] = [r.summary.wall_s for r in runs]
+        ordered = sorted(runs[name], key=lambda r: r.summary.wall_s)
+        out[name] = ordered[len(ordered) // 2]
+        out[name].extra["walls_s"] = [r.summary.wall_s for r in runs[name]]  # in the order they ran
     ref = out[REFERENCE]
     assert ref.summary.results
     t_contact = first_contact(ref.summary.results)
@@ -167,8 +179,9 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
         f"Statistics over t = {windows[0][0]:.2f} to {windows[0][1]:.2f} s (from the first contact in the "
         "reference run). Differences are relative to the reference's window mean."
         + (
-            f" Each setting but the reference ran {ARGS.fast_repeats} times; the run of median wall time is"
-            " shown (all wall times in performance.csv, `walls_s`)."
+            f" Each setting but the reference ran {ARGS.fast_repeats} times ({ARGS.fast_repeats // 2} of them"
+            " before the reference, the others after it); the run of median wall time is shown (all wall"
+            " times, in the order they ran, in performance.csv, `walls_s`)."
             if ARGS.fast_repeats > 1
             else ""
         ),
