@@ -39,13 +39,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
 from engine.physics import floating_offset, hertz_stiffness_coefficients
-from engine.scene.cone import cone_mesh, signed_distance_cone, write_stl
+from engine.scene.build import cone_axis_for_gap
+from engine.scene.cone import cone_mesh, write_stl
 from engine.scene.datafile import write_granular_data
 from engine.scene.hcp import hcp_sheet
 
@@ -130,19 +129,6 @@ def contact_coefficients(spec: SceneSpec) -> dict[str, tuple[float, float, float
     return out
 
 
-def _cone_x_for_gap(mesh: trimesh.Trimesh, front: NDArray[np.float64], radius: float, gap: float) -> float:
-    """Cone axis ``x`` (m) at which the nearest of ``front`` centres is ``radius + gap`` from the mesh."""
-
-    def clearance(ax: float) -> float:
-        m = mesh.copy()
-        m.apply_translation([ax, 0.0, 0.0])
-        return float(signed_distance_cone(m, front).min() - radius - gap)
-
-    far = float(front[:, 0].min() - mesh.bounds[1, 0] - 2.0 * radius - gap - 1.0)
-    near = float(front[:, 0].min())
-    return float(brentq(clearance, far, near, xtol=1e-7))
-
-
 def build_scene(spec: SceneSpec, workdir: Path, run_steps: int = 0) -> SceneFiles:
     """Write ``sheet.data`` and ``cone.stl`` for ``spec`` into ``workdir``.
 
@@ -168,7 +154,7 @@ def build_scene(spec: SceneSpec, workdir: Path, run_steps: int = 0) -> SceneFile
     )
     cone.apply_translation([0.0, 0.5 * spec.width_m, spec.waterline_z])
     front = pos[pos[:, 0] < pos[:, 0].min() + 2.0 * d]
-    ax = _cone_x_for_gap(cone, front, r, spec.cone_gap_m)
+    ax = cone_axis_for_gap(cone, front, r, spec.cone_gap_m, xtol_m=1e-7)
     cone.apply_translation([ax, 0.0, 0.0])
 
     travel = spec.cone_speed * spec.timestep * run_steps

@@ -67,8 +67,11 @@ class Scene:
         return float(self.positions[:, 2].max() - self.water_level_z_m)
 
 
-def _cone_axis_for_gap(mesh: trimesh.Trimesh, front: NDArray[np.float64], radius: float, gap: float) -> float:
-    """x of the cone axis at which the nearest of the ``front`` sphere centres is radius + gap away."""
+def cone_axis_for_gap(
+    mesh: trimesh.Trimesh, front: NDArray[np.float64], radius: float, gap: float, xtol_m: float = 1e-9
+) -> float:
+    """x of the cone axis (m) at which the nearest of the ``front`` sphere centres is radius + gap away
+    from ``mesh`` (the cone in its local frame, moved along x), to within ``xtol_m``."""
 
     def clearance(ax: float) -> float:
         m = mesh.copy()
@@ -76,7 +79,7 @@ def _cone_axis_for_gap(mesh: trimesh.Trimesh, front: NDArray[np.float64], radius
         return float(signed_distance_cone(m, front).min() - radius - gap)
 
     far = float(front[:, 0].min() - mesh.bounds[1, 0] - 2.0 * radius - gap - 1.0)
-    return float(brentq(clearance, far, float(front[:, 0].min()), xtol=1e-9))
+    return float(brentq(clearance, far, float(front[:, 0].min()), xtol=xtol_m))
 
 
 def build_scene(spec: CaseSpec) -> Scene:
@@ -111,7 +114,7 @@ def build_scene(spec: CaseSpec) -> Scene:
     )
     cone.apply_translation([0.0, 0.0, WATER_LEVEL_Z_M])
     front = pos[pos[:, 0] < pos[:, 0].min() + 2.0 * d]
-    ax = _cone_axis_for_gap(cone, front, r, s.gap_to_cone_m)
+    ax = cone_axis_for_gap(cone, front, r, s.gap_to_cone_m)
     cone.apply_translation([ax, 0.0, 0.0])
 
     y_walls = (-s.width_m / 2 - 0.5 * d, s.width_m / 2 + 0.5 * d)
