@@ -19,25 +19,41 @@ find_library(LIGGGHTS_LIBRARY NAMES liggghts REQUIRED)
 # -fno-math-errno lets sqrt compile to one instruction (no errno path); results are unchanged.
 set(RUBBLE_FP_FLAGS -ffp-contract=off -fno-math-errno)
 
-# The vectorized bond batch: a baseline build, and on x86-64 with GCC an AVX-512 build picked at
-# run time when the CPU has AVX-512 (the default build stays portable). -mtune=generic: GCC 12
-# vectorizes this loop with the generic cost model only. The AVX-512 build uses explicit fused
-# multiply-adds (__builtin_fma), the baseline build has none, so the two differ in the last bits;
+# The vectorized bond batch: a baseline build, and on x86-64 with GCC an AVX2 + FMA build
+# (x86-64-v3) and an AVX-512 build (x86-64-v4), one of them picked at run time for the CPU (the
+# default build stays portable; see bond_batch_dispatch.cpp). -mtune=generic: GCC 12 vectorizes this
+# loop with the generic cost model only. The FMA builds use explicit fused multiply-adds
+# (__builtin_fma), the baseline build has none, so the builds differ in the last bits;
 # -ffp-contract=off stays, so that every bond gets the same bits in every lane (MPI runs = serial).
+# The AVX2 build takes 1/sqrt and 1/x from the divider (RUBBLE_BATCH_HW_DIV) and is scheduled
+# before register allocation (-fschedule-insns -fsched-pressure): each measured faster on AMD Zen 1
+# (docs/native.md); the AVX-512 build keeps what was measured on Intel and Zen 5.
 option(RUBBLE_AVX512_BATCH "also build the AVX-512 bond batch (x86-64, GCC)" ON)
+option(RUBBLE_AVX2_BATCH "also build the AVX2 + FMA bond batch (x86-64, GCC)" ON)
 add_library(rubble-batch OBJECT src/bond_batch.cpp src/bond_batch_dispatch.cpp)
 target_include_directories(rubble-batch PRIVATE src)
 target_compile_options(rubble-batch PRIVATE ${RUBBLE_FP_FLAGS} -fopenmp-simd -Wall -Wextra)
-if(RUBBLE_AVX512_BATCH AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  add_library(rubble-batch-avx512 OBJECT src/bond_batch.cpp)
-  target_include_directories(rubble-batch-avx512 PRIVATE src)
-  target_compile_definitions(rubble-batch-avx512 PRIVATE RUBBLE_BATCH_FN=bond_batch_avx512)
-  target_compile_options(rubble-batch-avx512 PRIVATE ${RUBBLE_FP_FLAGS} -fopenmp-simd -march=x86-64-v4
-                         -mtune=generic -Wall -Wextra)
-  target_compile_definitions(rubble-batch PRIVATE RUBBLE_HAVE_AVX512_BATCH)
-  set(RUBBLE_BATCH_OBJECTS $<TARGET_OBJECTS:rubble-batch> $<TARGET_OBJECTS:rubble-batch-avx512>)
-else()
-  set(RUBBLE_BATCH_OBJECTS $<TARGET_OBJECTS:rubble-batch>)
+set(RUBBLE_BATCH_OBJECTS $<TARGET_OBJECTS:rubble-batch>)
+set(RUBBLE_X86_GCC OFF)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set(RUBBLE_X86_GCC ON)
+endif()
+# rubble_batch_build(<isa> <flags>...): bond_batch.cpp once more as bond_batch_<isa>.
+function(rubble_batch_build isa)
+  add_library(rubble-batch-${isa} OBJECT src/bond_batch.cpp)
+  target_include_directories(rubble-batch-${isa} PRIVATE src)
+  target_compile_definitions(rubble-batch-${isa} PRIVATE RUBBLE_BATCH_FN=bond_batch_${isa})
+  target_compile_options(rubble-batch-${isa} PRIVATE ${RUBBLE_FP_FLAGS} -fopenmp-simd -mtune=generic -Wall -Wextra
+                         ${ARGN})
+  string(TOUPPER ${isa} ISA)
+  target_compile_definitions(rubble-batch PRIVATE RUBBLE_HAVE_${ISA}_BATCH)
+  set(RUBBLE_BATCH_OBJECTS ${RUBBLE_BATCH_OBJECTS} $<TARGET_OBJECTS:rubble-batch-${isa}> PARENT_SCOPE)
+endfunction()
+if(RUBBLE_AVX512_BATCH AND RUBBLE_X86_GCC)
+  rubble_batch_build(avx512 -march=x86-64-v4)
+endif()
+if(RUBBLE_AVX2_BATCH AND RUBBLE_X86_GCC)
+  rubble_batch_build(avx2 -march=x86-64-v3 -DRUBBLE_BATCH_HW_DIV -fschedule-insns -fsched-pressure)
 endif()
 
 add_executable(rubble-liggghts src/main.cpp src/parallel_bond.cpp src/water_drag.cpp src/fix_styles.cpp ${RUBBLE_BATCH_OBJECTS})

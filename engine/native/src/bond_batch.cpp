@@ -1,10 +1,11 @@
 // The vectorized bond batch (see bond_batch.h): bond_step()'s arithmetic (bond_kernel.h) with
-// increment on, for every bond of the list, written so GCC vectorizes it 8 bonds at a time.
+// increment on, for every bond of the list, written so GCC vectorizes it (8 bonds at a time with
+// AVX-512, 4 with AVX2).
 //
 // It is not bond_step()'s bit pattern: it contracts a * b + c into fused multiply-adds (explicit
 // __builtin_fma where the build has FMA; the file is still compiled with -ffp-contract=off, so the
 // compiler never contracts on its own), replaces the divisions and the square root by Newton
-// iterations (rsqrt_nr, rcp_nr), folds the length restoration into the rotation and computes the
+// iterations (rsqrt_nr, rcp_nr; not in the AVX2 build), folds the length restoration into the rotation and computes the
 // moments about the centres from G x n. Each result is within a few ulp of bond_step()'s
 // (bond-kernel-test checks 1e-12 relative). What matters for parallel runs is that every bond
 // gets the same bits wherever it is computed: every lane, vector or scalar remainder, executes
@@ -12,12 +13,13 @@
 // bond's result depends only on its inputs, not on its position in the list or on the rank.
 // Serial and MPI runs therefore stay bit for bit identical, as before.
 //
-// CMake compiles this file twice: as bond_batch_base for baseline x86-64 (and any other CPU; no
-// FMA there: a * b + c is rounded twice) and, on x86-64, as bond_batch_avx512 with
-// -march=x86-64-v4; bond_batch() picks the second when the CPU has AVX-512. The two builds differ
-// in the last bits (FMA), so one machine must run the same build on all ranks, which it does.
+// CMake compiles this file up to three times: as bond_batch_base for baseline x86-64 (and any
+// other CPU; no FMA there: a * b + c is rounded twice) and, on x86-64, as bond_batch_avx2
+// (-march=x86-64-v3, with the divider instead of the Newton steps) and bond_batch_avx512
+// (-march=x86-64-v4); bond_batch() picks the widest the CPU has. The builds differ in the last bits
+// (FMA, divider), so one machine must run the same build on all ranks, which it does.
 // This file must stay free of inline functions with external linkage (no <cmath> calls: builtins
-// only), so the AVX-512 copy can never be linked in place of a baseline one. The <immintrin.h>
+// only), so one build's copy can never be linked in place of another's. The <immintrin.h>
 // intrinsics (AVX-512 build only) are always-inline builtins, so they do not break that rule.
 //
 // Layout for speed: bonds go in blocks of kBlock; the atoms' x, v, omega are first gathered into
@@ -53,7 +55,14 @@ constexpr double kTiny = 1e-300;
 // 1/sqrt(x) and 1/x for normal positive x, without the divider: a starting guess from the bits
 // of x, then Newton steps (4 each: from 3.4 % and 12 % to a few ulp). Plain arithmetic on every
 // lane, so the compiler vectorizes them and every lane (vector or scalar tail) gets the same bits.
+// With RUBBLE_BATCH_HW_DIV (the AVX2 build) they are the divider's correctly rounded sqrt and
+// division instead, equally the same bits on every lane: on AMD Zen 1 the divider is the quicker
+// (the Newton steps are one long chain of dependent operations in a loop body that already fills
+// the out-of-order window).
 __attribute__((always_inline)) inline double rsqrt_nr(double x) {
+#if defined(RUBBLE_BATCH_HW_DIV)
+  return 1.0 / __builtin_sqrt(x);
+#else
   const double y0 = __builtin_bit_cast(double, INT64_C(0x5fe6eb50c7b537a9) - (__builtin_bit_cast(int64_t, x) >> 1));
   const double hx = 0.5 * x;
   double y = y0;
@@ -62,14 +71,19 @@ __attribute__((always_inline)) inline double rsqrt_nr(double x) {
   y = FMA(y, FMA(-hx * y, y, 0.5), y);
   y = FMA(y, FMA(-hx * y, y, 0.5), y);
   return y;
+#endif
 }
 __attribute__((always_inline)) inline double rcp_nr(double x) {
+#if defined(RUBBLE_BATCH_HW_DIV)
+  return 1.0 / x;
+#else
   double y = __builtin_bit_cast(double, INT64_C(0x7fde623822835eed) - __builtin_bit_cast(int64_t, x));
   y = FMA(y, FMA(-x, y, 1.0), y);
   y = FMA(y, FMA(-x, y, 1.0), y);
   y = FMA(y, FMA(-x, y, 1.0), y);
   y = FMA(y, FMA(-x, y, 1.0), y);
   return y;
+#endif
 }
 
 template <bool kIncrement, bool kUniform, bool kDamping, bool kTension>
@@ -246,17 +260,30 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
 
       const long live = live64[j];
       const long fl = live & rare;
+#if defined(__AVX2__) && !defined(__AVX512F__)
+      // AVX2 build: all bits set where the bond takes its new state, else none; the state is
+      // picked bit by bit and stored whole. Written as keep ? new : old, GCC makes AVX2 masked
+      // stores of it (vmaskmovpd), slow microcode on AMD Zen 1: the batch took 5 % longer there.
+      // AVX-512 masked stores are cheap, and in the scalar baseline build the bit picking took 10 %
+      // longer than the select. The same bits either way.
+      const long keep = -(live & (rare ^ 1));
+#define RUBBLE_PICK(a, b) \
+  __builtin_bit_cast(double, (__builtin_bit_cast(long, (a)) & keep) | (__builtin_bit_cast(long, (b)) & ~keep))
+#else
       const bool keep = (live & (rare ^ 1)) != 0;
+#define RUBBLE_PICK(a, b) (keep ? (a) : (b))
+#endif
       flag64[j] = fl;
       nflag += fl;
-      st[0 * S + b] = keep ? fn : fn_old;
-      st[1 * S + b] = keep ? F0 : fs0;
-      st[2 * S + b] = keep ? F1 : fs1;
-      st[3 * S + b] = keep ? F2 : fs2;
-      st[4 * S + b] = keep ? mt : mt_old;
-      st[5 * S + b] = keep ? M0 : mb0;
-      st[6 * S + b] = keep ? M1 : mb1;
-      st[7 * S + b] = keep ? M2 : mb2;
+      st[0 * S + b] = RUBBLE_PICK(fn, fn_old);
+      st[1 * S + b] = RUBBLE_PICK(F0, fs0);
+      st[2 * S + b] = RUBBLE_PICK(F1, fs1);
+      st[3 * S + b] = RUBBLE_PICK(F2, fs2);
+      st[4 * S + b] = RUBBLE_PICK(mt, mt_old);
+      st[5 * S + b] = RUBBLE_PICK(M0, mb0);
+      st[6 * S + b] = RUBBLE_PICK(M1, mb1);
+      st[7 * S + b] = RUBBLE_PICK(M2, mb2);
+#undef RUBBLE_PICK
     }
 
     // Loads: F = Fn n + Fs, M = Mt n + Mb (+ damping); moments of F about each centre.

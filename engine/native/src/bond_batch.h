@@ -89,11 +89,17 @@ inline void batch_constants(const BondConst& c, double dt, double len_flag, doub
   out[kCCb] = c.cb;
 }
 
-// Runs the batch over bonds [0, n); returns the number of flagged bonds (written to flagged). bond_batch() calls the
-// AVX-512 build of bond_batch.cpp when the CPU has it (and the build made one), else the baseline.
+// Runs the batch over bonds [0, n); returns the number of flagged bonds (written to flagged).
+// bond_batch() calls the widest build of bond_batch.cpp the CPU runs (AVX-512, AVX2 + FMA,
+// baseline; RUBBLE_BATCH_ISA=baseline|avx2|avx512 in the environment picks another it can run).
 int bond_batch(const BatchIn& in, bool uniform, bool damping);
+using BatchFn = int (*)(const BatchIn&, bool, bool);
+// The build named "baseline", "avx2" or "avx512"; nullptr when this binary lacks it or the CPU
+// cannot run it.
+BatchFn bond_batch_build(const char* isa);
 int bond_batch_base(const BatchIn& in, bool uniform, bool damping);
+int bond_batch_avx2(const BatchIn& in, bool uniform, bool damping);
 int bond_batch_avx512(const BatchIn& in, bool uniform, bool damping);
-const char* bond_batch_isa();  // "avx512" or "baseline": what bond_batch() runs
+const char* bond_batch_isa();  // "avx512", "avx2" or "baseline": what bond_batch() runs
 
 }  // namespace rubble

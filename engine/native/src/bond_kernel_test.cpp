@@ -110,9 +110,14 @@ int main() {
   // bond unflagged that bond_step() would break, and flags the breaking bonds (left for
   // bond_step(), as the driver does). Its result for a bond does not depend on where the bond sits
   // in the list (lane, block, remainder), bit for bit: that is what keeps MPI runs identical to
-  // serial ones. The baseline build and the one this CPU runs.
-  for (int impl = 0; impl < 2; ++impl) {
-    int (*batch)(const BatchIn&, bool, bool) = impl ? &bond_batch : &bond_batch_base;
+  // serial ones. Every build this binary has and this CPU runs.
+  std::printf("bond_batch() runs the %s build here\n", bond_batch_isa());
+  for (const char* isa : {"baseline", "avx2", "avx512"}) {
+    const BatchFn batch = bond_batch_build(isa);
+    if (!batch) {
+      std::printf("batch (%s): not in this binary or not on this CPU, skipped\n", isa);
+      continue;
+    }
     BondParams q = p;
     q.sigma_max = 9e4;
     q.tau_max = 9e4;
@@ -297,7 +302,7 @@ int main() {
     }
     std::printf("batch (%s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
                 "after 200 steps\n",
-                impl ? bond_batch_isa() : "baseline", nflagged, broke, worst, drift);
+                isa, nflagged, broke, worst, drift);
     check(bad == 0, "batch leaves flagged bonds alone and flags every bond that breaks", static_cast<double>(bad),
           0.0);
     check(worst <= 1e-12, "batch = bond_step to 1e-12 (same inputs, every step)", worst, 1e-12);
