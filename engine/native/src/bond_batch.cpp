@@ -29,7 +29,7 @@
 // loop makes it pick 64 bonds per iteration (8 zmm registers per value) and spill most of them.
 #include "bond_batch.h"
 
-#if defined(__AVX512F__)
+#if defined(__AVX512F__) || defined(__AVX2__)
 #include <immintrin.h>
 #endif
 
@@ -140,7 +140,32 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   } else
 #endif
   {
-  for (int j = 0; j < m; ++j) {
+  int j0 = 0;
+#if defined(__AVX2__) && !defined(__AVX512F__)
+  // AVX2 build: 4 bonds at a time, each atom's (x, y) as one 128-bit load, z by halves, put
+  // in bond order by unpacking; a third of the stores of the scalar loop (on Zen 1 a 256-bit
+  // store costs two 128-bit ones, a scalar store one). The same values as the loop below.
+  for (; j0 + 4 <= m; j0 += 4) {
+    const double* const base[3] = {X, Vv, Ww};
+    for (int q = 0; q < 3; ++q)
+      for (int e = 0; e < 2; ++e) {
+        const int* idx = (e ? ib : ia) + b0 + j0;
+        const double* p0 = base[q] + 3 * idx[0];
+        const double* p1 = base[q] + 3 * idx[1];
+        const double* p2 = base[q] + 3 * idx[2];
+        const double* p3 = base[q] + 3 * idx[3];
+        const __m256d r02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p0)), _mm_loadu_pd(p2), 1);
+        const __m256d r13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p1)), _mm_loadu_pd(p3), 1);
+        const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
+        const __m128d z23 = _mm_loadh_pd(_mm_load_sd(p2 + 2), p3 + 2);
+        double* out3 = &g[6 * q + 3 * e][0];
+        _mm256_store_pd(out3 + j0, _mm256_unpacklo_pd(r02, r13));
+        _mm256_store_pd(out3 + kBlock + j0, _mm256_unpackhi_pd(r02, r13));
+        _mm256_store_pd(out3 + 2 * kBlock + j0, _mm256_insertf128_pd(_mm256_castpd128_pd256(z01), z23, 1));
+      }
+  }
+#endif
+  for (int j = j0; j < m; ++j) {
     const int a3 = 3 * ia[b0 + j], b3 = 3 * ib[b0 + j];
     g[0][j] = X[a3]; g[1][j] = X[a3 + 1]; g[2][j] = X[a3 + 2];
     g[3][j] = X[b3]; g[4][j] = X[b3 + 1]; g[5][j] = X[b3 + 2];
