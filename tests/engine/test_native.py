@@ -22,6 +22,35 @@ def test_bond_kernel_unit_checks_pass() -> None:
     assert "0 failed" in out.stdout
 
 
+def _cpu_flags() -> set[str]:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("flags"):
+            return set(line.split(":", 1)[1].split())
+    return set()
+
+
+def test_bond_batch_runs_the_widest_build_the_cpu_has_and_can_be_told_otherwise() -> None:
+    # The scalar baseline batch costs 3x stock on an AVX2-only CPU; the AVX2 build about 1.7x.
+    exe = native.driver_path().parent / "bond-kernel-test"
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    flags = _cpu_flags()
+    if {"avx512f", "avx512dq", "avx512vl", "avx512bw", "avx512cd"} <= flags:
+        expected = "avx512"
+    elif {"avx2", "fma", "bmi1", "bmi2", "f16c", "abm", "movbe"} <= flags:
+        expected = "avx2"
+    else:
+        expected = "baseline"
+    assert f"bond_batch() runs the {expected} build here" in out
+    assert f"batch ({expected}): 2 flagged" in out  # the unit checks ran on it
+    env = {**os.environ, "RUBBLE_BATCH_ISA": "baseline"}
+    forced = subprocess.run([str(exe)], env=env, capture_output=True, text=True, check=True)
+    assert "bond_batch() runs the baseline build here" in forced.stdout
+    env["RUBBLE_BATCH_ISA"] = "sse9"
+    bad = subprocess.run([str(exe)], env=env, capture_output=True, text=True, check=True)
+    assert "RUBBLE_BATCH_ISA=sse9 is not a build" in bad.stderr
+    assert f"bond_batch() runs the {expected} build here" in bad.stdout
+
+
 def test_driver_reports_version() -> None:
     out = subprocess.run([str(native.driver_path()), "--version"], capture_output=True, text=True, check=True)
     assert out.stdout.startswith("rubble-liggghts")
