@@ -49,7 +49,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
-from provenance import cpu_model, git_commit, load_average  # noqa: E402
+from provenance import bond_batch_build, cpu_id, cpu_model, git_commit, load_average  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 MPI_ENV = {
@@ -326,8 +326,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Command: `{cmdline.strip()}`",
         "",
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average {load_average()} "
-        "(at the end of the run).",
+        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average {load_average()} "
+        f"(at the end of the run); bond batch build `{bond_batch_build(driver) if driver else 'n/a'}`.",
         f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`; "
         f"repository at `{head}` (at the start).",
         f"Each run: {args.warmup} warm-up steps, then {args.steps} timed steps at dt = 1e-5 s "

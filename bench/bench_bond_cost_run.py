@@ -42,7 +42,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
-from provenance import cpu_model, git_commit, load_average  # noqa: E402
+from provenance import bond_batch_build, cpu_id, cpu_model, git_commit, load_average  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
@@ -136,8 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     if driver is None:
         ap.error("no rubble driver found: run `make setup` or give --driver")
     header = (
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average {load_average()} at the start; "
-        f"commit {git_commit()}; LIGGGHTS `{args.liggghts}`, driver `{driver}`."
+        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average {load_average()} at "
+        f"the start; commit {git_commit()}; LIGGGHTS `{args.liggghts}`, driver `{driver}` (bond batch "
+        f"build `{bond_batch_build(driver)}`)."
     )
     states = make_states(args.work, args.times, args.dt)
     rows = []

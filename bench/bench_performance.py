@@ -41,7 +41,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import cpu_model, git_commit  # noqa: E402
+from provenance import bond_batch_build, cpu_id, cpu_model, git_commit  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 from engine import native, presets  # noqa: E402
@@ -534,8 +534,9 @@ def main() -> None:
         "",
         "Command: `.venv/bin/python bench/bench_performance.py " + " ".join(sys.argv[1:]) + "`",
         "",
-        f"Machine: {cpu_model()}, {os.cpu_count()} cores, load average "
-        f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()}; commit {git_commit()}.",
+        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average "
+        f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()} (bond batch build "
+        f"`{bond_batch_build()}`); commit {git_commit()}.",
         "",
     ]
     body: list[str] = []

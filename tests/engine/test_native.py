@@ -54,6 +54,8 @@ def test_bond_batch_runs_the_widest_build_the_cpu_has_and_can_be_told_otherwise(
 def test_driver_reports_version() -> None:
     out = subprocess.run([str(native.driver_path()), "--version"], capture_output=True, text=True, check=True)
     assert out.stdout.startswith("rubble-liggghts")
+    # and which build of the bond batch it runs here (the benchmarks record it)
+    assert out.stdout.splitlines()[1].split(": ")[1] in ("avx512", "avx2", "baseline")
 
 
 def test_mpirun_leaves_ranks_free_to_use_every_core() -> None:

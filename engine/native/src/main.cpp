@@ -42,6 +42,7 @@
 #include "input.h"
 #include "lammps.h"
 #include "update.h"
+#include "bond_batch.h"
 #include "parallel_bond.h"
 #include "far_field.h"
 #include "fix_styles.h"
@@ -259,7 +260,8 @@ int main(int argc, char** argv) {
     if ((!std::strcmp(argv[i], "-in") || !std::strcmp(argv[i], "-i")) && i + 1 < argc) {
       infile = argv[++i];
     } else if (!std::strcmp(argv[i], "--version")) {
-      if (me == 0) std::printf("%s\n", kVersion);
+      // The second line says which build of the bond batch this CPU runs (bench provenance).
+      if (me == 0) std::printf("%s\nbond batch: %s\n", kVersion, rubble::bond_batch_isa());
       MPI_Finalize();
       return 0;
     } else {
