@@ -5,8 +5,8 @@
 // It is not bond_step()'s bit pattern: it contracts a * b + c into fused multiply-adds (explicit
 // __builtin_fma where the build has FMA; the file is still compiled with -ffp-contract=off, so the
 // compiler never contracts on its own), replaces the divisions and the square root by Newton
-// iterations (rsqrt_nr, rcp_nr; not in the AVX2 build), folds the length restoration into the rotation and computes the
-// moments about the centres from G x n. Each result is within a few ulp of bond_step()'s
+// iterations (rsqrt_nr, rcp_nr; not in the AVX2 build), folds the length restoration into the
+// rotation and computes the moments about the centres from G x n. Each result is within a few ulp of bond_step()'s
 // (bond-kernel-test checks 1e-12 relative). What matters for parallel runs is that every bond
 // gets the same bits wherever it is computed: every lane, vector or scalar remainder, executes
 // the same operations (no contraction by the compiler, no library calls, no reassociation), so a
@@ -20,7 +20,7 @@
 // (FMA, divider), so one machine must run the same build on all ranks, which it does.
 // This file must stay free of inline functions with external linkage (no <cmath> calls: builtins
 // only), so one build's copy can never be linked in place of another's. The <immintrin.h>
-// intrinsics (AVX-512 build only) are always-inline builtins, so they do not break that rule.
+// intrinsics (AVX2 and AVX-512 builds only) are always-inline builtins, so they do not break that rule.
 //
 // Layout for speed: bonds go in blocks of kBlock; the atoms' x, v, omega are first gathered into
 // per-block arrays in bond order (hardware gathers in the AVX-512 build), then the arithmetic loop
