@@ -22,9 +22,10 @@
 // only), so one build's copy can never be linked in place of another's. The <immintrin.h>
 // intrinsics (AVX2 and AVX-512 builds only) are always-inline builtins, so they do not break that rule.
 //
-// Layout for speed: bonds go in blocks of kBlock; the atoms' x, v, omega are first gathered into
-// per-block arrays in bond order (hardware gathers in the AVX-512 build), then the arithmetic loop
-// reads only contiguous data. Every value in that loop is 64 bits wide (alive and flag go through
+// Layout for speed: bonds go in blocks of kBlock; what the arithmetic needs of the atoms (the
+// differences xb - xa and vb - va, and omega of both) is first gathered into per-block arrays in
+// bond order (hardware gathers in the AVX-512 build), then the arithmetic loop reads only
+// contiguous data. Every value in that loop is 64 bits wide (alive and flag go through
 // 64-bit per-block copies), so GCC vectorizes it 8 bonds per iteration: one byte-sized array in the
 // loop makes it pick 64 bonds per iteration (8 zmm registers per value) and spill most of them.
 #include "bond_batch.h"
@@ -107,10 +108,12 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = in.uc[k];
   int nflagged = 0;
 
-  // Blocks of kBlock bonds: first the atoms' x, v, omega are copied into contiguous per-block
-  // arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors. Splitting
-  // the loads off keeps the arithmetic loop's register pressure down; the values are the same.
-  alignas(64) double g[18][kBlock];
+  // Blocks of kBlock bonds: first d = xb - xa, dv = vb - va, wa and wb are copied into contiguous
+  // per-block arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors.
+  // Splitting the loads off keeps the arithmetic loop's register pressure down; taking the
+  // differences there, 12 values per bond are stored instead of 18 (the same subtractions, so the
+  // same bits).
+  alignas(64) double g[12][kBlock];
   // alive and flag as 64-bit per-block copies: a byte array in the arithmetic loop would make GCC
   // vectorize it 64 bonds at a time (8 vectors per value), which spills most of the registers.
   alignas(64) long live64[kBlock], flag64[kBlock];
@@ -127,14 +130,15 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const __m512d z = _mm512_setzero_pd();
     _mm512_store_si512(&live64[j], _mm512_maskz_cvtepu8_epi64(k, _mm_maskz_loadu_epi8(k, alive + b0 + j)));
     const double* const base[3] = {X, Vv, Ww};
-    for (int q = 0; q < 3; ++q) {
+    for (int q = 0; q < 2; ++q) {  // d = xb - xa, dv = vb - va
       const double* P = base[q];
-      _mm512_store_pd(&g[6 * q + 0][j], _mm512_mask_i32gather_pd(z, k, a3, P, 8));
-      _mm512_store_pd(&g[6 * q + 1][j], _mm512_mask_i32gather_pd(z, k, a3, P + 1, 8));
-      _mm512_store_pd(&g[6 * q + 2][j], _mm512_mask_i32gather_pd(z, k, a3, P + 2, 8));
-      _mm512_store_pd(&g[6 * q + 3][j], _mm512_mask_i32gather_pd(z, k, b3, P, 8));
-      _mm512_store_pd(&g[6 * q + 4][j], _mm512_mask_i32gather_pd(z, k, b3, P + 1, 8));
-      _mm512_store_pd(&g[6 * q + 5][j], _mm512_mask_i32gather_pd(z, k, b3, P + 2, 8));
+      for (int c = 0; c < 3; ++c)
+        _mm512_store_pd(&g[3 * q + c][j], _mm512_sub_pd(_mm512_mask_i32gather_pd(z, k, b3, P + c, 8),
+                                                        _mm512_mask_i32gather_pd(z, k, a3, P + c, 8)));
+    }
+    for (int c = 0; c < 3; ++c) {  // wa, wb
+      _mm512_store_pd(&g[6 + c][j], _mm512_mask_i32gather_pd(z, k, a3, Ww + c, 8));
+      _mm512_store_pd(&g[9 + c][j], _mm512_mask_i32gather_pd(z, k, b3, Ww + c, 8));
     }
   }
   } else
@@ -146,33 +150,44 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   // in bond order by unpacking; a third of the stores of the scalar loop (on Zen 1 a 256-bit
   // store costs two 128-bit ones, a scalar store one). The same values as the loop below.
   for (; j0 + 4 <= m; j0 += 4) {
-    const double* const base[3] = {X, Vv, Ww};
-    for (int q = 0; q < 3; ++q)
-      for (int e = 0; e < 2; ++e) {
-        const int* idx = (e ? ib : ia) + b0 + j0;
-        const double* p0 = base[q] + 3 * idx[0];
-        const double* p1 = base[q] + 3 * idx[1];
-        const double* p2 = base[q] + 3 * idx[2];
-        const double* p3 = base[q] + 3 * idx[3];
-        const __m256d r02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p0)), _mm_loadu_pd(p2), 1);
-        const __m256d r13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p1)), _mm_loadu_pd(p3), 1);
-        const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
-        const __m128d z23 = _mm_loadh_pd(_mm_load_sd(p2 + 2), p3 + 2);
-        double* out3 = &g[6 * q + 3 * e][0];
-        _mm256_store_pd(out3 + j0, _mm256_unpacklo_pd(r02, r13));
-        _mm256_store_pd(out3 + kBlock + j0, _mm256_unpackhi_pd(r02, r13));
-        _mm256_store_pd(out3 + 2 * kBlock + j0, _mm256_insertf128_pd(_mm256_castpd128_pd256(z01), z23, 1));
-      }
+    const int* A = ia + b0 + j0;
+    const int* B = ib + b0 + j0;
+    // The (x, y) pair and z of bonds j0..j0+3 as two 256-bit rows and a 128-bit pair each.
+    auto rows = [](const double* P, const int* idx, __m256d& r02, __m256d& r13, __m256d& zz) {
+      const double* p0 = P + 3 * idx[0];
+      const double* p1 = P + 3 * idx[1];
+      const double* p2 = P + 3 * idx[2];
+      const double* p3 = P + 3 * idx[3];
+      r02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p0)), _mm_loadu_pd(p2), 1);
+      r13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p1)), _mm_loadu_pd(p3), 1);
+      const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
+      const __m128d z23 = _mm_loadh_pd(_mm_load_sd(p2 + 2), p3 + 2);
+      zz = _mm256_insertf128_pd(_mm256_castpd128_pd256(z01), z23, 1);
+    };
+    auto put = [j0](double* out3, __m256d r02, __m256d r13, __m256d zz) {
+      _mm256_store_pd(out3 + j0, _mm256_unpacklo_pd(r02, r13));
+      _mm256_store_pd(out3 + kBlock + j0, _mm256_unpackhi_pd(r02, r13));
+      _mm256_store_pd(out3 + 2 * kBlock + j0, zz);
+    };
+    __m256d a02, a13, az, b02, b13, bz;
+    for (int q = 0; q < 2; ++q) {  // d = xb - xa, dv = vb - va
+      const double* P = q ? Vv : X;
+      rows(P, A, a02, a13, az);
+      rows(P, B, b02, b13, bz);
+      put(&g[3 * q][0], _mm256_sub_pd(b02, a02), _mm256_sub_pd(b13, a13), _mm256_sub_pd(bz, az));
+    }
+    rows(Ww, A, a02, a13, az);
+    put(&g[6][0], a02, a13, az);
+    rows(Ww, B, b02, b13, bz);
+    put(&g[9][0], b02, b13, bz);
   }
 #endif
   for (int j = j0; j < m; ++j) {
     const int a3 = 3 * ia[b0 + j], b3 = 3 * ib[b0 + j];
-    g[0][j] = X[a3]; g[1][j] = X[a3 + 1]; g[2][j] = X[a3 + 2];
-    g[3][j] = X[b3]; g[4][j] = X[b3 + 1]; g[5][j] = X[b3 + 2];
-    g[6][j] = Vv[a3]; g[7][j] = Vv[a3 + 1]; g[8][j] = Vv[a3 + 2];
-    g[9][j] = Vv[b3]; g[10][j] = Vv[b3 + 1]; g[11][j] = Vv[b3 + 2];
-    g[12][j] = Ww[a3]; g[13][j] = Ww[a3 + 1]; g[14][j] = Ww[a3 + 2];
-    g[15][j] = Ww[b3]; g[16][j] = Ww[b3 + 1]; g[17][j] = Ww[b3 + 2];
+    g[0][j] = X[b3] - X[a3]; g[1][j] = X[b3 + 1] - X[a3 + 1]; g[2][j] = X[b3 + 2] - X[a3 + 2];
+    g[3][j] = Vv[b3] - Vv[a3]; g[4][j] = Vv[b3 + 1] - Vv[a3 + 1]; g[5][j] = Vv[b3 + 2] - Vv[a3 + 2];
+    g[6][j] = Ww[a3]; g[7][j] = Ww[a3 + 1]; g[8][j] = Ww[a3 + 2];
+    g[9][j] = Ww[b3]; g[10][j] = Ww[b3 + 1]; g[11][j] = Ww[b3 + 2];
   }
   for (int j = 0; j < m; ++j) live64[j] = alive[b0 + j] != 0;
   }
@@ -181,27 +196,24 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   for (int j = 0; j < m; ++j) {
     const int b = b0 + j;
 #define RUBBLE_C(f) (kUniform ? u0[f] : cst[(f) * S + b])
-    const double xa0 = g[0][j], xa1 = g[1][j], xa2 = g[2][j];
-    const double xb0 = g[3][j], xb1 = g[4][j], xb2 = g[5][j];
-    const double va0 = g[6][j], va1 = g[7][j], va2 = g[8][j];
-    const double vb0 = g[9][j], vb1 = g[10][j], vb2 = g[11][j];
-    const double wa0 = g[12][j], wa1 = g[13][j], wa2 = g[14][j];
-    const double wb0 = g[15][j], wb1 = g[16][j], wb2 = g[17][j];
+    const double d0 = g[0][j], d1 = g[1][j], d2 = g[2][j];
+    const double dv0 = g[3][j], dv1 = g[4][j], dv2 = g[5][j];
+    const double wa0 = g[6][j], wa1 = g[7][j], wa2 = g[8][j];
+    const double wb0 = g[9][j], wb1 = g[10][j], wb2 = g[11][j];
 
-    const double d0 = xb0 - xa0, d1 = xb1 - xa1, d2 = xb2 - xa2;
     const double dd = FMA(d0, d0, FMA(d1, d1, d2 * d2));
     const double invL = rsqrt_nr(dd);
     const double L = dd * invL;
     const double n0 = d0 * invL, n1 = d1 * invL, n2 = d2 * invL;
     const double la = L * RUBBLE_C(kCLaFrac);
-    const double aa0 = la * n0, aa1 = la * n1, aa2 = la * n2;
-    const double ab0 = aa0 - d0, ab1 = aa1 - d1, ab2 = aa2 - d2;
-    // cross(wa, arm_a), cross(wb, arm_b)
-    const double wxa0 = FMS(wa1, aa2, wa2 * aa1), wxa1 = FMS(wa2, aa0, wa0 * aa2), wxa2 = FMS(wa0, aa1, wa1 * aa0);
-    const double wxb0 = FMS(wb1, ab2, wb2 * ab1), wxb1 = FMS(wb2, ab0, wb0 * ab2), wxb2 = FMS(wb0, ab1, wb1 * ab0);
-    const double V0 = (vb0 + wxb0) - (va0 + wxa0);
-    const double V1 = (vb1 + wxb1) - (va1 + wxa1);
-    const double V2 = (vb2 + wxb2) - (va2 + wxa2);
+    const double lb = la - L;
+    // Relative velocity at the bond's centre, V = (vb + wb x arm_b) - (va + wa x arm_a) with
+    // arm_a = la n, arm_b = lb n: written as (vb - va) + (lb wb - la wa) x n, 12 multiplies in place
+    // of 15 and half the additions (the 1-layer bench's batch took 5 % less time on Zen 1).
+    const double s0 = FMS(lb, wb0, la * wa0), s1 = FMS(lb, wb1, la * wa1), s2 = FMS(lb, wb2, la * wa2);
+    const double V0 = dv0 + FMS(s1, n2, s2 * n1);
+    const double V1 = dv1 + FMS(s2, n0, s0 * n2);
+    const double V2 = dv2 + FMS(s0, n1, s1 * n0);
     const double W0 = wb0 - wa0, W1 = wb1 - wa1, W2 = wb2 - wa2;
     const double vn = FMA(V0, n0, FMA(V1, n1, V2 * n2));
     const double wn = FMA(W0, n0, FMA(W1, n1, W2 * n2));
@@ -326,7 +338,6 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     }
     // arm_a = la n, arm_b = (la - L) n: the moments of F about the centres from c = G x n.
     const double c0 = FMS(G1, n2, G2 * n1), c1 = FMS(G2, n0, G0 * n2), c2 = FMS(G0, n1, G1 * n0);
-    const double lb = la - L;
     out[0 * S + b] = G0;
     out[1 * S + b] = G1;
     out[2 * S + b] = G2;
