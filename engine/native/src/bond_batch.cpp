@@ -129,9 +129,8 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     const __m256i b3 = _mm256_mullo_epi32(_mm256_maskz_loadu_epi32(k, ib + b0 + j), three);
     const __m512d z = _mm512_setzero_pd();
     _mm512_store_si512(&live64[j], _mm512_maskz_cvtepu8_epi64(k, _mm_maskz_loadu_epi8(k, alive + b0 + j)));
-    const double* const base[3] = {X, Vv, Ww};
     for (int q = 0; q < 2; ++q) {  // d = xb - xa, dv = vb - va
-      const double* P = base[q];
+      const double* P = q ? Vv : X;
       for (int c = 0; c < 3; ++c)
         _mm512_store_pd(&g[3 * q + c][j], _mm512_sub_pd(_mm512_mask_i32gather_pd(z, k, b3, P + c, 8),
                                                         _mm512_mask_i32gather_pd(z, k, a3, P + c, 8)));
