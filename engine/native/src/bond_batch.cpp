@@ -146,8 +146,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   int j0 = 0;
 #if defined(__AVX2__) && !defined(__AVX512F__)
   // AVX2 build: 4 bonds at a time, each atom's (x, y) as one 128-bit load, z by halves, put
-  // in bond order by unpacking; a third of the stores of the scalar loop (on Zen 1 a 256-bit
-  // store costs two 128-bit ones, a scalar store one). The same values as the loop below.
+  // in bond order by unpacking; a quarter of the scalar loop's store instructions, half its store
+  // uops on Zen 1 (a 256-bit store costs two 128-bit ones there, a scalar store one). The same
+  // values as the loop below.
   for (; j0 + 4 <= m; j0 += 4) {
     const int* A = ia + b0 + j0;
     const int* B = ib + b0 + j0;
