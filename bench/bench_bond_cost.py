@@ -49,7 +49,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
-from provenance import bond_batch_build, cpu_id, cpu_model, git_commit, load_average  # noqa: E402
+from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 MPI_ENV = {
@@ -326,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Command: `{cmdline.strip()}`",
         "",
-        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average {load_average()} "
+        f"Machine: {machine()}, load average {load_average()} "
         f"(at the end of the run); bond batch build `{bond_batch_build(driver) if driver else 'n/a'}`.",
         f"LIGGGHTS: `{args.liggghts}`; driver: `{driver if driver else 'not available'}`; "
         f"repository at `{head}` (at the start).",

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import shutil
 import statistics
@@ -42,7 +41,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
-from provenance import bond_batch_build, cpu_id, cpu_model, git_commit, load_average  # noqa: E402
+from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
@@ -136,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     if driver is None:
         ap.error("no rubble driver found: run `make setup` or give --driver")
     header = (
-        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average {load_average()} at "
+        f"Machine: {machine()}, load average {load_average()} at "
         f"the start; commit {git_commit()}; LIGGGHTS `{args.liggghts}`, driver `{driver}` (bond batch "
         f"build `{bond_batch_build(driver)}`)."
     )

@@ -41,7 +41,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import bond_batch_build, cpu_id, cpu_model, git_commit  # noqa: E402
+from provenance import bond_batch_build, git_commit, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
 from engine import native, presets  # noqa: E402
@@ -534,7 +534,7 @@ def main() -> None:
         "",
         "Command: `.venv/bin/python bench/bench_performance.py " + " ".join(sys.argv[1:]) + "`",
         "",
-        f"Machine: {cpu_model()} ({cpu_id()}), {os.cpu_count()} cores, load average "
+        f"Machine: {machine()}, load average "
         f"{os.getloadavg()[0]:.2f} at the start. Driver: {native.driver_path()} (bond batch build "
         f"`{bond_batch_build()}`); commit {git_commit()}.",
         "",

@@ -58,6 +58,11 @@ def bond_batch_build(driver: Path | str | None = None) -> str:
     return "unknown"
 
 
+def machine() -> str:
+    """The CPU and its core count, e.g. ``"AMD EPYC (family 23 model 1, AVX2), 2 cores"``."""
+    return f"{cpu_model()} ({cpu_id()}), {os.cpu_count()} cores"
+
+
 def load_average() -> str:
     """The 1, 5 and 15 minute load averages, e.g. ``"1.18 1.71 1.62"``."""
     a, b, c = os.getloadavg()
