@@ -3,14 +3,16 @@
 //
 // For every bond it does bond_step()'s arithmetic (bond_kernel.h) with increment on, reorganised
 // for speed (fused multiply-adds, Newton iterations instead of divisions and the square root, see
-// bond_batch.cpp): its results agree with bond_step()'s to a few ulp, and every bond gets the same
-// bits wherever it sits in the list. The rare cases that bond_step() handles with branches the
-// batch does not take are *flagged* instead: a spin angle |phi| >= 1e-2 (library cos/sin), an axis
-// that turned so far that the carried vector needs 1/sqrt(1 - t) (t >= 1e-4), a bond at or above
-// bond_step()'s gate to the exact stresses (its 1-norm bound reaches a strength, less a relative
-// 1e-9 so the last bits cannot matter: it may break), and a bond longer than its stretch limit.
-// A flagged bond's state is left untouched and the caller re-runs it with bond_step() itself.
-// Flags depend only on the bond's own inputs, so every rank flags the same bonds.
+// bond_batch.cpp), in double or in mixed precision (single-precision increments and loads added to
+// a double state): its results agree with bond_step()'s to a few ulp of the precision, and every
+// bond gets the same bits wherever it sits in the list. The rare cases that bond_step() handles
+// with branches the batch does not take are *flagged* instead: a spin angle |phi| >= 1e-2 (library
+// cos/sin), an axis that turned so far that the carried vector needs 1/sqrt(1 - t) (t >= 1e-4), a
+// bond at or above bond_step()'s gate to the exact stresses (its 1-norm bound reaches a strength,
+// less a relative 1e-9, 1e-5 in mixed, so the last bits cannot matter: it may break), and a bond
+// longer than its stretch limit. A flagged bond's state is left untouched and the caller re-runs
+// it with bond_step() itself (in double). Flags depend only on the bond's own inputs, so every
+// rank flags the same bonds.
 #pragma once
 
 #include <cmath>
@@ -54,6 +56,7 @@ struct BatchIn {
                                    // AVX-512 build reads it in groups of 8 (masked at the end)
   double* st = nullptr;          // state, SoA: st[k * stride + b], k = Fn, Fs0..2, Mt, Mb0..2
   double* out = nullptr;         // loads, SoA: out[k * stride + b], k = F0..2, Ta0..2, Tb0..2
+  float* out_f = nullptr;        // the same in single precision, written instead of out when mixed
   int* flagged = nullptr;        // out: the flagged bonds (need bond_step(), state not advanced),
                                  // in increasing order; room for n
   long stride = 0;
@@ -62,6 +65,9 @@ struct BatchIn {
   double dt = 0.0;
   double sigma_max = 0.0, tau_max = 0.0;
   bool tension_only = false;
+  // Mixed precision (bond_batch.cpp): geometry, increments and loads in single precision, the
+  // state in double; the loads go to out_f. false: everything in double, the loads to out.
+  bool mixed = false;
   // false: loads of the stored state only (state untouched, nothing flagged): what the increment
   // would have given had it left the state as it is now. The driver takes every bond's loads from
   // the batch's expressions (bonds that bond_step() advanced too), so a set-up call after a

@@ -23,6 +23,22 @@ static void check(bool ok, const char* what, double got, double want) {
 
 static bool close(double a, double b, double rel) { return std::fabs(a - b) <= rel * std::fabs(b) + 1e-300; }
 
+// The batch's loads in either precision (BatchIn::out or out_f).
+struct Loads {
+  std::vector<double> d;
+  std::vector<float> f;
+  bool mixed;
+  Loads(size_t n, bool mixed_) : d(mixed_ ? 0 : n), f(mixed_ ? n : 0), mixed(mixed_) {}
+  void attach(BatchIn& in) {
+    in.out = mixed ? nullptr : d.data();
+    in.out_f = mixed ? f.data() : nullptr;
+  }
+  double at(size_t k) const { return mixed ? f[k] : d[k]; }
+  bool same(size_t k, const Loads& o, size_t ko) const {  // bit for bit
+    return mixed ? std::memcmp(&f[k], &o.f[ko], sizeof(float)) == 0 : std::memcmp(&d[k], &o.d[ko], sizeof(double)) == 0;
+  }
+};
+
 int main() {
   BondParams p;
   p.kn = 1e9;
@@ -106,18 +122,23 @@ int main() {
     check(out.force_a[0] == 0.0, "a broken bond carries no force", out.force_a[0], 0.0);
   }
   // The vectorized batch agrees with bond_step() to round-off for every bond it does not flag
-  // (same inputs each step, 1e-12 of the size of each force, moment and load), never leaves a
-  // bond unflagged that bond_step() would break, and flags the breaking bonds (left for
-  // bond_step(), as the driver does). Its result for a bond does not depend on where the bond sits
-  // in the list (lane, block, remainder), bit for bit: that is what keeps MPI runs identical to
-  // serial ones. Every build this binary has and this CPU runs.
+  // (same inputs each step, 1e-12 of the size of each force, moment and load in double, 2e-6 in
+  // mixed precision, where a torque is the difference of a moment and the force's moment), never leaves a bond unflagged that bond_step() would break, and flags the
+  // breaking bonds (left for bond_step(), as the driver does). Its result for a bond does not
+  // depend on where the bond sits in the list (lane, block, remainder), bit for bit: that is what
+  // keeps MPI runs identical to serial ones. Every build this binary has and this CPU runs, in
+  // both precisions.
   std::printf("bond_batch() runs the %s build here\n", bond_batch_isa());
+  for (const bool mixed : {false, true})
   for (const char* isa : {"baseline", "avx2", "avx512"}) {
     const BatchFn batch = bond_batch_build(isa);
+    const char* prec = mixed ? "mixed" : "double";
     if (!batch) {
-      std::printf("batch (%s): not in this binary or not on this CPU, skipped\n", isa);
+      std::printf("batch (%s, %s): not in this binary or not on this CPU, skipped\n", isa, prec);
       continue;
     }
+    // Per-step and after-200-steps limits: a few ulp of the arithmetic's precision, with room.
+    const double tol_step = mixed ? 2e-6 : 1e-12, tol_drift = mixed ? 1e-5 : 1e-10;
     BondParams q = p;
     q.sigma_max = 9e4;
     q.tau_max = 9e4;
@@ -142,7 +163,8 @@ int main() {
       ib[b] = b + 1;
     }
     const BondConst c = bond_constants(r, r, m, m, q);
-    std::vector<double> st(8 * nb, 0.0), pre(8 * nb), hist(8 * nb, 0.0), out(9 * nb);
+    std::vector<double> st(8 * nb, 0.0), pre(8 * nb), hist(8 * nb, 0.0);
+    Loads out(9 * nb, mixed);
     std::vector<uint8_t> alive(nb, 1), hist_alive(nb, 1);
     std::vector<int> flagged(nb);
     BatchIn in;
@@ -154,7 +176,8 @@ int main() {
     in.w = w.data();
     in.alive = alive.data();
     in.st = st.data();
-    in.out = out.data();
+    out.attach(in);
+    in.mixed = mixed;
     in.flagged = flagged.data();
     in.stride = nb;
     batch_constants(c, dt, 1.5 * 2 * r, in.uc);
@@ -170,16 +193,17 @@ int main() {
       const int nf = batch(in, true, true);
       // The other way of loading the atoms (gathers or plain loads, AVX-512 build): same bits.
       {
-        std::vector<double> st4 = pre, out4(9 * nb);
+        std::vector<double> st4 = pre;
+        Loads out4(9 * nb, mixed);
         std::vector<int> fl4(nb);
         BatchIn in4 = in;
         in4.st = st4.data();
-        in4.out = out4.data();
+        out4.attach(in4);
         in4.flagged = fl4.data();
         in4.hw_gather = !in.hw_gather;
         other_load += batch(in4, true, true) != nf;
         for (int k = 0; k < 8 * nb; ++k) other_load += std::memcmp(&st4[k], &st[k], 8) != 0;
-        for (int k = 0; k < 9 * nb; ++k) other_load += std::memcmp(&out4[k], &out[k], 8) != 0;
+        for (int k = 0; k < 9 * nb; ++k) other_load += !out4.same(k, out, k);
       }
       std::vector<uint8_t> isf(nb, 0);
       for (int k = 0; k < nf; ++k) {
@@ -218,9 +242,9 @@ int main() {
           sB += std::fabs(o.torque_b[k]);
         }
         for (int k = 0; k < 3; ++k) {
-          e = std::fmax(e, rel(out[k * nb + b], o.force_a[k], sF));
-          e = std::fmax(e, rel(out[(3 + k) * nb + b], o.torque_a[k], sA));
-          e = std::fmax(e, rel(out[(6 + k) * nb + b], o.torque_b[k], sB));
+          e = std::fmax(e, rel(out.at(k * nb + b), o.force_a[k], sF));
+          e = std::fmax(e, rel(out.at((3 + k) * nb + b), o.torque_a[k], sA));
+          e = std::fmax(e, rel(out.at((6 + k) * nb + b), o.torque_b[k], sB));
         }
         worst = std::fmax(worst, e);
       }
@@ -229,7 +253,8 @@ int main() {
       {
         const int off = 3, n2 = nb + off;
         std::vector<int> ia2(n2, 0), ib2(n2, 1);
-        std::vector<double> st2(8 * n2, 0.0), out2(9 * n2);
+        std::vector<double> st2(8 * n2, 0.0);
+        Loads out2(9 * n2, mixed);
         std::vector<uint8_t> alive2(n2, 0);
         std::vector<int> fl2(n2);
         for (int b = 0; b < nb; ++b) {
@@ -245,7 +270,7 @@ int main() {
         in2.ib = ib2.data();
         in2.alive = alive2.data();
         in2.st = st2.data();
-        in2.out = out2.data();
+        out2.attach(in2);
         in2.flagged = fl2.data();
         in2.stride = n2;
         const int nf2 = batch(in2, true, true);
@@ -254,24 +279,25 @@ int main() {
           if (isf[b] || !alive[b]) continue;
           const int p2 = off + nb - 1 - b;
           for (int k = 0; k < 8; ++k) order += std::memcmp(&st2[k * n2 + p2], &st[k * nb + b], 8) != 0;
-          for (int k = 0; k < 9; ++k) order += std::memcmp(&out2[k * n2 + p2], &out[k * nb + b], 8) != 0;
+          for (int k = 0; k < 9; ++k) order += !out2.same(k * n2 + p2, out, k * nb + b);
         }
       }
       // Loads only (increment off) from the state the step left: the step's loads, bit for bit
       // (the driver's set-up call after a restart must give the uninterrupted run's forces).
       {
-        std::vector<double> st3 = st, out3(9 * nb);
+        std::vector<double> st3 = st;
+        Loads out3(9 * nb, mixed);
         std::vector<int> fl3(nb);
         BatchIn in3 = in;
         in3.st = st3.data();
-        in3.out = out3.data();
+        out3.attach(in3);
         in3.flagged = fl3.data();
         in3.increment = false;
         loads_only += batch(in3, true, true) != 0;
         for (int b = 0; b < nb; ++b) {
           if (isf[b] || !alive[b]) continue;
           for (int k = 0; k < 8; ++k) loads_only += std::memcmp(&st3[k * nb + b], &st[k * nb + b], 8) != 0;
-          for (int k = 0; k < 9; ++k) loads_only += std::memcmp(&out3[k * nb + b], &out[k * nb + b], 8) != 0;
+          for (int k = 0; k < 9; ++k) loads_only += !out3.same(k * nb + b, out, k * nb + b);
         }
       }
       // bond_step() alone over the whole run (its own history), for the drift below.
@@ -300,13 +326,13 @@ int main() {
                         std::fabs(hist[7 * nb + b]);
       for (int k = 0; k < 8; ++k) drift = std::fmax(drift, rel(st[k * nb + b], hist[k * nb + b], k < 4 ? sf : sm));
     }
-    std::printf("batch (%s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
+    std::printf("batch (%s, %s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
                 "after 200 steps\n",
-                isa, nflagged, broke, worst, drift);
+                isa, prec, nflagged, broke, worst, drift);
     check(bad == 0, "batch leaves flagged bonds alone and flags every bond that breaks", static_cast<double>(bad),
           0.0);
-    check(worst <= 1e-12, "batch = bond_step to 1e-12 (same inputs, every step)", worst, 1e-12);
-    check(drift <= 1e-10, "batch = bond_step to 1e-10 after 200 steps", drift, 1e-10);
+    check(worst <= tol_step, "batch = bond_step to 1e-12 (mixed: 2e-6) (same inputs, every step)", worst, tol_step);
+    check(drift <= tol_drift, "batch = bond_step to 1e-10 (mixed: 1e-5) after 200 steps", drift, tol_drift);
     check(same_alive == nb, "batch and bond_step break the same bonds", static_cast<double>(same_alive), nb);
     check(order == 0, "batch: same bits whatever the bond's place in the list", static_cast<double>(order), 0.0);
     check(loads_only == 0, "batch without increment: the step's loads bit for bit, state untouched",

@@ -108,7 +108,7 @@ ParallelBonds::~ParallelBonds() {
 void ParallelBonds::configure(int narg, char** arg) {
   if (configured()) lmp_->error->all(FLERR, "rubble_bonds: bonds are already configured");
   if (narg % 2 != 0) lmp_->error->all(FLERR, "rubble_bonds: expected key value pairs");
-  std::string criterion = "abs", group = "all", skip_group;
+  std::string criterion = "abs", precision = "double", group = "all", skip_group;
   bool append = false;
   bool have_kn = false, have_kt = false, have_smax = false, have_tmax = false;
   for (int i = 0; i < narg; i += 2) {
@@ -130,6 +130,8 @@ void ParallelBonds::configure(int narg, char** arg) {
       have_tmax = true;
     } else if (key == "criterion") {
       criterion = val;
+    } else if (key == "precision") {
+      precision = val;
     } else if (key == "damping") {
       params_.damping = parse_double(lmp_, "damping", val);
     } else if (key == "cutoff") {
@@ -173,6 +175,10 @@ void ParallelBonds::configure(int narg, char** arg) {
   } else {
     lmp_->error->all(FLERR, "rubble_bonds: criterion must be abs or tension");
   }
+  if (precision == "double" || precision == "mixed")
+    mixed_ = precision == "mixed";
+  else
+    lmp_->error->all(FLERR, "rubble_bonds: precision must be double or mixed");
   const int igroup = lmp_->group->find(group.c_str());
   if (igroup < 0) lmp_->error->all(FLERR, ("rubble_bonds: no group " + group).c_str());
   groupbit_ = lmp_->group->bitmask[igroup];
@@ -354,6 +360,8 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.alive = alive_.data();
     in.st = st_.data();
     in.out = out_.data();
+    in.out_f = out_f_.data();
+    in.mixed = mixed_;
     in.flagged = flagged_.data();
     in.stride = cap_;
     in.cst = cst_.data();
@@ -388,18 +396,36 @@ void ParallelBonds::compute(bigint step, double** fext) {
   }
 
   if (profile_) tp[3] = now_s();
+  if (mixed_) sum_loads(out_f_.data(), fext);
+  else sum_loads(out_.data(), fext);
+
+  // Outputs (thermo, dumps, restart files) at the end of this step, or right after a set-up call,
+  // read the per-atom arrays: make them current.
+  if (profile_) tp[4] = now_s();
+  if (!increment || step == lmp_->output->next) write_rows_and_ratios();
+  else if (ratio_every_ > 0 && step % ratio_every_ == 0) write_ratios();
+  if (profile_) {
+    tp[5] = now_s();
+    for (int k = 0; k < 5; ++k) prof_[k] += tp[k + 1] - tp[k];
+  }
+}
+
+template <typename T>
+void ParallelBonds::sum_loads(const T* loads, double** fext) {
   // An atom's load is summed over its bonds in its slot order, so it does not depend on the order
   // atoms are stored in (restarts, sorting, ranks).
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
   double** torque = atom->torque;
-  const double* F0 = out_.data();
-  const double* F1 = F0 + cap_;
-  const double* F2 = F0 + 2 * cap_;
-  const double* TA0 = F0 + 3 * cap_;
-  const double* TA1 = F0 + 4 * cap_;
-  const double* TA2 = F0 + 5 * cap_;
-  const double* TB0 = F0 + 6 * cap_;
-  const double* TB1 = F0 + 7 * cap_;
-  const double* TB2 = F0 + 8 * cap_;
+  const T* F0 = loads;
+  const T* F1 = F0 + cap_;
+  const T* F2 = F0 + 2 * cap_;
+  const T* TA0 = F0 + 3 * cap_;
+  const T* TA1 = F0 + 4 * cap_;
+  const T* TA2 = F0 + 5 * cap_;
+  const T* TB0 = F0 + 6 * cap_;
+  const T* TB1 = F0 + 7 * cap_;
+  const T* TB2 = F0 + 8 * cap_;
   const int* ent = ent_.data();
   for (int i = 0; i < nlocal; ++i) {
     double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
@@ -430,16 +456,6 @@ void ParallelBonds::compute(bigint step, double** fext) {
     torque[i][1] += t1;
     torque[i][2] += t2;
   }
-
-  // Outputs (thermo, dumps, restart files) at the end of this step, or right after a set-up call,
-  // read the per-atom arrays: make them current.
-  if (profile_) tp[4] = now_s();
-  if (!increment || step == lmp_->output->next) write_rows_and_ratios();
-  else if (ratio_every_ > 0 && step % ratio_every_ == 0) write_ratios();
-  if (profile_) {
-    tp[5] = now_s();
-    for (int k = 0; k < 5; ++k) prof_[k] += tp[k + 1] - tp[k];
-  }
 }
 
 void ParallelBonds::batch_loads(const int* sel, int n) {
@@ -448,7 +464,8 @@ void ParallelBonds::batch_loads(const int* sel, int n) {
   const long S = (n + 7) / 8 * 8;
   sub_ia_.assign(2 * S, 0);
   sub_st_.assign(8 * S, 0.0);
-  sub_out_.assign(9 * S, 0.0);
+  if (mixed_) sub_out_f_.assign(9 * S, 0.0f);
+  else sub_out_.assign(9 * S, 0.0);
   sub_alive_.assign(S, 1);
   if (!uniform_) sub_cst_.assign(static_cast<size_t>(kNumBatchConst) * S, 0.0);
   for (int j = 0; j < n; ++j) {
@@ -469,6 +486,8 @@ void ParallelBonds::batch_loads(const int* sel, int n) {
   in.alive = sub_alive_.data();
   in.st = sub_st_.data();
   in.out = sub_out_.data();
+  in.out_f = sub_out_f_.data();
+  in.mixed = mixed_;
   flagged_scratch_.resize(S);
   in.flagged = flagged_scratch_.data();
   in.stride = S;
@@ -481,7 +500,10 @@ void ParallelBonds::batch_loads(const int* sel, int n) {
   in.increment = false;
   bond_batch(in, uniform_, params_.damping > 0.0);
   for (int j = 0; j < n; ++j)
-    for (int k = 0; k < 9; ++k) out_[k * cap_ + sel[j]] = sub_out_[k * S + j];
+    for (int k = 0; k < 9; ++k) {
+      if (mixed_) out_f_[k * cap_ + sel[j]] = sub_out_f_[k * S + j];
+      else out_[k * cap_ + sel[j]] = sub_out_[k * S + j];
+    }
 }
 
 void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
@@ -536,10 +558,17 @@ void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
   }
   if (increment)
     for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = s8[k];
+  // (The caller then takes the loads of a bond that stays intact from the batch's expressions.)
   for (int k = 0; k < 3; ++k) {
-    out_[k * cap_ + b] = o.force_a[k];
-    out_[(3 + k) * cap_ + b] = o.torque_a[k];
-    out_[(6 + k) * cap_ + b] = o.torque_b[k];
+    if (mixed_) {
+      out_f_[k * cap_ + b] = static_cast<float>(o.force_a[k]);
+      out_f_[(3 + k) * cap_ + b] = static_cast<float>(o.torque_a[k]);
+      out_f_[(6 + k) * cap_ + b] = static_cast<float>(o.torque_b[k]);
+    } else {
+      out_[k * cap_ + b] = o.force_a[k];
+      out_[(3 + k) * cap_ + b] = o.torque_a[k];
+      out_[(6 + k) * cap_ + b] = o.torque_b[k];
+    }
   }
 }
 
@@ -785,7 +814,8 @@ void ParallelBonds::rebuild(bigint step) {
   nb_ = static_cast<int>(ia_.size());
   cap_ = std::max<long>(8, (nb_ + 7) / 8 * 8);
   st_.assign(8 * cap_, 0.0);
-  out_.assign(9 * cap_, 0.0);
+  if (mixed_) out_f_.assign(9 * cap_, 0.0f);
+  else out_.assign(9 * cap_, 0.0);
   alive_.assign(cap_, 0);
   flagged_.assign(cap_, 0);
   for (int b = 0; b < nb_; ++b) {

@@ -92,6 +92,8 @@ class ParallelBonds {
   const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
   void scalar_bond(int b, LAMMPS_NS::bigint step, bool increment, double dt);
   void batch_loads(const int* sel, int n);  // the batch's loads of bonds sel[0..n) from their state
+  template <typename T>
+  void sum_loads(const T* loads, double** fext);  // per owned atom, the loads of its bonds
   int nslots() const { return maxb_; }
   void ensure_ghost_cutoff();
 
@@ -103,6 +105,7 @@ class ParallelBonds {
   int groupbit_ = 1;
   int skip_bit_ = 0;  // bonds with both ends in this group are left out of the list (far field)
   double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
+  bool mixed_ = false;           // the batch in mixed precision (keyword precision mixed)
   LAMMPS_NS::bigint ratio_every_ = 0;  // > 0: per-atom stress ratios also on multiples of this step
   std::string stats_path_, breaks_path_;
   FILE* stats_fp_ = nullptr;
@@ -142,11 +145,13 @@ class ParallelBonds {
   };
   std::vector<double, Aligned64<double>> st_;   // state, st_[k * cap_ + b]
   std::vector<double, Aligned64<double>> out_;  // loads, out_[k * cap_ + b]: F, torque on a, torque on b
+  std::vector<float, Aligned64<float>> out_f_;  // the same in mixed precision (out_ then unused)
   std::vector<double, Aligned64<double>> cst_;  // per-bond batch constants (non-uniform lists)
   std::vector<uint8_t> alive_;
   std::vector<int> flagged_;        // the batch's flagged bonds of this step
   std::vector<int> sub_ia_, flagged_scratch_;  // batch_loads(): a sub-list in the batch's layout
   std::vector<double, Aligned64<double>> sub_st_, sub_out_, sub_cst_;
+  std::vector<float, Aligned64<float>> sub_out_f_;
   std::vector<uint8_t> sub_alive_;
   std::vector<BondConst> bc_;       // per-bond constants (non-uniform lists)
   BondConst uc_{};
