@@ -192,6 +192,9 @@ class BondModel:
     ratio_every: int = 0
     """> 0: per-atom stress ratios also every this many steps (the far field's release check reads
     them); 0: only with outputs. The break test is exact every step either way."""
+    precision: str = "double"
+    """The bond batch's arithmetic: 'double', or 'mixed' (single-precision increments and loads
+    added to a double state; docs/native.md)."""
 
 
 def bonds(
@@ -215,7 +218,7 @@ def bonds(
         f" lambda {num(model.radius_multiplier)} criterion {word(model.criterion)}"
         f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
         f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)}"
-        f" ratio_every {int(model.ratio_every)} group {word(group)}"
+        f" ratio_every {int(model.ratio_every)} precision {word(model.precision)} group {word(group)}"
         f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}"
         + (f" skip_group {word(skip_group)}" if skip_group else ""),
     )
@@ -355,6 +358,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 damping=spec.bonds.damping,
                 cutoff=spec.bonds.cutoff,
                 ratio_every=plan.far_field_every if far else 0,
+                precision=spec.numerics.bond_precision,
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,

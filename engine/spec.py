@@ -194,6 +194,11 @@ class Numerics(_Model):
         "touching (bonds form at that length); 0 = touching, as the reference. 1e-6 runs T61 19 % "
         "faster but changes its result beyond the ensembles' noise (docs/performance.md).",
     )
+    bond_precision: Literal["double", "mixed"] = Field(
+        "double",
+        description="Arithmetic of the bond model: 'double', or 'mixed' (single-precision increments "
+        "and loads added to a double state: the bonds cost about a quarter less; docs/native.md).",
+    )
     far_field: FarField = FarField()
 
     @field_validator("ranks")

@@ -141,15 +141,20 @@ def _series(frames: list, column: str, row: int) -> NDArray[np.float64]:
 
 
 def _bond(
-    sigma_max: float = UNBREAKABLE_PA, tau_max: float = UNBREAKABLE_PA, damping: float = 0.0
+    precision: str,
+    sigma_max: float = UNBREAKABLE_PA,
+    tau_max: float = UNBREAKABLE_PA,
+    damping: float = 0.0,
 ) -> dk.BondModel:
-    return dk.BondModel(kn_pa_m=KN, kt_pa_m=KN, sigma_max_pa=sigma_max, tau_max_pa=tau_max, damping=damping)
+    return dk.BondModel(
+        kn_pa_m=KN, kt_pa_m=KN, sigma_max_pa=sigma_max, tau_max_pa=tau_max, damping=damping, precision=precision
+    )
 
 
 # --- 1. stiffness --------------------------------------------------------------------------------
 
 
-def case_stiffness(folder: Path) -> list[Check]:
+def case_stiffness(folder: Path, precision: str = "double") -> list[Check]:
     """Two free spheres 1.05 d apart (no contact), one pair per bond mode, 4,000 steps of 1e-5 s."""
     gap = 1.05 * D_M
     v0, w0 = 1e-3, 1e-3
@@ -166,7 +171,7 @@ def case_stiffness(folder: Path) -> list[Check]:
     dt = 1e-5
     d = _deck("verify: bond stiffness from oscillation periods", data, dt)
     d.add("Integrate all spheres.", "fix integrate all nve/sphere")
-    dk.bonds(d, _bond())
+    dk.bonds(d, _bond(precision))
     dk.dump_particles(d, 1, "particles.dump")
     d.add("Run.", "run 4000")
     _run(folder, d)
@@ -214,7 +219,7 @@ def case_stiffness(folder: Path) -> list[Check]:
 # --- 2. strength ---------------------------------------------------------------------------------
 
 
-def case_strength(folder: Path) -> list[Check]:
+def case_strength(folder: Path, precision: str = "double") -> list[Check]:
     """Bonds loaded at constant rate by prescribed motion until they break (sigma = tau = 9e4 Pa)."""
     gap = 1.05 * D_M
     sigma_max = tau_max = 9e4
@@ -246,7 +251,7 @@ def case_strength(folder: Path) -> list[Check]:
         f"fix m_bda bda move rotate {dk.num(pos[6][0])} {dk.num(pos[6][1])} 0 0 -1 0 {dk.num(period)}",
         f"fix m_bdb bdb move rotate {dk.num(pos[7][0])} {dk.num(pos[7][1])} 0 0 1 0 {dk.num(period)}",
     )
-    dk.bonds(d, _bond(sigma_max, tau_max))
+    dk.bonds(d, _bond(precision, sigma_max, tau_max))
     d.add(
         "Forces and torques on the driven spheres every step.",
         "group driven id 2 4 6 8",
@@ -292,7 +297,7 @@ def case_strength(folder: Path) -> list[Check]:
 # --- 3. cantilever -------------------------------------------------------------------------------
 
 
-def case_cantilever(folder: Path, n_bonds: int = 10) -> list[Check]:
+def case_cantilever(folder: Path, precision: str = "double", n_bonds: int = 10) -> list[Check]:
     """Chains of n_bonds + 1 touching spheres; sphere 1 clamped, tip loaded; damped to rest."""
     length = n_bonds * D_M  # clamp centre to tip centre
     sec = physics.bond_section(R_M, R_M)
@@ -322,9 +327,7 @@ def case_cantilever(folder: Path, n_bonds: int = 10) -> list[Check]:
     )
     dk.bonds(
         d,
-        dk.BondModel(
-            kn_pa_m=KN, kt_pa_m=KN, sigma_max_pa=UNBREAKABLE_PA, tau_max_pa=UNBREAKABLE_PA, damping=0.1
-        ),
+        _bond(precision, damping=0.1),
     )
     t_end = 12.0 / omega1
     steps = int(t_end / dt)
@@ -359,7 +362,7 @@ def case_cantilever(folder: Path, n_bonds: int = 10) -> list[Check]:
 # --- 4. contact and water ------------------------------------------------------------------------
 
 
-def case_contact(folder: Path) -> list[Check]:
+def case_contact(folder: Path, precision: str = "double") -> list[Check]:
     """Restitution against a wall and between spheres at 0.5 m/s; draft of a floating sphere."""
     v_in = 0.5
     gap = 0.01
@@ -453,11 +456,17 @@ def case_contact(folder: Path) -> list[Check]:
 
 
 def _sheet_deck(
-    data: str, dt: float, processors: Sequence[int] | None, restart: str | None, upto: int, ckpt: str | None
+    data: str,
+    dt: float,
+    processors: Sequence[int] | None,
+    restart: str | None,
+    upto: int,
+    ckpt: str | None,
+    precision: str,
 ) -> dk.Deck:
     d = _deck("verify: fracturing sheet", data, dt, processors, restart_file=restart)
     d.add("Integrate, gravity.", "fix integrate all nve/sphere", "fix gravity all gravity 9.81 vector 0 0 -1")
-    dk.bonds(d, _bond(9e4, 9e4), append=restart is not None)
+    dk.bonds(d, _bond(precision, 9e4, 9e4), append=restart is not None)
     run = f"rubble_run upto {upto} every 500"
     if ckpt:
         run += f" checkpoint {dk.word(ckpt)}"
@@ -467,7 +476,7 @@ def _sheet_deck(
     return d
 
 
-def _sheet_runs(folder: Path, spacing_m: float, variants: Sequence[str]) -> dict[str, Path]:
+def _sheet_runs(folder: Path, spacing_m: float, variants: Sequence[str], precision: str) -> dict[str, Path]:
     """Run a 12 m x 6 m one-layer sheet whipped by a transverse velocity field (bonds break) as
     'serial', 'two_ranks' (processors 2 1 1) and/or 'resumed' (checkpoint at half time, new process)."""
     pos = hcp_sheet(12.0, 6.0, layers=1, diameter_m=spacing_m)
@@ -481,11 +490,11 @@ def _sheet_runs(folder: Path, spacing_m: float, variants: Sequence[str]) -> dict
         sub.mkdir(parents=True, exist_ok=True)
         data = _write_data(sub, pos, vel, np.zeros_like(vel))
         if name == "resumed":
-            _run(sub, _sheet_deck(data, dt, None, None, steps // 2, "half.restart"), 1, "in.first")
-            _run(sub, _sheet_deck(data, dt, None, "half.restart", steps, None), 1, "in.second")
+            _run(sub, _sheet_deck(data, dt, None, None, steps // 2, "half.restart", precision), 1, "in.first")
+            _run(sub, _sheet_deck(data, dt, None, "half.restart", steps, None, precision), 1, "in.second")
         else:
             procs = (2, 1, 1) if name == "two_ranks" else None
-            _run(sub, _sheet_deck(data, dt, procs, None, steps, None), 2 if procs else 1)
+            _run(sub, _sheet_deck(data, dt, procs, None, steps, None, precision), 2 if procs else 1)
         runs[name] = sub
     return runs
 
@@ -503,7 +512,7 @@ def _sheet_state(p: Path) -> tuple[NDArray[np.float64], dict[tuple[int, int], in
     return xyz, bonds
 
 
-def case_parallel(folder: Path) -> list[Check]:
+def case_parallel(folder: Path, precision: str = "double") -> list[Check]:
     """Serial vs 2 ranks, and checkpoint + resume vs uninterrupted, on a fracturing sheet.
 
     The sheet of touching spheres (contacts and bonds, as in a real case) must agree to round-off
@@ -512,8 +521,8 @@ def case_parallel(folder: Path) -> list[Check]:
     (about 1e-8 m after 1,500 steps here; chunked runs without a restart are bit-identical). A sheet
     with 2 % gaps (bonds only, no contacts) shows that the bond model itself resumes bit for bit.
     """
-    touching = _sheet_runs(folder / "touching", D_M, ("serial", "two_ranks", "resumed"))
-    gapped = _sheet_runs(folder / "gapped", 1.02 * D_M, ("serial", "resumed"))
+    touching = _sheet_runs(folder / "touching", D_M, ("serial", "two_ranks", "resumed"), precision)
+    gapped = _sheet_runs(folder / "gapped", 1.02 * D_M, ("serial", "resumed"), precision)
     ref_x, ref_b = _sheet_state(touching["serial"])
     broken = sum(1 for v in ref_b.values() if v == 0)
     checks = [Check("parallel", "bonds broken in the serial run (> 0)", 1.0, 1.0 if broken > 0 else 0.0, 0.0)]
@@ -541,7 +550,7 @@ def case_parallel(folder: Path) -> list[Check]:
     return checks
 
 
-CASES: dict[str, Callable[[Path], list[Check]]] = {
+CASES: dict[str, Callable[[Path, str], list[Check]]] = {
     "stiffness": case_stiffness,
     "strength": case_strength,
     "cantilever": case_cantilever,
@@ -550,8 +559,16 @@ CASES: dict[str, Callable[[Path], list[Check]]] = {
 }
 
 
-def run_cases(names: Sequence[str] | None = None, workdir: Path | None = None) -> list[Check]:
-    """Run the named cases (all by default) in ``workdir`` (a temporary folder by default)."""
+PRECISIONS = ("double", "mixed")
+
+
+def run_cases(
+    names: Sequence[str] | None = None, workdir: Path | None = None, precision: str = "double"
+) -> list[Check]:
+    """Run the named cases (all by default) in ``workdir`` (a temporary folder by default), with
+    the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     selected = list(names) if names else list(CASES)
     unknown = [n for n in selected if n not in CASES]
     if unknown:
@@ -565,7 +582,7 @@ def run_cases(names: Sequence[str] | None = None, workdir: Path | None = None) -
         for name in selected:
             folder = workdir / name
             folder.mkdir(parents=True, exist_ok=True)
-            checks.extend(CASES[name](folder))
+            checks.extend(CASES[name](folder, precision))
     finally:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -597,9 +614,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("cases", nargs="*", help=f"cases to run (default all): {', '.join(CASES)}")
     parser.add_argument("--json", action="store_true", help="print the table as JSON")
     parser.add_argument("--keep", type=Path, help="run in this folder and keep what the runs wrote")
+    parser.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default="double",
+        help="the bond model's arithmetic (numerics.bond_precision; default double)",
+    )
     args = parser.parse_args(argv)
     try:
-        checks = run_cases(args.cases, args.keep)
+        checks = run_cases(args.cases, args.keep, args.precision)
     except (VerifyError, native.NativeError, ValueError) as exc:
         print(f"rubble verify: {exc}", file=sys.stderr)
         return 2

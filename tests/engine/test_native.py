@@ -41,7 +41,9 @@ def test_bond_batch_runs_the_widest_build_the_cpu_has_and_can_be_told_otherwise(
     else:
         expected = "baseline"
     assert f"bond_batch() runs the {expected} build here" in out
-    assert f"batch ({expected}): 2 flagged" in out  # the unit checks ran on it
+    # the unit checks ran on it, in both precisions
+    assert f"batch ({expected}, double): 2 flagged" in out
+    assert f"batch ({expected}, mixed): 2 flagged" in out
     env = {**os.environ, "RUBBLE_BATCH_ISA": "baseline"}
     forced = subprocess.run([str(exe)], env=env, capture_output=True, text=True, check=True)
     assert "bond_batch() runs the baseline build here" in forced.stdout
@@ -92,6 +94,13 @@ def test_failed_run_gives_one_line_reason(tmp_path: Path) -> None:
     assert not result.ok
     reason = native.failure_reason(result)
     assert reason == "LIGGGHTS: rubble_bonds: sigma_max and tau_max must be > 0"
+
+
+def test_bond_precision_must_be_double_or_mixed(tmp_path: Path) -> None:
+    deck = _tiny_deck(tmp_path, ["rubble_bonds kn 1e9 kt 1e9 sigma_max 1 tau_max 1 precision half"])
+    result = native.launch(deck, cwd=tmp_path)
+    assert not result.ok
+    assert native.failure_reason(result) == "LIGGGHTS: rubble_bonds: precision must be double or mixed"
 
 
 def test_unknown_directive_is_an_error(tmp_path: Path) -> None:

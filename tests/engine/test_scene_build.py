@@ -59,6 +59,16 @@ def test_neighbour_skin_follows_the_spec(tmp_path: Path) -> None:
         assert f"neighbor {skin_d * d_m:g} bin" in lines
 
 
+def test_bond_precision_reaches_the_bond_directive(tmp_path: Path) -> None:
+    for precision in ("double", "mixed"):
+        spec = apply_overrides(presets.preset("T61"), [f"numerics.bond_precision={precision}"])
+        scene = build_scene(spec)
+        files = write_scene(scene, tmp_path / precision)
+        lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
+        bond_lines = [ln for ln in lines if ln.startswith("rubble_bonds")]
+        assert len(bond_lines) == 1 and f" precision {precision} " in bond_lines[0]
+
+
 def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength() -> None:
     from scipy.spatial import cKDTree
 

@@ -70,6 +70,15 @@ def test_field_errors_name_the_field_and_the_limit() -> None:
     assert "greater than or equal to 1" in text and "less than 0.5" in text
 
 
+def test_bond_precision_is_double_or_mixed() -> None:
+    assert sp.parse_spec({}).numerics.bond_precision == "double"
+    assert sp.parse_spec({"numerics": {"bond_precision": "mixed"}}).numerics.bond_precision == "mixed"
+    with pytest.raises(sp.SpecError) as exc:
+        sp.parse_spec({"numerics": {"bond_precision": "half"}})
+    assert [i.field for i in exc.value.issues] == ["numerics.bond_precision"]
+    assert "'double' or 'mixed'" in str(exc.value)
+
+
 def test_unknown_fields_are_rejected() -> None:
     with pytest.raises(sp.SpecError, match="sheet.colour"):
         sp.parse_spec({"sheet": {"colour": "white"}})

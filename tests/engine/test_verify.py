@@ -18,6 +18,22 @@ def test_case_meets_its_tolerances(case: str, tmp_path: Path) -> None:
     assert not failed, failed
 
 
+@pytest.mark.parametrize("case", [c for c in verify.CASES if c != "contact"])  # contact has no bonds
+def test_case_meets_its_tolerances_with_mixed_precision_bonds(case: str, tmp_path: Path) -> None:
+    checks = verify.run_cases([case], tmp_path, precision="mixed")
+    assert checks
+    failed = [c.as_dict() for c in checks if not c.passed]
+    assert not failed, failed
+    decks = [p.read_text() for p in tmp_path.rglob("in.*")]
+    bond_lines = [ln for d in decks for ln in d.splitlines() if ln.startswith("rubble_bonds")]
+    assert bond_lines and all(" precision mixed " in ln for ln in bond_lines)
+
+
+def test_unknown_precision_is_refused() -> None:
+    with pytest.raises(ValueError, match="precision must be one of"):
+        verify.run_cases(["strength"], precision="half")
+
+
 def test_check_arithmetic() -> None:
     ok = verify.Check("c", "q", 2.0, 2.01, 0.01)
     assert ok.error == pytest.approx(0.005) and ok.passed
