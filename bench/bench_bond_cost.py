@@ -65,12 +65,13 @@ SCENES = {
 }
 
 
-def bonds_line(spec: SceneSpec) -> str:
-    """The driver's bond command for ``spec`` (Table 2: sigma = tau = 9e4 Pa, kn = kt = E/d)."""
+def bonds_line(spec: SceneSpec, precision: str = "double") -> str:
+    """The driver's bond command for ``spec`` (Table 2: sigma = tau = 9e4 Pa, kn = kt = E/d), with
+    the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision)."""
     k = spec.youngs_modulus / spec.diameter_m
     return (
         f"rubble_bonds sigma_max 9e4 tau_max 9e4 kn {k:.6g} kt {k:.6g} "
-        "lambda 1.0 cutoff 1.1 form_step 0 criterion abs"
+        f"lambda 1.0 cutoff 1.1 form_step 0 criterion abs precision {precision}"
     )
 
 
@@ -150,6 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--cpu", action="store_true", help="also CPU seconds per step (less set-up), for a shared machine"
     )
+    ap.add_argument(
+        "--precision",
+        choices=("double", "mixed"),
+        default="double",
+        help="the bond model's arithmetic in the bonded runs (numerics.bond_precision; default double)",
+    )
     args = ap.parse_args(argv)
 
     driver = None if args.no_driver else find_driver(args.driver)
@@ -173,12 +180,16 @@ def main(argv: list[str] | None = None) -> int:
         plain = sdir / "stock.in"
         plain.write_text(deck_text(spec, files, args.warmup, args.steps))
         bonded = sdir / "bonded.in"
-        bonded.write_text(deck_text(spec, files, args.warmup, args.steps, bonds_line=bonds_line(spec)))
+        bonded.write_text(
+            deck_text(spec, files, args.warmup, args.steps, bonds_line=bonds_line(spec, args.precision))
+        )
         # --cpu: the same decks with a 1-step timed run (their CPU time is set-up and warm-up).
         plain1 = sdir / "stock-1step.in"
         plain1.write_text(deck_text(spec, files, args.warmup, 1))
         bonded1 = sdir / "bonded-1step.in"
-        bonded1.write_text(deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec)))
+        bonded1.write_text(
+            deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec, args.precision))
+        )
         for ranks in args.ranks:
             variants: dict[str, tuple[Path | str, Path, str]] = {"stock": (args.liggghts, plain, "none")}
             if driver is not None:
@@ -334,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(LIGGGHTS 'Loop time' of the timed run / steps); minimum of {args.repeats} interleaved repeats.",
         "Scene: floating HCP sheet (gravity, buoyancy, Stokes drag), 52/78 deg 12-facet cone moving +x at "
         "0.5 m/s, side and far-end walls, `hertz/stiffness` contacts. Bonded adds, before the runs:",
-        *[f"- {n}: `{bonds_line(SCENES[n])}`" for n in args.scenes],
+        *[f"- {n}: `{bonds_line(SCENES[n], args.precision)}`" for n in args.scenes],
         "",
         "Target: bonded/stock <= 1.5 (stretch 1.3).",
         "",

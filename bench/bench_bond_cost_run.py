@@ -84,8 +84,11 @@ def _replace(text: str, pattern: str, repl: str, flags: int = 0) -> str:
     return out
 
 
-def state_decks(spec: CaseSpec, state: Path, folder: Path, warmup: int, steps: int) -> tuple[Path, Path]:
-    """The bonded and the stock deck of one state (see the module docstring); their paths."""
+def state_decks(
+    spec: CaseSpec, state: Path, folder: Path, warmup: int, steps: int, precision: str = "double"
+) -> tuple[Path, Path]:
+    """The bonded and the stock deck of one state (see the module docstring); their paths. The
+    bonded deck's bond model in ``precision`` (the states themselves come from the run's own)."""
     folder.mkdir(parents=True, exist_ok=True)
     scene = build_scene(spec)
     files = write_scene(scene, folder)  # the cone's STL (the resume deck reads it; no data file)
@@ -104,6 +107,7 @@ def state_decks(spec: CaseSpec, state: Path, folder: Path, warmup: int, steps: i
         f"thermo 0\nthermo_style custom step atoms ke\nrun {warmup}\nrun {steps}\n",
         re.M | re.S,
     )
+    text = _replace(text, r"^(rubble_bonds .*) precision \w+ ", rf"\1 precision {precision} ", re.M)
     bonded = folder / "bonded.in"
     bonded.write_text(text)
     stock = folder / "stock.in"
@@ -126,6 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=300)
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--mixed",
+        action="store_true",
+        help="also time the bonded deck with the bond model in mixed precision (numerics.bond_precision; "
+        "interleaved with the others, from the same states)",
+    )
     ap.add_argument("--work", type=Path, default=Path("runs/bond_cost_run"))
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--liggghts", default=shutil.which("liggghts") or "/usr/bin/liggghts")
@@ -145,22 +155,35 @@ def main(argv: list[str] | None = None) -> int:
         spec = case_spec(args.dt, t)
         folder = args.work / f"decks_{t:g}"
         bonded_deck, stock_deck = state_decks(spec, state, folder, args.warmup, args.steps)
+        variants = [("stock", args.liggghts, stock_deck), ("bonded", driver, bonded_deck)]
+        if args.mixed:
+            mixed_deck, _ = state_decks(spec, state, folder / "mixed", args.warmup, args.steps, "mixed")
+            variants.append(("bonded-mixed", driver, mixed_deck))
         for ranks in args.ranks:
-            runs: dict[str, list[Timing]] = {"stock": [], "bonded": []}
+            runs: dict[str, list[Timing]] = {name: [] for name, _, _ in variants}
             for rep in range(args.repeats):
-                for name, exe, deck in (
-                    ("stock", args.liggghts, stock_deck),
-                    ("bonded", driver, bonded_deck),
-                ):
+                for name, exe, deck in variants:
                     tm = run_deck(exe, deck, ranks, folder / f"np{ranks}-{name}-{rep}", "log.lammps", 600)
                     runs[name].append(tm)
                     print(
-                        f"t = {t:g} s np={ranks} {name:7s} rep {rep}: {tm.seconds_per_step:.4e} s/step",
+                        f"t = {t:g} s np={ranks} {name:12s} rep {rep}: {tm.seconds_per_step:.4e} s/step",
                         flush=True,
                     )
             s_min = min(x.seconds_per_step for x in runs["stock"])
             b_min = min(x.seconds_per_step for x in runs["bonded"])
             paired = [b.seconds_per_step / s.seconds_per_step for s, b in zip(runs["stock"], runs["bonded"])]
+            mixed_cols = {}
+            if args.mixed:
+                m_min = min(x.seconds_per_step for x in runs["bonded-mixed"])
+                m_paired = [
+                    b.seconds_per_step / s.seconds_per_step
+                    for s, b in zip(runs["stock"], runs["bonded-mixed"], strict=True)
+                ]
+                mixed_cols = {
+                    "mixed_s_per_step": m_min,
+                    "mixed_ratio_of_minima": m_min / s_min,
+                    "mixed_median_paired_ratio": statistics.median(m_paired),
+                }
             rows.append(
                 {
                     "time_s": t,
@@ -173,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                     "median_paired_ratio": statistics.median(paired),
                     "lowest_paired_ratio": min(paired),
                     "highest_paired_ratio": max(paired),
+                    **mixed_cols,
                 }
             )
     args.out.mkdir(parents=True, exist_ok=True)
@@ -199,12 +223,28 @@ def main(argv: list[str] | None = None) -> int:
             f"({r['lowest_paired_ratio']:.2f}–{r['highest_paired_ratio']:.2f}) |"
         )
     lines.append("")
+    if args.mixed:
+        lines += [
+            "",
+            "The bonded deck with `precision mixed` (numerics.bond_precision), interleaved with the above:",
+            "",
+            "| t, s | ranks | mixed s/step | mixed/stock (minima) | paired median |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows:
+            lines.append(
+                f"| {r['time_s']:g} | {r['ranks']} | {fmt(r['mixed_s_per_step'])} | "
+                f"{r['mixed_ratio_of_minima']:.2f} | {r['mixed_median_paired_ratio']:.2f} |"
+            )
+    lines.append("")
     for ranks in args.ranks:
         rs = [r for r in rows if r["ranks"] == ranks]
-        mean = sum(r["bonded_s_per_step"] for r in rs) / sum(r["stock_s_per_step"] for r in rs)
-        lines.append(
-            f"Over the run ({ranks} rank{'s' if ranks > 1 else ''}): Σ bonded / Σ stock = {mean:.2f}."
-        )
+        stock_sum = sum(r["stock_s_per_step"] for r in rs)
+        mean = sum(r["bonded_s_per_step"] for r in rs) / stock_sum
+        line = f"Over the run ({ranks} rank{'s' if ranks > 1 else ''}): Σ bonded / Σ stock = {mean:.2f}"
+        if args.mixed:
+            line += f"; mixed: {sum(r['mixed_s_per_step'] for r in rs) / stock_sum:.2f}"
+        lines.append(line + ".")
     lines.append("")
     (args.out / "bond_cost_run.md").write_text("\n".join(lines))
     print("\n".join(lines))

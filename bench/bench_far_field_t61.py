@@ -17,7 +17,8 @@ Settings (``--settings``): ``none``; ``ff`` (the far field with its defaults: ri
 when a frozen particle carries 0.25 of a bond's strength); ``ff-load-0.5``; ``ff-no-load`` (the rigid
 far field without the load rule, as before it existed); ``gap-1e-6`` (no far field: the lattice
 spaced 1e-6 d beyond touching, numerics.lattice_gap_d; run it with ``--jitter-m`` below half the
-gap, 2e-7, or the jitter closes the gaps it opens).
+gap, 2e-7, or the jitter closes the gaps it opens); ``mixed`` (no far field: the bond model in
+mixed precision, numerics.bond_precision).
 
 Writes far_field_t61.md and far_field_t61.csv (one row per run) into ``--out``. Runs are kept in
 ``--work`` and reused when their results exist. Usage::
@@ -60,6 +61,8 @@ SETTINGS: dict[str, list[str]] = {
     "ff-no-load": [*FAR_FIELD, "numerics.far_field.load_release_ratio=0"],
     # not a far field, compared the same way: intact neighbours 1e-6 d beyond touching
     "gap-1e-6": ["numerics.lattice_gap_d=1e-6"],
+    # nor this: the bond model in mixed precision
+    "mixed": ["numerics.bond_precision=mixed"],
 }
 STATS = (*METRICS, "breaks", "far_breaks")
 

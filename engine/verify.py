@@ -147,7 +147,12 @@ def _bond(
     damping: float = 0.0,
 ) -> dk.BondModel:
     return dk.BondModel(
-        kn_pa_m=KN, kt_pa_m=KN, sigma_max_pa=sigma_max, tau_max_pa=tau_max, damping=damping, precision=precision
+        kn_pa_m=KN,
+        kt_pa_m=KN,
+        sigma_max_pa=sigma_max,
+        tau_max_pa=tau_max,
+        damping=damping,
+        precision=precision,
     )
 
 
