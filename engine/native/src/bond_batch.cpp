@@ -7,12 +7,12 @@
 // the carried vector's projection, length restoration and spin written as a change (algebraically
 // bond_step()'s k (cs q + sn (n x q)) + ...). In double everything is double. In mixed the
 // geometry (axis, lengths, relative velocities), the increments and the loads are single
-// precision: d = xb - xa and vb - va are taken in double and rounded after the subtraction, the
+// precision: xb - xa, vb - va, wb - wa and wa + wb are taken in double and rounded after, the
 // state is rounded to single only to form the (small) increments and the loads, and the new state
 // is the double old state plus the single increment. The rounding of the increments (a relative
 // 6e-8 of each) does not accumulate in the state as a rounded state would; the loads applied to
-// the atoms carry a relative 6e-8 (LAMMPS' GPU package calls this "mixed" too). On AMD Zen 1 the
-// 1-layer bench's batch takes 30 % less time in mixed (docs/native.md).
+// the atoms carry a relative 6e-8 (LAMMPS' GPU package calls this split "mixed" too). On AMD Zen 1
+// the 1-layer bench's batch takes 27 % less time in mixed (docs/native.md).
 //
 // It is not bond_step()'s bit pattern: it contracts a * b + c into fused multiply-adds (explicit
 // __builtin_fma where the build has FMA; the file is still compiled with -ffp-contract=off, so the
