@@ -361,19 +361,23 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
       dmt = -RUBBLE_C(kCKtJdt) * wn;
     }
 
-    // The state the loads come from: the new one after an increment, the stored one without.
+    // The state the loads come from: the new one after an increment, the stored one without;
+    // in mixed rounded to single (a set-up call after a restart computes them from the stored
+    // state: a resumed run gets the same forces bit for bit).
     R fn, F0, F1, F2, mt, M0, M1, M2;
+#define RUBBLE_LOADS_FROM(fn_, f0_, f1_, f2_, mt_, m0_, m1_, m2_) \
+  fn = static_cast<R>(fn_);                                       \
+  F0 = static_cast<R>(f0_);                                       \
+  F1 = static_cast<R>(f1_);                                       \
+  F2 = static_cast<R>(f2_);                                       \
+  mt = static_cast<R>(mt_);                                       \
+  M0 = static_cast<R>(m0_);                                       \
+  M1 = static_cast<R>(m1_);                                       \
+  M2 = static_cast<R>(m2_);
     if (!kIncrement) {
       // Loads of the stored state as it is (the driver's set-up calls, and bonds that
       // bond_step() advanced): the same expressions below as after an increment.
-      fn = static_cast<R>(fn_old);
-      mt = static_cast<R>(mt_old);
-      F0 = static_cast<R>(fs0);
-      F1 = static_cast<R>(fs1);
-      F2 = static_cast<R>(fs2);
-      M0 = static_cast<R>(mb0);
-      M1 = static_cast<R>(mb1);
-      M2 = static_cast<R>(mb2);
+      RUBBLE_LOADS_FROM(fn_old, fs0, fs1, fs2, mt_old, mb0, mb1, mb2)
     } else {
       // The gate to bond_step()'s exact stresses (reference eqs. 2, 3): the 1-norm bound, never
       // below the 2-norms, against the strengths lowered by kGateMargin (smax, tmax), so a bond
@@ -416,14 +420,6 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
         st[6 * S + b] = RUBBLE_PICK(nM1, mb1);
         st[7 * S + b] = RUBBLE_PICK(nM2, mb2);
 #undef RUBBLE_PICK
-        fn = nfn;
-        mt = nmt;
-        F0 = nF0;
-        F1 = nF1;
-        F2 = nF2;
-        M0 = nM0;
-        M1 = nM1;
-        M2 = nM2;
       } else {
         // Mixed: the gate on the rounded old state plus the change (within a single-precision
         // ulp or two of the new state rounded); then the flipped change, or +0 where the bond
@@ -455,19 +451,11 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
         st[5 * S + b] = nM0;
         st[6 * S + b] = nM1;
         st[7 * S + b] = nM2;
-        // The loads from the new state as stored, rounded to single, as a set-up call after a
-        // restart computes them: a resumed run gets the same forces bit for bit.
-        fn = static_cast<R>(nfn);
-        mt = static_cast<R>(nmt);
-        F0 = static_cast<R>(nF0);
-        F1 = static_cast<R>(nF1);
-        F2 = static_cast<R>(nF2);
-        M0 = static_cast<R>(nM0);
-        M1 = static_cast<R>(nM1);
-        M2 = static_cast<R>(nM2);
       }
 #undef RUBBLE_GATE
+      RUBBLE_LOADS_FROM(nfn, nF0, nF1, nF2, nmt, nM0, nM1, nM2)
     }
+#undef RUBBLE_LOADS_FROM
 
     // Loads: F = Fn n + Fs, M = Mt n + Mb (+ damping); moments of F about each centre.
     R G0 = FMA(fn, n0, F0), G1 = FMA(fn, n1, F1), G2 = FMA(fn, n2, F2);
