@@ -184,7 +184,7 @@ int main() {
     in.dt = dt;
     in.sigma_max = q.sigma_max;
     in.tau_max = q.tau_max;
-    long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0, other_load = 0;
+    long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0, other_load = 0, per_bond = 0;
     double worst = 0.0;
     // |a - b| relative to the size of the group it belongs to (a force, a moment or a load).
     auto rel = [](double a, double b, double scale) { return std::fabs(a - b) / (scale + 1e-300); };
@@ -204,6 +204,23 @@ int main() {
         other_load += batch(in4, true, true) != nf;
         for (int k = 0; k < 8 * nb; ++k) other_load += std::memcmp(&st4[k], &st[k], 8) != 0;
         for (int k = 0; k < 9 * nb; ++k) other_load += !out4.same(k, out, k);
+      }
+      // The per-bond constants path (lists whose bonds differ, e.g. mixed radii) with every bond
+      // given the uniform constants: the same bits as the uniform path.
+      {
+        std::vector<double> st5 = pre, cst(static_cast<size_t>(kNumBatchConst) * nb);
+        for (int f = 0; f < kNumBatchConst; ++f)
+          for (int b = 0; b < nb; ++b) cst[static_cast<size_t>(f) * nb + b] = in.uc[f];
+        Loads out5(9 * nb, mixed);
+        std::vector<int> fl5(nb);
+        BatchIn in5 = in;
+        in5.st = st5.data();
+        in5.cst = cst.data();
+        out5.attach(in5);
+        in5.flagged = fl5.data();
+        per_bond += batch(in5, false, true) != nf;
+        for (int k = 0; k < 8 * nb; ++k) per_bond += std::memcmp(&st5[k], &st[k], 8) != 0;
+        for (int k = 0; k < 9 * nb; ++k) per_bond += !out5.same(k, out, k);
       }
       std::vector<uint8_t> isf(nb, 0);
       for (int k = 0; k < nf; ++k) {
@@ -339,6 +356,8 @@ int main() {
           static_cast<double>(loads_only), 0.0);
     check(broke == 2, "batch flags the two breaking bonds", static_cast<double>(broke), 2.0);
     check(other_load == 0, "batch: gathers and plain loads give the same bits", static_cast<double>(other_load), 0.0);
+    check(per_bond == 0, "batch: per-bond constants equal to the uniform ones give the same bits",
+          static_cast<double>(per_bond), 0.0);
   }
   std::printf("%d failed\n", failures);
   return failures ? 1 : 0;
