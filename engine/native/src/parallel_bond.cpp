@@ -558,18 +558,8 @@ void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
   }
   if (increment)
     for (int k = 0; k < 8; ++k) st_[k * cap_ + b] = s8[k];
-  // (The caller then takes the loads of a bond that stays intact from the batch's expressions.)
-  for (int k = 0; k < 3; ++k) {
-    if (mixed_) {
-      out_f_[k * cap_ + b] = static_cast<float>(o.force_a[k]);
-      out_f_[(3 + k) * cap_ + b] = static_cast<float>(o.torque_a[k]);
-      out_f_[(6 + k) * cap_ + b] = static_cast<float>(o.torque_b[k]);
-    } else {
-      out_[k * cap_ + b] = o.force_a[k];
-      out_[(3 + k) * cap_ + b] = o.torque_a[k];
-      out_[(6 + k) * cap_ + b] = o.torque_b[k];
-    }
-  }
+  // Its loads are not stored: both callers take the loads of every bond that stays intact from
+  // the batch's expressions (batch_loads), and a broken bond's are never summed.
 }
 
 double ParallelBonds::ratio_of(int b) const {
