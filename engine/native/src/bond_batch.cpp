@@ -2,10 +2,10 @@
 // increment on, for every bond of the list, written so GCC vectorizes it (8 bonds at a time with
 // AVX-512, 4 with AVX2; twice as many in mixed precision).
 //
-// Two precisions (BatchIn::mixed). In both the bond state stays in double and each step adds an
-// increment to it: u' = u + du with du = -un n + (k cs - 1) q + k sn (n x q) + (stiffness term),
-// the carried vector's projection, length restoration and spin written as a change (algebraically
-// bond_step()'s k (cs q + sn (n x q)) + ...). In double everything is double. In mixed the
+// Two precisions (BatchIn::mixed); in both the bond state is double. In double everything is
+// double and the new state is computed as bond_step() computes it (u' = k (cs q + sn (n x q)) +
+// the stiffness term, for the carried shear force and bending moment). In mixed the new state is
+// the old one plus a change, du = -un n + (k cs - 1) q + k sn (n x q) + (stiffness term), and the
 // geometry (axis, lengths, relative velocities), the increments and the loads are single
 // precision: xb - xa, vb - va, wb - wa and wa + wb are taken in double and rounded after, the
 // state is rounded to single only to form the (small) increments and the loads, and the new state
@@ -17,7 +17,7 @@
 // It is not bond_step()'s bit pattern: it contracts a * b + c into fused multiply-adds (explicit
 // __builtin_fma where the build has FMA; the file is still compiled with -ffp-contract=off, so the
 // compiler never contracts on its own), replaces the divisions and the square root by Newton
-// iterations (rsqrt_nr, rcp_nr; double only, not in the AVX2 build), folds the length restoration
+// iterations (rsqrt_r, rcp_r; double only, not in the AVX2 build), folds the length restoration
 // into the rotation and computes the moments about the centres from G x n. In double each result
 // is within a few ulp of bond_step()'s (bond-kernel-test checks 1e-12 relative), in mixed within
 // a few single-precision ulp (1e-6). What matters for parallel runs is that every bond gets the
@@ -36,9 +36,9 @@
 // intrinsics (AVX2 and AVX-512 builds only) are always-inline builtins, so they do not break that rule.
 //
 // Layout for speed: bonds go in blocks of kBlock; what the arithmetic needs of the atoms (the
-// differences xb - xa and vb - va, and omega of both) is first gathered into per-block arrays in
-// bond order (hardware gathers in the AVX-512 build), then the arithmetic loop reads only
-// contiguous data. Every per-bond value in that loop is as wide as the arithmetic (alive and flag
+// differences xb - xa and vb - va, and omega of both; in mixed wb - wa and wa + wb) is first
+// gathered into per-block arrays in bond order (hardware gathers in the AVX-512 build), then the
+// arithmetic loop reads only contiguous data. Every per-bond value in that loop is as wide as the arithmetic (alive and flag
 // go through per-block copies of that width), so GCC vectorizes it at one width: one byte-sized
 // array in the loop makes it pick 64 bonds per iteration (8 registers per value) and spill most.
 #include "bond_batch.h"
@@ -74,7 +74,7 @@ __attribute__((always_inline)) inline float fma_r(float a, float b, float c) {
 #define FMS(a, b, c) fma_r((a), (b), -(c))
 
 // What differs between the precisions. Mask: an integer as wide as the arithmetic (alive, flags).
-// kTiny is added to |u|^2 before its reciprocal: keeps rcp_nr() in its range (a zero vector then
+// kTiny is added to |u|^2 before its reciprocal: keeps rcp_r() in its range (a zero vector then
 // gives t = 0 and stays zero, as in bond_step()); it changes nothing for |u|^2 above about 1e-284
 // (double) or 1e-30 (single: |u| above 1e-15 N or N m). kGateMargin: the strengths are lowered by
 // this relative amount for the gate to bond_step() (below), well above the rounding of the gate's
@@ -160,8 +160,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = static_cast<R>(in.uc[k]);
   int nflagged = 0;
 
-  // Blocks of kBlock bonds: first d = xb - xa, dv = vb - va, wa and wb are copied into contiguous
-  // per-block arrays in bond order (a plain gather loop), then the arithmetic reads them as vectors.
+  // Blocks of kBlock bonds: first d = xb - xa, dv = vb - va, wa and wb (mixed: wb - wa, wa + wb)
+  // are copied into contiguous per-block arrays in bond order (a plain gather loop), then the
+  // arithmetic reads them as vectors.
   // Splitting the loads off keeps the arithmetic loop's register pressure down; taking the
   // differences there (in double, before any rounding to single), 12 values per bond are stored
   // instead of 18.
@@ -173,7 +174,8 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   if (in.hw_gather) {
   // Hardware gathers (GCC emulates the plain loop below with scalar loads).
   auto put = [](R* to, __m512d v) {
-    if constexpr (kMixed) _mm256_store_ps(to, _mm512_maskz_cvtpd_ps(0xff, v));  // (the unmasked form trips -Wmaybe-uninitialized in GCC 12)
+    // (the unmasked _mm512_cvtpd_ps trips -Wmaybe-uninitialized in GCC 12)
+    if constexpr (kMixed) _mm256_store_ps(to, _mm512_maskz_cvtpd_ps(0xff, v));
     else _mm512_store_pd(to, v);
   };
   for (int j = 0; j < m; j += 8) {
@@ -319,10 +321,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     // carry(): project into the plane normal to n, restore the length (k = 1/sqrt(1 - t) by its
     // series, t = un^2/|u|^2; t >= 1e-4 and a vector too small for ratio_r() are flagged), rotate
     // by the spin angle: u' = k cs q + k sn (n x q), q = u - un n; then the stiffness term.
-    // Double: u' itself. Mixed: its change from the rounded u, u' - u = -un n + (k cs - 1) q +
-    // k sn (n x q), added to the double u (the change is small; u itself is not rounded).
-    // Double: the new state n*; mixed: the changes with their signs flipped, d* (single; see
-    // below for why flipped: the same bits as the changes, negated, at no cost).
+    // Double: u' itself, the new state n*. Mixed: its change from the rounded u, u' - u = -un n +
+    // (k cs - 1) q + k sn (n x q) + ..., in single with its sign flipped, d* (see below for why:
+    // the same bits as the change, negated, at no cost), later added to the double u.
     double nF0, nF1, nF2, nM0, nM1, nM2, nfn, nmt;
     R dF0, dF1, dF2, dM0, dM1, dM2, dfn, dmt;
 #define RUBBLE_CARRY(u0, u1, u2, coef, e0, e1, e2, o0, o1, o2, c0, c1, c2)                       \
@@ -335,7 +336,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
     rare |= !(t < R(1e-4));                                                                        \
     const R r0 = FMS(n1, q2, n2 * q1), r1 = FMS(n2, q0, n0 * q2), r2 = FMS(n0, q1, n1 * q0);       \
     const R kk = coef;                                                                             \
-    if constexpr (!kMixed) {                                                     \
+    if constexpr (!kMixed) {                                                                       \
       const R k = FMA(t, FMA(t, FMA(t, 0.3125, 0.375), 0.5), 1.0);                                 \
       const R kc = k * FMA(p2, cpoly, 1.0), ks = k * sn;                                           \
       o0 = FMA(kk, e0, FMA(kc, q0, ks * r0));                                                      \
