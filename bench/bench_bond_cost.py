@@ -52,6 +52,8 @@ from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
 from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
+from engine.spec import BOND_PRECISIONS  # noqa: E402
+
 MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
     "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
@@ -153,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--precision",
-        choices=("double", "mixed"),
+        choices=BOND_PRECISIONS,
         default="double",
         help="the bond model's arithmetic in the bonded runs (numerics.bond_precision; default double)",
     )

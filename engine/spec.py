@@ -22,7 +22,7 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -163,6 +163,10 @@ class FarField(_Model):
     )
 
 
+BondPrecision = Literal["double", "mixed"]
+"""The bond model's arithmetic (numerics.bond_precision; the driver's ``rubble_bonds precision``)."""
+BOND_PRECISIONS: tuple[str, ...] = get_args(BondPrecision)
+
 FAR_FIELD_MARGIN_LENGTHS = 3.0
 """Default far-field margin in flexural lengths: a floating sheet's deflection decays as e^(-x/l)."""
 
@@ -194,7 +198,7 @@ class Numerics(_Model):
         "touching (bonds form at that length); 0 = touching, as the reference. 1e-6 runs T61 19 % "
         "faster but changes its result beyond the ensembles' noise (docs/performance.md).",
     )
-    bond_precision: Literal["double", "mixed"] = Field(
+    bond_precision: BondPrecision = Field(
         "double",
         description="Arithmetic of the bond model: 'double', or 'mixed' (single-precision increments "
         "and loads added to a double state: the bonds cost about a quarter less; docs/native.md).",

@@ -38,6 +38,7 @@ from engine import native, physics
 from engine.outputs import read_dump, read_table
 from engine.scene.datafile import box_around, write_granular_data
 from engine.scene.hcp import hcp_sheet
+from engine.spec import BOND_PRECISIONS
 
 E_PA = 1e9
 NU = 0.3
@@ -564,16 +565,13 @@ CASES: dict[str, Callable[[Path, str], list[Check]]] = {
 }
 
 
-PRECISIONS = ("double", "mixed")
-
-
 def run_cases(
     names: Sequence[str] | None = None, workdir: Path | None = None, precision: str = "double"
 ) -> list[Check]:
     """Run the named cases (all by default) in ``workdir`` (a temporary folder by default), with
     the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision)."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision not in BOND_PRECISIONS:
+        raise ValueError(f"precision must be one of {BOND_PRECISIONS}, got {precision!r}")
     selected = list(names) if names else list(CASES)
     unknown = [n for n in selected if n not in CASES]
     if unknown:
@@ -621,7 +619,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--keep", type=Path, help="run in this folder and keep what the runs wrote")
     parser.add_argument(
         "--precision",
-        choices=PRECISIONS,
+        choices=BOND_PRECISIONS,
         default="double",
         help="the bond model's arithmetic (numerics.bond_precision; default double)",
     )
