@@ -52,7 +52,7 @@ from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
 from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
-from engine.spec import BOND_PRECISIONS  # noqa: E402
+from engine.spec import BOND_PRECISIONS, BONDED_CONTACTS  # noqa: E402
 
 MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
@@ -67,13 +67,14 @@ SCENES = {
 }
 
 
-def bonds_line(spec: SceneSpec, precision: str = "double") -> str:
+def bonds_line(spec: SceneSpec, precision: str = "double", contacts: str = "native") -> str:
     """The driver's bond command for ``spec`` (Table 2: sigma = tau = 9e4 Pa, kn = kt = E/d), with
-    the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision)."""
+    the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision) and the bonded
+    pairs' contacts by ``contacts`` ('native' or 'liggghts', numerics.bonded_contacts)."""
     k = spec.youngs_modulus / spec.diameter_m
     return (
         f"rubble_bonds sigma_max 9e4 tau_max 9e4 kn {k:.6g} kt {k:.6g} "
-        f"lambda 1.0 cutoff 1.1 form_step 0 criterion abs precision {precision}"
+        f"lambda 1.0 cutoff 1.1 form_step 0 criterion abs precision {precision} contacts {contacts}"
     )
 
 
@@ -159,6 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         default="double",
         help="the bond model's arithmetic in the bonded runs (numerics.bond_precision; default double)",
     )
+    ap.add_argument(
+        "--contacts",
+        choices=BONDED_CONTACTS,
+        default="native",
+        help="who computes the bonded pairs' contacts in the bonded runs (numerics.bonded_contacts; "
+        "default native)",
+    )
     args = ap.parse_args(argv)
 
     driver = None if args.no_driver else find_driver(args.driver)
@@ -183,14 +191,20 @@ def main(argv: list[str] | None = None) -> int:
         plain.write_text(deck_text(spec, files, args.warmup, args.steps))
         bonded = sdir / "bonded.in"
         bonded.write_text(
-            deck_text(spec, files, args.warmup, args.steps, bonds_line=bonds_line(spec, args.precision))
+            deck_text(
+                spec,
+                files,
+                args.warmup,
+                args.steps,
+                bonds_line=bonds_line(spec, args.precision, args.contacts),
+            )
         )
         # --cpu: the same decks with a 1-step timed run (their CPU time is set-up and warm-up).
         plain1 = sdir / "stock-1step.in"
         plain1.write_text(deck_text(spec, files, args.warmup, 1))
         bonded1 = sdir / "bonded-1step.in"
         bonded1.write_text(
-            deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec, args.precision))
+            deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec, args.precision, args.contacts))
         )
         for ranks in args.ranks:
             variants: dict[str, tuple[Path | str, Path, str]] = {"stock": (args.liggghts, plain, "none")}
@@ -347,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(LIGGGHTS 'Loop time' of the timed run / steps); minimum of {args.repeats} interleaved repeats.",
         "Scene: floating HCP sheet (gravity, buoyancy, Stokes drag), 52/78 deg 12-facet cone moving +x at "
         "0.5 m/s, side and far-end walls, `hertz/stiffness` contacts. Bonded adds, before the runs:",
-        *[f"- {n}: `{bonds_line(SCENES[n], args.precision)}`" for n in args.scenes],
+        *[f"- {n}: `{bonds_line(SCENES[n], args.precision, args.contacts)}`" for n in args.scenes],
         "",
         "Target: bonded/stock <= 1.5 (stretch 1.3).",
         "",

@@ -85,10 +85,17 @@ def _replace(text: str, pattern: str, repl: str, flags: int = 0) -> str:
 
 
 def state_decks(
-    spec: CaseSpec, state: Path, folder: Path, warmup: int, steps: int, precision: str = "double"
+    spec: CaseSpec,
+    state: Path,
+    folder: Path,
+    warmup: int,
+    steps: int,
+    precision: str = "double",
+    contacts: str = "native",
 ) -> tuple[Path, Path]:
     """The bonded and the stock deck of one state (see the module docstring); their paths. The
-    bonded deck's bond model in ``precision`` (the states themselves come from the run's own)."""
+    bonded deck's bond model in ``precision``, the bonded pairs' contacts by ``contacts`` (the
+    states themselves come from the run's own settings)."""
     folder.mkdir(parents=True, exist_ok=True)
     scene = build_scene(spec)
     files = write_scene(scene, folder)  # the cone's STL (the resume deck reads it; no data file)
@@ -108,6 +115,7 @@ def state_decks(
         re.M | re.S,
     )
     text = _replace(text, r"^(rubble_bonds .*) precision \w+ ", rf"\1 precision {precision} ", re.M)
+    text = _replace(text, r"^(rubble_bonds .*) contacts \w+ ", rf"\1 contacts {contacts} ", re.M)
     bonded = folder / "bonded.in"
     bonded.write_text(text)
     stock = folder / "stock.in"
@@ -136,6 +144,12 @@ def main(argv: list[str] | None = None) -> int:
         help="also time the bonded deck with the bond model in mixed precision (numerics.bond_precision; "
         "interleaved with the others, from the same states)",
     )
+    ap.add_argument(
+        "--liggghts-contacts",
+        action="store_true",
+        help="also time the bonded deck with the bonded pairs' contacts by LIGGGHTS' pair style "
+        "(numerics.bonded_contacts = liggghts; interleaved with the others, from the same states)",
+    )
     ap.add_argument("--work", type=Path, default=Path("runs/bond_cost_run"))
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--liggghts", default=shutil.which("liggghts") or "/usr/bin/liggghts")
@@ -149,6 +163,19 @@ def main(argv: list[str] | None = None) -> int:
         f"the start; commit {git_commit()}; LIGGGHTS `{args.liggghts}`, driver `{driver}` (bond batch "
         f"build `{bond_batch_build(driver)}`)."
     )
+    # Extra bonded variants, timed interleaved with stock and bonded: (key, what, precision, contacts).
+    extras = []
+    if args.mixed:
+        extras.append(("mixed", "`precision mixed` (numerics.bond_precision)", "mixed", "native"))
+    if args.liggghts_contacts:
+        extras.append(
+            (
+                "liggghts",
+                "the bonded pairs' contacts by LIGGGHTS (numerics.bonded_contacts = liggghts)",
+                "double",
+                "liggghts",
+            )
+        )
     states = make_states(args.work, args.times, args.dt)
     rows = []
     for t, state in states.items():
@@ -156,9 +183,9 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.work / f"decks_{t:g}"
         bonded_deck, stock_deck = state_decks(spec, state, folder, args.warmup, args.steps)
         variants = [("stock", args.liggghts, stock_deck), ("bonded", driver, bonded_deck)]
-        if args.mixed:
-            mixed_deck, _ = state_decks(spec, state, folder / "mixed", args.warmup, args.steps, "mixed")
-            variants.append(("bonded-mixed", driver, mixed_deck))
+        for key, _label, precision, contacts in extras:
+            deck, _ = state_decks(spec, state, folder / key, args.warmup, args.steps, precision, contacts)
+            variants.append((f"bonded-{key}", driver, deck))
         for ranks in args.ranks:
             runs: dict[str, list[Timing]] = {name: [] for name, _, _ in variants}
             for rep in range(args.repeats):
@@ -172,17 +199,17 @@ def main(argv: list[str] | None = None) -> int:
             s_min = min(x.seconds_per_step for x in runs["stock"])
             b_min = min(x.seconds_per_step for x in runs["bonded"])
             paired = [b.seconds_per_step / s.seconds_per_step for s, b in zip(runs["stock"], runs["bonded"])]
-            mixed_cols = {}
-            if args.mixed:
-                m_min = min(x.seconds_per_step for x in runs["bonded-mixed"])
+            extra_cols = {}
+            for key, *_ in extras:
+                m_min = min(x.seconds_per_step for x in runs[f"bonded-{key}"])
                 m_paired = [
                     b.seconds_per_step / s.seconds_per_step
-                    for s, b in zip(runs["stock"], runs["bonded-mixed"], strict=True)
+                    for s, b in zip(runs["stock"], runs[f"bonded-{key}"], strict=True)
                 ]
-                mixed_cols = {
-                    "mixed_s_per_step": m_min,
-                    "mixed_ratio_of_minima": m_min / s_min,
-                    "mixed_median_paired_ratio": statistics.median(m_paired),
+                extra_cols |= {
+                    f"{key}_s_per_step": m_min,
+                    f"{key}_ratio_of_minima": m_min / s_min,
+                    f"{key}_median_paired_ratio": statistics.median(m_paired),
                 }
             rows.append(
                 {
@@ -196,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
                     "median_paired_ratio": statistics.median(paired),
                     "lowest_paired_ratio": min(paired),
                     "highest_paired_ratio": max(paired),
-                    **mixed_cols,
+                    **extra_cols,
                 }
             )
     args.out.mkdir(parents=True, exist_ok=True)
@@ -223,18 +250,18 @@ def main(argv: list[str] | None = None) -> int:
             f"({r['lowest_paired_ratio']:.2f}–{r['highest_paired_ratio']:.2f}) |"
         )
     lines.append("")
-    if args.mixed:
+    for key, label, *_ in extras:
         lines += [
             "",
-            "The bonded deck with `precision mixed` (numerics.bond_precision), interleaved with the above:",
+            f"The bonded deck with {label}, interleaved with the above:",
             "",
-            "| t, s | ranks | mixed s/step | mixed/stock (minima) | paired median |",
+            f"| t, s | ranks | {key} s/step | {key}/stock (minima) | paired median |",
             "|---|---|---|---|---|",
         ]
         for r in rows:
             lines.append(
-                f"| {r['time_s']:g} | {r['ranks']} | {fmt(r['mixed_s_per_step'])} | "
-                f"{r['mixed_ratio_of_minima']:.2f} | {r['mixed_median_paired_ratio']:.2f} |"
+                f"| {r['time_s']:g} | {r['ranks']} | {fmt(r[f'{key}_s_per_step'])} | "
+                f"{r[f'{key}_ratio_of_minima']:.2f} | {r[f'{key}_median_paired_ratio']:.2f} |"
             )
     lines.append("")
     for ranks in args.ranks:
@@ -242,8 +269,8 @@ def main(argv: list[str] | None = None) -> int:
         stock_sum = sum(r["stock_s_per_step"] for r in rs)
         mean = sum(r["bonded_s_per_step"] for r in rs) / stock_sum
         line = f"Over the run ({ranks} rank{'s' if ranks > 1 else ''}): Σ bonded / Σ stock = {mean:.2f}"
-        if args.mixed:
-            line += f"; mixed: {sum(r['mixed_s_per_step'] for r in rs) / stock_sum:.2f}"
+        for key, *_ in extras:
+            line += f"; {key}: {sum(r[f'{key}_s_per_step'] for r in rs) / stock_sum:.2f}"
         lines.append(line + ".")
     lines.append("")
     (args.out / "bond_cost_run.md").write_text("\n".join(lines))

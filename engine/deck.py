@@ -195,6 +195,9 @@ class BondModel:
     precision: str = "double"
     """The bond batch's arithmetic: 'double', or 'mixed' (single-precision increments and loads
     added to a double state; docs/native.md)."""
+    contacts: str = "native"
+    """Who computes the Hertz-Mindlin contacts of bonded and once-bonded pairs: 'native' (the
+    driver, next to the bonds) or 'liggghts' (the pair style); docs/native.md."""
 
 
 def bonds(
@@ -218,7 +221,8 @@ def bonds(
         f" lambda {num(model.radius_multiplier)} criterion {word(model.criterion)}"
         f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
         f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)}"
-        f" ratio_every {int(model.ratio_every)} precision {word(model.precision)} group {word(group)}"
+        f" ratio_every {int(model.ratio_every)} precision {word(model.precision)}"
+        f" contacts {word(model.contacts)} group {word(group)}"
         f" stats {word(stats_file)} breaks {word(breaks_file)} append {'yes' if append else 'no'}"
         + (f" skip_group {word(skip_group)}" if skip_group else ""),
     )
@@ -359,6 +363,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 cutoff=spec.bonds.cutoff,
                 ratio_every=plan.far_field_every if far else 0,
                 precision=spec.numerics.bond_precision,
+                contacts=spec.numerics.bonded_contacts,
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,

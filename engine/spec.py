@@ -167,6 +167,11 @@ BondPrecision = Literal["double", "mixed"]
 """The bond model's arithmetic (numerics.bond_precision; the driver's ``rubble_bonds precision``)."""
 BOND_PRECISIONS: tuple[str, ...] = get_args(BondPrecision)
 
+BondedContacts = Literal["native", "liggghts"]
+"""Who computes the Hertz-Mindlin contacts of bonded (and once bonded) neighbours
+(numerics.bonded_contacts; the driver's ``rubble_bonds contacts``)."""
+BONDED_CONTACTS: tuple[str, ...] = get_args(BondedContacts)
+
 FAR_FIELD_MARGIN_LENGTHS = 3.0
 """Default far-field margin in flexural lengths: a floating sheet's deflection decays as e^(-x/l)."""
 
@@ -202,6 +207,12 @@ class Numerics(_Model):
         "double",
         description="Arithmetic of the bond model: 'double', or 'mixed' (single-precision increments "
         "and loads added to a double state: the bonds cost about a quarter less; docs/native.md).",
+    )
+    bonded_contacts: BondedContacts = Field(
+        "native",
+        description="Who computes the contacts of bonded (and once bonded) neighbours: 'native' (the "
+        "bond model, next to the bond: the same Hertz-Mindlin forces to round-off, about half the "
+        "cost) or 'liggghts' (its pair style, as for all other pairs; docs/native.md).",
     )
     far_field: FarField = FarField()
 

@@ -146,6 +146,7 @@ def _bond(
     sigma_max: float = UNBREAKABLE_PA,
     tau_max: float = UNBREAKABLE_PA,
     damping: float = 0.0,
+    contacts: str = "native",
 ) -> dk.BondModel:
     return dk.BondModel(
         kn_pa_m=KN,
@@ -154,6 +155,7 @@ def _bond(
         tau_max_pa=tau_max,
         damping=damping,
         precision=precision,
+        contacts=contacts,
     )
 
 
@@ -469,10 +471,11 @@ def _sheet_deck(
     upto: int,
     ckpt: str | None,
     precision: str,
+    contacts: str = "native",
 ) -> dk.Deck:
     d = _deck("verify: fracturing sheet", data, dt, processors, restart_file=restart)
     d.add("Integrate, gravity.", "fix integrate all nve/sphere", "fix gravity all gravity 9.81 vector 0 0 -1")
-    dk.bonds(d, _bond(precision, 9e4, 9e4), append=restart is not None)
+    dk.bonds(d, _bond(precision, 9e4, 9e4, contacts=contacts), append=restart is not None)
     run = f"rubble_run upto {upto} every 500"
     if ckpt:
         run += f" checkpoint {dk.word(ckpt)}"
@@ -484,7 +487,8 @@ def _sheet_deck(
 
 def _sheet_runs(folder: Path, spacing_m: float, variants: Sequence[str], precision: str) -> dict[str, Path]:
     """Run a 12 m x 6 m one-layer sheet whipped by a transverse velocity field (bonds break) as
-    'serial', 'two_ranks' (processors 2 1 1) and/or 'resumed' (checkpoint at half time, new process)."""
+    'serial', 'two_ranks' (processors 2 1 1), 'resumed' (checkpoint at half time, new process) and/or
+    'liggghts_contacts' (serial, the bonded pairs' contacts by LIGGGHTS' pair style, not the driver)."""
     pos = hcp_sheet(12.0, 6.0, layers=1, diameter_m=spacing_m)
     lx, ly = 12.0, 6.0
     vz = 0.3 * np.sin(2 * math.pi * pos[:, 0] / lx) * np.cos(math.pi * pos[:, 1] / ly)
@@ -500,7 +504,8 @@ def _sheet_runs(folder: Path, spacing_m: float, variants: Sequence[str], precisi
             _run(sub, _sheet_deck(data, dt, None, "half.restart", steps, None, precision), 1, "in.second")
         else:
             procs = (2, 1, 1) if name == "two_ranks" else None
-            _run(sub, _sheet_deck(data, dt, procs, None, steps, None, precision), 2 if procs else 1)
+            contacts = "liggghts" if name == "liggghts_contacts" else "native"
+            _run(sub, _sheet_deck(data, dt, procs, None, steps, None, precision, contacts), 2 if procs else 1)
         runs[name] = sub
     return runs
 
@@ -522,12 +527,16 @@ def case_parallel(folder: Path, precision: str = "double") -> list[Check]:
     """Serial vs 2 ranks, and checkpoint + resume vs uninterrupted, on a fracturing sheet.
 
     The sheet of touching spheres (contacts and bonds, as in a real case) must agree to round-off
-    on 2 ranks. Resumed from a checkpoint it agrees to 1e-6 m but not bit for bit: LIGGGHTS rebuilds
-    its contact lists from the restart file, and its contact forces then differ in the last bits
-    (about 1e-8 m after 1,500 steps here; chunked runs without a restart are bit-identical). A sheet
-    with 2 % gaps (bonds only, no contacts) shows that the bond model itself resumes bit for bit.
+    on 2 ranks, and with the bonded pairs' contacts computed by LIGGGHTS' pair style instead of the
+    driver (``contacts liggghts``). Resumed from a checkpoint it agrees to 1e-6 m but not bit for
+    bit: a checkpointed run makes a set-up after every chunk, which re-evaluates the contacts from
+    their stored history (3e-8 m after 1,500 steps here, with either contact code; chunked runs
+    without checkpoints are bit-identical). A sheet with 2 % gaps (bonds only, no contacts) shows
+    that the bond model itself resumes bit for bit.
     """
-    touching = _sheet_runs(folder / "touching", D_M, ("serial", "two_ranks", "resumed"), precision)
+    touching = _sheet_runs(
+        folder / "touching", D_M, ("serial", "two_ranks", "resumed", "liggghts_contacts"), precision
+    )
     gapped = _sheet_runs(folder / "gapped", 1.02 * D_M, ("serial", "resumed"), precision)
     ref_x, ref_b = _sheet_state(touching["serial"])
     broken = sum(1 for v in ref_b.values() if v == 0)
@@ -535,6 +544,7 @@ def case_parallel(folder: Path, precision: str = "double") -> list[Check]:
     comparisons = (
         (touching, "two_ranks", "2 ranks vs serial", 1e-9),
         (touching, "resumed", "resumed vs uninterrupted", 1e-6),
+        (touching, "liggghts_contacts", "contacts by LIGGGHTS' pair vs native", 1e-9),
         (gapped, "resumed", "bonds only: resumed vs uninterrupted", 1e-12),
     )
     for runs, name, label, tol in comparisons:

@@ -30,7 +30,10 @@ set(RUBBLE_FP_FLAGS -ffp-contract=off -fno-math-errno)
 # (docs/native.md); the AVX-512 build keeps what was measured on Intel and Zen 5.
 option(RUBBLE_AVX512_BATCH "also build the AVX-512 bond batch (x86-64, GCC)" ON)
 option(RUBBLE_AVX2_BATCH "also build the AVX2 + FMA bond batch (x86-64, GCC)" ON)
-add_library(rubble-batch OBJECT src/bond_batch.cpp src/bond_batch_dispatch.cpp)
+# The contact batch's selects (contact_batch.cpp) are if-converted only when the compiler may
+# ignore floating-point traps; that changes no value.
+set_source_files_properties(src/contact_batch.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+add_library(rubble-batch OBJECT src/bond_batch.cpp src/contact_batch.cpp src/bond_batch_dispatch.cpp)
 target_include_directories(rubble-batch PRIVATE src)
 target_compile_options(rubble-batch PRIVATE ${RUBBLE_FP_FLAGS} -fopenmp-simd -Wall -Wextra)
 set(RUBBLE_BATCH_OBJECTS $<TARGET_OBJECTS:rubble-batch>)
@@ -38,11 +41,13 @@ set(RUBBLE_X86_GCC OFF)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set(RUBBLE_X86_GCC ON)
 endif()
-# rubble_batch_build(<isa> <flags>...): bond_batch.cpp once more as bond_batch_<isa>.
+# rubble_batch_build(<isa> <flags>...): bond_batch.cpp and contact_batch.cpp once more as
+# bond_batch_<isa> and contact_batch_<isa>.
 function(rubble_batch_build isa)
-  add_library(rubble-batch-${isa} OBJECT src/bond_batch.cpp)
+  add_library(rubble-batch-${isa} OBJECT src/bond_batch.cpp src/contact_batch.cpp)
   target_include_directories(rubble-batch-${isa} PRIVATE src)
-  target_compile_definitions(rubble-batch-${isa} PRIVATE RUBBLE_BATCH_FN=bond_batch_${isa})
+  target_compile_definitions(rubble-batch-${isa} PRIVATE RUBBLE_BATCH_FN=bond_batch_${isa}
+                             RUBBLE_CONTACT_FN=contact_batch_${isa} RUBBLE_CONTACT_BLOCK_FN=contact_block_${isa})
   target_compile_options(rubble-batch-${isa} PRIVATE ${RUBBLE_FP_FLAGS} -fopenmp-simd -mtune=generic -Wall -Wextra
                          ${ARGN})
   string(TOUPPER ${isa} ISA)

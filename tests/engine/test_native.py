@@ -103,6 +103,23 @@ def test_bond_precision_must_be_double_or_mixed(tmp_path: Path) -> None:
     assert native.failure_reason(result) == "LIGGGHTS: rubble_bonds: precision must be double or mixed"
 
 
+def test_bonded_contacts_must_be_native_or_liggghts(tmp_path: Path) -> None:
+    deck = _tiny_deck(tmp_path, ["rubble_bonds kn 1e9 kt 1e9 sigma_max 1 tau_max 1 contacts none"])
+    result = native.launch(deck, cwd=tmp_path)
+    assert not result.ok
+    assert native.failure_reason(result) == "LIGGGHTS: rubble_bonds: contacts must be native or liggghts"
+
+
+def test_native_contacts_need_the_pair_style_first(tmp_path: Path) -> None:
+    d = dk.Deck("test")
+    dk.header(d)
+    dk.box(d, (-2, -2, -2), (2, 2, 2))
+    d.add("bonds before any pair style", "rubble_bonds kn 1e9 kt 1e9 sigma_max 1 tau_max 1 contacts native")
+    result = native.launch(d.write(tmp_path / "in.test"), cwd=tmp_path)
+    assert not result.ok
+    assert "contacts native needs pair_style gran" in native.failure_reason(result)
+
+
 def test_unknown_directive_is_an_error(tmp_path: Path) -> None:
     result = native.launch(_tiny_deck(tmp_path, ["rubble_frobnicate 1"]), cwd=tmp_path)
     assert not result.ok

@@ -69,6 +69,18 @@ def test_bond_precision_reaches_the_bond_directive(tmp_path: Path) -> None:
         assert len(bond_lines) == 1 and f" precision {precision} " in bond_lines[0]
 
 
+def test_bonded_contacts_reach_the_bond_directive(tmp_path: Path) -> None:
+    for contacts in ("native", "liggghts"):
+        spec = apply_overrides(presets.preset("T61"), [f"numerics.bonded_contacts={contacts}"])
+        scene = build_scene(spec)
+        files = write_scene(scene, tmp_path / contacts)
+        lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
+        bond_lines = [ln for ln in lines if ln.startswith("rubble_bonds")]
+        assert len(bond_lines) == 1 and f" contacts {contacts} " in bond_lines[0]
+        # The driver's contacts need the pair style (and its constants) defined before the bonds.
+        assert any(ln.startswith("pair_style gran") for ln in lines[: lines.index(bond_lines[0])])
+
+
 def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength() -> None:
     from scipy.spatial import cKDTree
 

@@ -70,6 +70,16 @@ def test_field_errors_name_the_field_and_the_limit() -> None:
     assert "greater than or equal to 1" in text and "less than 0.5" in text
 
 
+def test_bonded_contacts_are_native_or_liggghts() -> None:
+    assert sp.parse_spec({}).numerics.bonded_contacts == "native"
+    spec = sp.parse_spec({"numerics": {"bonded_contacts": "liggghts"}})
+    assert spec.numerics.bonded_contacts == "liggghts"
+    with pytest.raises(sp.SpecError) as exc:
+        sp.parse_spec({"numerics": {"bonded_contacts": "none"}})
+    assert [i.field for i in exc.value.issues] == ["numerics.bonded_contacts"]
+    assert "'native' or 'liggghts'" in str(exc.value)
+
+
 def test_bond_precision_is_double_or_mixed() -> None:
     assert sp.parse_spec({}).numerics.bond_precision == "double"
     assert sp.parse_spec({"numerics": {"bond_precision": "mixed"}}).numerics.bond_precision == "mixed"

@@ -42,6 +42,13 @@
 // go through per-block copies of that width), so GCC vectorizes it at one width: one byte-sized
 // array in the loop makes it pick 64 bonds per iteration (8 registers per value) and spill most.
 #include "bond_batch.h"
+#include "contact_batch.h"
+#include "contact_block.h"
+
+#ifndef RUBBLE_BATCH_FN
+#define RUBBLE_BATCH_FN bond_batch_base
+#define RUBBLE_CONTACT_BLOCK_FN contact_block_base
+#endif
 
 #include <type_traits>
 
@@ -487,15 +494,18 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   if (nflag)
     for (int j = 0; j < m; ++j)
       if (flag64[j]) flagged[nflagged++] = b0 + j;
+  if constexpr (!kMixed && kIncrement) {
+    static_assert(kBlock == kContactBlock, "the contact block reads the bond block's arrays");
+    if (const ContactBatchIn* c = in.contact)
+      RUBBLE_CONTACT_BLOCK_FN(g, c->uniform, b0, m, c->hist, c->out, c->stride, c->dt, c->update, out, S, live64,
+                              flag64);
+  }
   }
   return nflagged;
 }
 
 }  // namespace
 
-#ifndef RUBBLE_BATCH_FN
-#define RUBBLE_BATCH_FN bond_batch_base
-#endif
 
 namespace {
 template <typename R>

@@ -22,6 +22,8 @@
 
 namespace rubble {
 
+struct ContactBatchIn;
+
 // Per-bond constants the batch needs, already multiplied by dt where bond_step() multiplies by dt
 // first (c.knA * dt * vn is evaluated as (c.knA * dt) * vn, so the product can be made once).
 enum BatchConstField {
@@ -77,6 +79,11 @@ struct BatchIn {
   // gathers (faster on Intel); false: plain loads and stores (faster on AMD Zen, where a 512-bit
   // gather is slow). The same values either way, so the results do not depend on it.
   bool hw_gather = bond_batch_hw_gather();
+  // Double precision, uniform lists, increment calls only: contact pairs [0, n) are these bonds
+  // (`contacts native`, contact_block.h); the batch computes their contacts from the atom data it
+  // has gathered for the bonds, writes them to contact->out and adds them to its loads in out.
+  // nullptr: no contacts here.
+  const ContactBatchIn* contact = nullptr;
 };
 
 inline void batch_constants(const BondConst& c, double dt, double len_flag, double* out) {

@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "bond_batch.h"
+#include "contact_batch.h"
 
 namespace rubble {
 
@@ -29,16 +30,17 @@ bool cpu_runs_anything() { return true; }
 struct Build {
   const char* name;
   BatchFn fn;
+  ContactBatchFn contact_fn;
   bool (*cpu_runs)();
 };
 constexpr Build kBuilds[] = {
 #if defined(RUBBLE_HAVE_AVX512_BATCH)
-    {"avx512", &bond_batch_avx512, &cpu_has_avx512},
+    {"avx512", &bond_batch_avx512, &contact_batch_avx512, &cpu_has_avx512},
 #endif
 #if defined(RUBBLE_HAVE_AVX2_BATCH)
-    {"avx2", &bond_batch_avx2, &cpu_has_avx2},
+    {"avx2", &bond_batch_avx2, &contact_batch_avx2, &cpu_has_avx2},
 #endif
-    {"baseline", &bond_batch_base, &cpu_runs_anything},
+    {"baseline", &bond_batch_base, &contact_batch_base, &cpu_runs_anything},
 };
 
 const Build* find(const char* isa) {
@@ -72,6 +74,13 @@ BatchFn bond_batch_build(const char* isa) {
 }
 
 int bond_batch(const BatchIn& in, bool uniform, bool damping) { return chosen().fn(in, uniform, damping); }
+
+void contact_batch(const ContactBatchIn& in) { chosen().contact_fn(in); }
+
+ContactBatchFn contact_batch_build(const char* isa) {
+  const Build* b = find(isa);
+  return b ? b->contact_fn : nullptr;
+}
 
 const char* bond_batch_isa() { return chosen().name; }
 

@@ -7,6 +7,8 @@
 
 #include "bond_batch.h"
 #include "bond_kernel.h"
+#include "contact_batch.h"
+#include "contact_kernel.h"
 
 using namespace rubble;
 
@@ -358,6 +360,177 @@ int main() {
     check(other_load == 0, "batch: gathers and plain loads give the same bits", static_cast<double>(other_load), 0.0);
     check(per_bond == 0, "batch: per-bond constants equal to the uniform ones give the same bits",
           static_cast<double>(per_bond), 0.0);
+  }
+
+  // Contacts (`contacts native`): the contact batch, and the bond batch's fused contacts (double,
+  // uniform), give contact_step()'s bits for every pair (touching or not, sticking or sliding, with
+  // and without a history update), in every build this binary has and this CPU runs, with uniform
+  // and per-pair constants, gathers and plain loads; contact_step() itself obeys Coulomb's limit.
+  {
+    const double rc = 0.5, mc = 471.2;
+    ContactConst cc;
+    cc.k_n = 7.3260073e8;
+    cc.k_t = 9.0497738e8;
+    cc.gamma_n = 41542.784;
+    cc.gamma_t = 37699.462;
+    cc.mu = 0.3;
+    const int na = 301, np = na - 1;  // two full blocks (128) and a partial one
+    std::vector<double> x(3 * na), v(3 * na), w(3 * na), rad(na, rc), mass(na, mc);
+    unsigned seed = 777;
+    auto rnd = [&]() {
+      seed = seed * 1103515245u + 12345u;
+      return ((seed >> 8) & 0xffff) / 65535.0 - 0.5;
+    };
+    for (int i = 0; i < na; ++i)
+      for (int k = 0; k < 3; ++k) {
+        x[3 * i + k] = (k == 0 ? i * (2 * rc) : 0.0) + 4e-4 * rnd();  // about half the pairs touch
+        v[3 * i + k] = (i % 5 == 0 ? 1.0 : 1e-2) * rnd();              // some slide
+        w[3 * i + k] = 0.1 * rnd();
+      }
+    std::vector<int> ia(np), ib(np);
+    for (int p = 0; p < np; ++p) {
+      ia[p] = p;
+      ib[p] = p + 1;
+    }
+    const long S = (np + 7) / 8 * 8;
+    std::vector<double> h0(3 * S, 0.0);
+    for (int p = 0; p < np; ++p)
+      for (int k = 0; k < 3; ++k) h0[k * S + p] = (p % 3 == 0 ? 1e-4 : 1e-7) * rnd();
+    // The reference: contact_step() pair by pair.
+    auto reference = [&](bool update, std::vector<double>& h, std::vector<double>& o) {
+      h = h0;
+      o.assign(9 * S, 0.0);
+      for (int p = 0; p < np; ++p) {
+        double hh[3] = {h[p], h[S + p], h[2 * S + p]}, L[9];
+        contact_step(&x[3 * ia[p]], &x[3 * ib[p]], &v[3 * ia[p]], &v[3 * ib[p]], &w[3 * ia[p]], &w[3 * ib[p]], rc, rc,
+                     mc, mc, cc, dt, update, hh, L);
+        for (int k = 0; k < 3; ++k) h[k * S + p] = hh[k];
+        for (int k = 0; k < 9; ++k) o[k * S + p] = L[k];
+      }
+    };
+    std::vector<double> href, oref, hupd, oupd;
+    reference(true, hupd, oupd);
+    reference(false, href, oref);
+    long touching = 0, sliding = 0, coulomb = 0;
+    for (int p = 0; p < np; ++p) {
+      const double* xa = &x[3 * ia[p]];
+      const double* xb = &x[3 * ib[p]];
+      const double d2 = (xa[0] - xb[0]) * (xa[0] - xb[0]) + (xa[1] - xb[1]) * (xa[1] - xb[1]) +
+                        (xa[2] - xb[2]) * (xa[2] - xb[2]);
+      if (!(d2 < 4 * rc * rc)) continue;
+      ++touching;
+      // Coulomb: after the update the elastic tangential force kt |shear| is within mu |Fn|, and
+      // a sliding contact's tangential force (no damping then) is mu |Fn|.
+      const double hn = std::sqrt(hupd[p] * hupd[p] + hupd[S + p] * hupd[S + p] + hupd[2 * S + p] * hupd[2 * S + p]);
+      const double r = std::sqrt(d2), en[3] = {(xa[0] - xb[0]) / r, (xa[1] - xb[1]) / r, (xa[2] - xb[2]) / r};
+      const double fn = oupd[p] * en[0] + oupd[S + p] * en[1] + oupd[2 * S + p] * en[2];
+      const double kt = std::sqrt(0.5 * rc * (2 * rc - r)) * cc.k_t;
+      if (kt * hn > cc.mu * std::fabs(fn) * (1 + 1e-9)) ++coulomb;
+      double ft[3];
+      for (int k = 0; k < 3; ++k) ft[k] = oupd[k * S + p] - fn * en[k];
+      const double ftm = std::sqrt(ft[0] * ft[0] + ft[1] * ft[1] + ft[2] * ft[2]);
+      if (ftm > 0 && std::fabs(ftm - cc.mu * std::fabs(fn)) <= 1e-9 * ftm) ++sliding;
+    }
+    std::printf("contacts: %ld of %d pairs touch, %ld slide\n", touching, np, sliding);
+    check(touching > np / 4 && touching < np, "contact test: some pairs touch, some do not", touching, np / 2.0);
+    check(sliding > 0, "contact test: some contacts slide", static_cast<double>(sliding), 1.0);
+    check(coulomb == 0, "contact_step: elastic tangential force within mu |Fn| after the update", static_cast<double>(coulomb), 0.0);
+    for (const char* isa : {"baseline", "avx2", "avx512"}) {
+      const ContactBatchFn cb = contact_batch_build(isa);
+      const BatchFn bb = bond_batch_build(isa);
+      if (!cb || !bb) {
+        std::printf("contacts (%s): not in this binary or not on this CPU, skipped\n", isa);
+        continue;
+      }
+      long diff = 0;
+      for (const bool update : {true, false})
+        for (const bool per_pair : {false, true})
+          for (const bool hw : {true, false}) {
+            std::vector<double> h = h0, o(9 * S, -1.0);
+            std::vector<int> cidx(np, 0);
+            ContactBatchIn in;
+            in.n = np;
+            in.ia = ia.data();
+            in.ib = ib.data();
+            in.x = x.data();
+            in.v = v.data();
+            in.w = w.data();
+            in.radius = rad.data();
+            in.mass = mass.data();
+            in.hist = h.data();
+            in.out = o.data();
+            in.stride = S;
+            in.cidx = per_pair ? cidx.data() : nullptr;
+            in.cst = &cc;
+            in.uniform = ContactUniform{rc, rc, mc, mc, cc};
+            in.dt = dt;
+            in.update = update;
+            in.hw_gather = hw;
+            cb(in);
+            const std::vector<double>& hr = update ? hupd : href;
+            const std::vector<double>& orf = update ? oupd : oref;
+            for (int p = 0; p < np; ++p) {
+              for (int k = 0; k < 3; ++k) diff += std::memcmp(&h[k * S + p], &hr[k * S + p], sizeof(double)) != 0;
+              for (int k = 0; k < 9; ++k) diff += std::memcmp(&o[k * S + p], &orf[k * S + p], sizeof(double)) != 0;
+            }
+          }
+      check(diff == 0, "contact batch = contact_step bit for bit", static_cast<double>(diff), 0.0);
+      // Fused: the bond batch (double, uniform, unbreakable bonds along the same pairs) adds each
+      // pair's contact to its bond loads: bond loads + contact_step's, the same addition.
+      BondParams q = p;
+      q.sigma_max = 1e30;
+      q.tau_max = 1e30;
+      const BondConst bc = bond_constants(rc, rc, mc, mc, q);
+      std::vector<uint8_t> alive(np, 1);
+      alive[5] = 0;  // a broken bond: its contact loads must also be written apart
+      std::vector<int> flagged(np);
+      auto bond_run = [&](const ContactBatchIn* cin, std::vector<double>& out) {
+        std::vector<double> st(8 * S, 0.0);
+        out.assign(9 * S, 0.0);
+        BatchIn in;
+        in.n = np;
+        in.ia = ia.data();
+        in.ib = ib.data();
+        in.x = x.data();
+        in.v = v.data();
+        in.w = w.data();
+        in.alive = alive.data();
+        in.st = st.data();
+        in.out = out.data();
+        in.flagged = flagged.data();
+        in.stride = S;
+        batch_constants(bc, dt, 1.5 * 2 * rc, in.uc);
+        in.dt = dt;
+        in.sigma_max = q.sigma_max;
+        in.tau_max = q.tau_max;
+        in.contact = cin;
+        return bb(in, true, false);
+      };
+      std::vector<double> plain, fused, h = h0, o(9 * S, 0.0);
+      const int nf0 = bond_run(nullptr, plain);
+      ContactBatchIn cin;
+      cin.n = np;
+      cin.hist = h.data();
+      cin.out = o.data();
+      cin.stride = S;
+      cin.uniform = ContactUniform{rc, rc, mc, mc, cc};
+      cin.dt = dt;
+      cin.update = true;
+      const int nf1 = bond_run(&cin, fused);
+      long fdiff = 0;
+      for (int p = 0; p < np; ++p) {
+        for (int k = 0; k < 3; ++k) fdiff += std::memcmp(&h[k * S + p], &hupd[k * S + p], sizeof(double)) != 0;
+        for (int k = 0; k < 9; ++k) {
+          const double want = plain[k * S + p] + oupd[k * S + p];
+          fdiff += std::memcmp(&fused[k * S + p], &want, sizeof(double)) != 0;
+        }
+      }
+      for (int k = 0; k < 9; ++k) fdiff += std::memcmp(&o[k * S + 5], &oupd[k * S + 5], sizeof(double)) != 0;
+      check(nf0 == nf1, "fused contacts flag no other bonds", nf1, nf0);
+      check(fdiff == 0, "bond batch's fused contacts = bond loads + contact_step's, bit for bit",
+            static_cast<double>(fdiff), 0.0);
+      std::printf("contacts (%s): checked\n", isa);
+    }
   }
   std::printf("%d failed\n", failures);
   return failures ? 1 : 0;

@@ -1,5 +1,6 @@
 #include "parallel_bond.h"
 #include "fix_styles.h"
+#include "contact_batch.h"
 
 #include <mpi.h>
 
@@ -23,6 +24,11 @@
 #include "input.h"
 #include "lammps.h"
 #include "domain.h"
+#include "fix_property_global.h"
+#include "force.h"
+#include "neigh_list.h"
+#include "pair.h"
+#include "pair_gran.h"
 #include "fix.h"
 #include "modify.h"
 #include "neighbor.h"
@@ -65,8 +71,19 @@ LAMMPS_NS::FixPropertyAtom* find_property(LAMMPS_NS::LAMMPS* lmp, const char* id
 // leaves into that atom's per-atom row (fix property/atom), which travels with the atom.
 class FixRubbleSync : public LAMMPS_NS::Fix {
  public:
-  FixRubbleSync(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) : Fix(lmp, narg, arg) {}
-  int setmask() override { return LAMMPS_NS::FixConst::PRE_EXCHANGE; }
+  // `fix ID all rubble/sync [contacts]`: with `contacts`, also the pair-list filter before the
+  // pair style runs.
+  FixRubbleSync(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg)
+      : Fix(lmp, narg, arg), contacts_(narg > 3 && std::strcmp(arg[3], "contacts") == 0) {}
+  int setmask() override {
+    return LAMMPS_NS::FixConst::PRE_EXCHANGE | (contacts_ ? LAMMPS_NS::FixConst::PRE_FORCE : 0);
+  }
+  void setup_pre_force(int) override {
+    if (owner) owner->filter_pair_list(true);
+  }
+  void pre_force(int) override {
+    if (owner) owner->filter_pair_list(false);
+  }
   void setup_pre_exchange() override {
     if (owner) owner->sync();
   }
@@ -74,6 +91,9 @@ class FixRubbleSync : public LAMMPS_NS::Fix {
     if (owner) owner->pre_exchange();
   }
   ParallelBonds* owner = nullptr;
+
+ private:
+  bool contacts_;
 };
 
 }  // namespace
@@ -98,9 +118,9 @@ ParallelBonds::~ParallelBonds() {
   if (profile_ && prof_steps_ > 0)
     std::fprintf(stderr,
                  "RUBBLE_BOND_PROFILE rank %d: %ld steps, %ld list rebuilds, %ld flagged bond-steps, %d bonds; "
-                 "CPU seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f total %.4f\n",
+                 "CPU seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f contacts %.4f total %.4f\n",
                  lmp_->comm->me, prof_steps_, prof_rebuilds_, prof_flagged_, nb_, prof_[0], prof_[1], prof_[2],
-                 prof_[3], prof_[4], prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4]);
+                 prof_[3], prof_[4], prof_[5], prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4] + prof_[5]);
   if (stats_fp_) std::fclose(stats_fp_);
   if (breaks_fp_) std::fclose(breaks_fp_);
 }
@@ -108,7 +128,7 @@ ParallelBonds::~ParallelBonds() {
 void ParallelBonds::configure(int narg, char** arg) {
   if (configured()) lmp_->error->all(FLERR, "rubble_bonds: bonds are already configured");
   if (narg % 2 != 0) lmp_->error->all(FLERR, "rubble_bonds: expected key value pairs");
-  std::string criterion = "abs", precision = "double", group = "all", skip_group;
+  std::string criterion = "abs", precision = "double", group = "all", skip_group, contacts = "liggghts";
   bool append = false;
   bool have_kn = false, have_kt = false, have_smax = false, have_tmax = false;
   for (int i = 0; i < narg; i += 2) {
@@ -132,6 +152,8 @@ void ParallelBonds::configure(int narg, char** arg) {
       criterion = val;
     } else if (key == "precision") {
       precision = val;
+    } else if (key == "contacts") {
+      contacts = val;
     } else if (key == "damping") {
       params_.damping = parse_double(lmp_, "damping", val);
     } else if (key == "cutoff") {
@@ -179,6 +201,17 @@ void ParallelBonds::configure(int narg, char** arg) {
     mixed_ = precision == "mixed";
   else
     lmp_->error->all(FLERR, "rubble_bonds: precision must be double or mixed");
+  if (contacts == "native" || contacts == "liggghts")
+    contacts_ = contacts == "native";
+  else
+    lmp_->error->all(FLERR, "rubble_bonds: contacts must be native or liggghts");
+  if (contacts_) {
+    if (!lmp_->force->pair || std::strncmp(lmp_->force->pair_style, "gran", 4) != 0)
+      lmp_->error->all(FLERR, "rubble_bonds: contacts native needs pair_style gran (model hertz/stiffness "
+                              "tangential history) defined first");
+    if (lmp_->force->newton_pair)
+      lmp_->error->all(FLERR, "rubble_bonds: contacts native needs newton off");
+  }
   const int igroup = lmp_->group->find(group.c_str());
   if (igroup < 0) lmp_->error->all(FLERR, ("rubble_bonds: no group " + group).c_str());
   groupbit_ = lmp_->group->bitmask[igroup];
@@ -214,7 +247,7 @@ void ParallelBonds::configure(int narg, char** arg) {
   run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
   register_fix_style<FixRubbleSync>(lmp_, "rubble/sync");
-  run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync");
+  run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync" + (contacts_ ? " contacts" : ""));
   static_cast<FixRubbleSync*>(lmp_->modify->fix[lmp_->modify->find_fix(kFixSync)])->owner = this;
   fix_state_ = find_property(lmp_, kFixState);
   fix_count_ = find_property(lmp_, kFixCount);
@@ -311,6 +344,9 @@ void ParallelBonds::form() {
     lmp_->error->all(FLERR, buf);
   }
   formed_ = true;
+  // The pairs are still in LIGGGHTS' list for this step's forces; rubble takes them from the next.
+  need_filter_ = true;
+  filtered_ = false;
 }
 
 void ParallelBonds::compute(bigint step, double** fext) {
@@ -349,6 +385,12 @@ void ParallelBonds::compute(bigint step, double** fext) {
   }
   if (profile_) tp[1] = tp[2] = now_s();
 
+  // `contacts native`: the pairs' contacts. fused: in double with uniform lists every bond's loads
+  // include its contact's (the bond batch adds it; set-up calls and re-run bonds add the same bits),
+  // and only broken bonds' contacts are summed apart; otherwise every contact is summed apart.
+  const bool with_contacts = contacts_ && filtered_;
+  const bool fused = with_contacts && !mixed_ && uniform_ && cuniform_ && cfused_ok_;
+  double t_contacts = 0.0;
   if (increment) {
     BatchIn in;
     in.n = nb_;
@@ -370,7 +412,16 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.sigma_max = params_.sigma_max;
     in.tau_max = params_.tau_max;
     in.tension_only = params_.tension_only;
+    // fused: the bond batch computes the bonds' contacts (pairs [0, nb_)) from the atom data it
+    // gathers anyway; the contact batch the rest.
+    const ContactBatchIn cin = contact_input(true, dt);
+    if (fused) in.contact = &cin;
     const int nflag = nb_ > 0 ? bond_batch(in, uniform_, params_.damping > 0.0) : 0;
+    if (with_contacts) {
+      const double t0 = profile_ ? now_s() : 0.0;
+      contact_loads(cin, fused ? nb_ : 0);
+      if (profile_) t_contacts = now_s() - t0;
+    }
     if (profile_) tp[2] = now_s();
     ++prof_steps_;
     prof_flagged_ += nflag;
@@ -382,8 +433,13 @@ void ParallelBonds::compute(bigint step, double** fext) {
       scalar_bond(b, step, true, dt);
       if (alive_[b]) flagged_[nre++] = b;
     }
-    batch_loads(flagged_.data(), nre);
+    batch_loads(flagged_.data(), nre, fused);
   } else {
+    if (with_contacts) {
+      const double t0 = profile_ ? now_s() : 0.0;
+      contact_loads(contact_input(false, dt), 0);
+      if (profile_) t_contacts = now_s() - t0;
+    }
     // Set-up call: bond_step() checks every bond (stretch limit) and computes its exact stress
     // ratio; the loads come from the batch's expressions, as on every step.
     int nre = 0;
@@ -392,12 +448,18 @@ void ParallelBonds::compute(bigint step, double** fext) {
         scalar_bond(b, step, false, dt);
         flagged_[nre++] = b;
       }
-    batch_loads(flagged_.data(), nre);
+    batch_loads(flagged_.data(), nre, fused);
   }
 
   if (profile_) tp[3] = now_s();
-  if (mixed_) sum_loads(out_f_.data(), fext);
-  else sum_loads(out_.data(), fext);
+  if (mixed_) {
+    if (with_contacts) sum_loads<float, 2>(out_f_.data(), fext);
+    else sum_loads<float, 0>(out_f_.data(), fext);
+  } else {
+    if (fused) sum_loads<double, 1>(out_.data(), fext);
+    else if (with_contacts) sum_loads<double, 2>(out_.data(), fext);
+    else sum_loads<double, 0>(out_.data(), fext);
+  }
 
   // Outputs (thermo, dumps, restart files) at the end of this step, or right after a set-up call,
   // read the per-atom arrays: make them current.
@@ -407,48 +469,74 @@ void ParallelBonds::compute(bigint step, double** fext) {
   if (profile_) {
     tp[5] = now_s();
     for (int k = 0; k < 5; ++k) prof_[k] += tp[k + 1] - tp[k];
+    prof_[increment ? 1 : 2] -= t_contacts;  // the contact batch apart (a fused part stays in batch)
+    prof_[5] += t_contacts;
   }
 }
 
-template <typename T>
+template <typename T, int kContacts>
 void ParallelBonds::sum_loads(const T* loads, double** fext) {
   // An atom's load is summed over its bonds in its slot order, so it does not depend on the order
-  // atoms are stored in (restarts, sorting, ranks).
+  // atoms are stored in (restarts, sorting, ranks). Contacts: kContacts 1, the bonds' loads already
+  // include their contacts' (the bond batch added them); 2, each bond's contact is added to the
+  // bond's load first, the same addition, so both give the same bits. Then the contacts of broken
+  // bonds, in slot order too.
   LAMMPS_NS::Atom* atom = lmp_->atom;
   const int nlocal = atom->nlocal;
   double** torque = atom->torque;
-  const T* F0 = loads;
-  const T* F1 = F0 + cap_;
-  const T* F2 = F0 + 2 * cap_;
-  const T* TA0 = F0 + 3 * cap_;
-  const T* TA1 = F0 + 4 * cap_;
-  const T* TA2 = F0 + 5 * cap_;
-  const T* TB0 = F0 + 6 * cap_;
-  const T* TB1 = F0 + 7 * cap_;
-  const T* TB2 = F0 + 8 * cap_;
+  const T* F = loads;
+  const long S = cap_;
+  const double* C = cout_.data();
+  const long CS = ccap_;
   const int* ent = ent_.data();
+  // Row k of pair b's loads: the bond's, with its contact's in mode 2.
+  auto load = [&](int k, int b) -> double {
+    if constexpr (kContacts == 2) return static_cast<double>(F[k * S + b]) + C[k * CS + b];
+    else return static_cast<double>(F[k * S + b]);
+  };
   for (int i = 0; i < nlocal; ++i) {
     double f0 = 0.0, f1 = 0.0, f2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
+    // The contact of pair p alone on this atom (its end e: 0 a, 1 b).
+    auto add_contact = [&](int p, int e) {
+      const long to = e ? 6 * CS : 3 * CS;
+      if (e) {
+        f0 += -C[p];
+        f1 += -C[CS + p];
+        f2 += -C[2 * CS + p];
+      } else {
+        f0 += C[p];
+        f1 += C[CS + p];
+        f2 += C[2 * CS + p];
+      }
+      t0 += C[to + p];
+      t1 += C[to + CS + p];
+      t2 += C[to + 2 * CS + p];
+    };
     for (int k = start_[i], e = start_[i + 1]; k < e; ++k) {
       const int c = ent[k];
-      if (c < 0) continue;  // broken since the last rebuild
+      if (c < 0) {  // broken since the last rebuild: its contact stays
+        if (kContacts > 0) add_contact(~c >> 1, ~c & 1);
+        continue;
+      }
       const int b = c >> 1;
       if (c & 1) {
-        f0 += -F0[b];
-        f1 += -F1[b];
-        f2 += -F2[b];
-        t0 += TB0[b];
-        t1 += TB1[b];
-        t2 += TB2[b];
+        f0 += -load(0, b);
+        f1 += -load(1, b);
+        f2 += -load(2, b);
+        t0 += load(6, b);
+        t1 += load(7, b);
+        t2 += load(8, b);
       } else {
-        f0 += F0[b];
-        f1 += F1[b];
-        f2 += F2[b];
-        t0 += TA0[b];
-        t1 += TA1[b];
-        t2 += TA2[b];
+        f0 += load(0, b);
+        f1 += load(1, b);
+        f2 += load(2, b);
+        t0 += load(3, b);
+        t1 += load(4, b);
+        t2 += load(5, b);
       }
     }
+    if (kContacts > 0)
+      for (int k = cstart_[i], e = cstart_[i + 1]; k < e; ++k) add_contact(cent_[k] >> 1, cent_[k] & 1);
     fext[i][0] = f0;
     fext[i][1] = f1;
     fext[i][2] = f2;
@@ -458,7 +546,7 @@ void ParallelBonds::sum_loads(const T* loads, double** fext) {
   }
 }
 
-void ParallelBonds::batch_loads(const int* sel, int n) {
+void ParallelBonds::batch_loads(const int* sel, int n, bool add_contacts) {
   if (n <= 0) return;
   LAMMPS_NS::Atom* atom = lmp_->atom;
   const long S = (n + 7) / 8 * 8;
@@ -502,6 +590,7 @@ void ParallelBonds::batch_loads(const int* sel, int n) {
   for (int j = 0; j < n; ++j)
     for (int k = 0; k < 9; ++k) {
       if (mixed_) out_f_[k * cap_ + sel[j]] = sub_out_f_[k * S + j];
+      else if (add_contacts) out_[k * cap_ + sel[j]] = sub_out_[k * S + j] + cout_[k * ccap_ + sel[j]];
       else out_[k * cap_ + sel[j]] = sub_out_[k * S + j];
     }
 }
@@ -543,7 +632,7 @@ void ParallelBonds::scalar_bond(int b, bigint step, bool increment, double dt) {
       slot[9] = o.ratio;
       count[i] -= 1.0;
       for (int k = start_[i]; k < start_[i + 1]; ++k)
-        if (ent_[k] >= 0 && (ent_[k] >> 1) == b) ent_[k] = -1;
+        if (ent_[k] >= 0 && (ent_[k] >> 1) == b) ent_[k] = ~ent_[k];  // broken: ~entry keeps its pair
     }
     return;
   }
@@ -582,12 +671,17 @@ void ParallelBonds::write_row(int i) {
   double* row = fix_state_->array_atom[i];
   for (int k = start_[i]; k < start_[i + 1]; ++k) {
     const int c = ent_[k];
+    double* slot = row + kHead + kSlot * entslot_[k];
+    if (contacts_) {  // the bond's contact history (pair b is bond b), kept when it broke
+      const int p = (c < 0 ? ~c : c) >> 1;
+      for (int d = 0; d < 3; ++d) slot[11 + d] = ch_[d * ccap_ + p];
+    }
     if (c < 0) continue;
     const int b = c >> 1;
-    double* slot = row + kHead + kSlot * entslot_[k];
     for (int q = 0; q < 8; ++q) slot[1 + q] = st_[q * cap_ + b];
     slot[9] = ratio_of(b);
   }
+  write_contact_row(i);
 }
 
 void ParallelBonds::write_rows_and_ratios() {
@@ -693,6 +787,7 @@ void ParallelBonds::write_rows_by_tag() {
       slot[9] = ratio_of(b);
     }
   }
+  write_contact_rows_by_tag();
 }
 
 void ParallelBonds::rebuild(bigint step) {
@@ -859,6 +954,8 @@ void ParallelBonds::rebuild(bigint step) {
     count[i] = n;
   }
   start_[nlocal] = static_cast<int>(ent_.size());
+
+  if (contacts_) rebuild_contacts(lmp_->neighbor->ago == 0);
 
   ++build_id_;
   tag_local_.assign(tag, tag + nlocal);
@@ -1042,6 +1139,306 @@ void ParallelBonds::dump_bonds(const char* path) const {
   }
   std::fwrite(text.data(), 1, text.size(), fp);
   std::fclose(fp);
+}
+
+// --- Contacts of bonded neighbours (`contacts native`) ------------------------------------------
+
+void ParallelBonds::filter_pair_list(bool setup) {
+  if (!contacts_) return;
+  LAMMPS_NS::Neighbor* neighbor = lmp_->neighbor;
+  if (!setup && !need_filter_ && neighbor->ago != 0) return;
+  need_filter_ = false;
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  LAMMPS_NS::Pair* pair = lmp_->force->pair;
+  LAMMPS_NS::NeighList* list = pair ? pair->list : nullptr;
+  if (!list) return;
+  LAMMPS_NS::NeighList* hist = pair->listgranhistory;
+  const int dnum = static_cast<LAMMPS_NS::PairGran*>(pair)->dnum();
+  const int nlocal = atom->nlocal;
+  int* tag = atom->tag;
+  double** st = fix_state_->array_atom;
+  bool any_formed = formed_;
+  int partners[64];
+  // A pair is rubble's once its atoms are bonded, for good: the list of the lower-index atom of the
+  // pair (newton off: every owned-owned pair once, every owned-ghost pair on both ranks) loses it.
+  for (int ii = 0; ii < list->inum; ++ii) {
+    const int i = list->ilist[ii];
+    if (i >= nlocal) continue;
+    const double* row = st[i];
+    if (row[0] == 0.0) continue;
+    any_formed = true;
+    int np = 0;
+    for (int s = 0; s < maxb_; ++s) {
+      const double t = row[kHead + kSlot * s];
+      if (t == 0.0) break;
+      partners[np++] = static_cast<int>(std::fabs(t));
+    }
+    if (np == 0) continue;
+    int* jlist = list->firstneigh[i];
+    const int n = list->numneigh[i];
+    int* flags = hist ? hist->firstneigh[i] : nullptr;
+    double* dh = hist ? hist->firstdouble[i] : nullptr;
+    int w = 0;
+    for (int jj = 0; jj < n; ++jj) {
+      const int tj = tag[jlist[jj] & NEIGHMASK];
+      bool ours = false;
+      for (int k = 0; k < np && !ours; ++k) ours = partners[k] == tj;
+      if (ours) continue;
+      if (w != jj) {
+        jlist[w] = jlist[jj];
+        if (flags) flags[w] = flags[jj];
+        if (dh && dnum > 0) std::memmove(dh + static_cast<long>(dnum) * w, dh + static_cast<long>(dnum) * jj,
+                                         sizeof(double) * dnum);
+      }
+      ++w;
+    }
+    list->numneigh[i] = w;
+  }
+  filtered_ = any_formed;
+}
+
+void ParallelBonds::load_contact_constants() {
+  LAMMPS_NS::Modify* modify = lmp_->modify;
+  const int nt = lmp_->atom->ntypes;
+  if (lmp_->force->nktv2p != 1.0)
+    lmp_->error->all(FLERR, "rubble_bonds: contacts native needs SI units");
+  auto table = [&](const char* name) {
+    auto* f = static_cast<LAMMPS_NS::FixPropertyGlobal*>(
+        modify->find_fix_property(name, "property/global", "peratomtypepair", nt, nt, "rubble_bonds contacts native"));
+    return f;
+  };
+  LAMMPS_NS::FixPropertyGlobal* kn = table("kn");
+  LAMMPS_NS::FixPropertyGlobal* kt = table("kt");
+  LAMMPS_NS::FixPropertyGlobal* gn = table("gamman");
+  LAMMPS_NS::FixPropertyGlobal* gt = table("gammat");
+  LAMMPS_NS::FixPropertyGlobal* mu = table("coefficientFriction");
+  cc_ntypes_ = nt;
+  ccst_.assign(static_cast<size_t>(nt + 1) * (nt + 1), ContactConst{});
+  for (int i = 1; i <= nt; ++i)
+    for (int j = 1; j <= nt; ++j) {
+      ContactConst& c = ccst_[static_cast<size_t>(i) * (nt + 1) + j];
+      c.k_n = kn->compute_array(i - 1, j - 1);
+      c.k_t = kt->compute_array(i - 1, j - 1);
+      c.gamma_n = gn->compute_array(i - 1, j - 1);
+      c.gamma_t = gt->compute_array(i - 1, j - 1);
+      c.mu = mu->compute_array(i - 1, j - 1);
+    }
+}
+
+void ParallelBonds::rebuild_contacts(bool reneighboured) {
+  // Pairs [0, nb_) are the bonds of the bond list, in its order (so the bond batch can compute their
+  // contacts, and their loads are summed with the bonds'); after them every broken bond whose
+  // partner is in sight.
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
+  int* tag = atom->tag;
+  double** x = atom->x;
+  double* radius = atom->radius;
+  double* rmass = atom->rmass;
+  double** st = fix_state_->array_atom;
+  if (cc_ntypes_ != atom->ntypes) load_contact_constants();
+  skin_ = lmp_->neighbor->skin;
+
+  cia_.assign(ia_.begin(), ia_.end());
+  cib_.assign(ib_.begin(), ib_.end());
+  cta_.assign(ta_.begin(), ta_.end());
+  ctb_.assign(tb_.begin(), tb_.end());
+  csa_.assign(sa_.begin(), sa_.end());
+  csb_.assign(sb_.begin(), sb_.end());
+  std::vector<double> hist;  // AoS while collecting
+  hist.reserve(3 * static_cast<size_t>(nb_));
+  for (int b = 0; b < nb_; ++b) {
+    const double* slot = sa_[b] >= 0 ? st[ia_[b]] + kHead + kSlot * sa_[b] : st[ib_[b]] + kHead + kSlot * sb_[b];
+    hist.insert(hist.end(), slot + 11, slot + 14);
+  }
+  std::vector<int> pair_of(static_cast<size_t>(nlocal) * maxb_, -1);
+  for (int i = 0; i < nlocal; ++i) {
+    double* si = st[i] + kHead;
+    const int ti = tag[i];
+    for (int s = 0; s < maxb_; ++s) {
+      double* slot = si + kSlot * s;
+      if (slot[0] == 0.0) break;
+      const int tj = static_cast<int>(std::fabs(slot[0]));
+      const int j = atom->map(tj);
+      if (slot[0] > 0.0) {
+        // Intact: in the bond list, unless both ends are frozen (skip_group); LIGGGHTS excludes
+        // such pairs (neigh_modify exclude group frozen frozen), history and all.
+        if (j >= 0 && skip_bit_ && (atom->mask[i] & skip_bit_) && (atom->mask[j] & skip_bit_))
+          slot[11] = slot[12] = slot[13] = 0.0;
+        continue;
+      }
+      // Broken. Out of sight (its partner flew off): far apart, so LIGGGHTS would have dropped the
+      // pair from its list and its history with it. Excluded from LIGGGHTS' lists: no contact.
+      if (j < 0 || neighbor_excludes(lmp_, i, j)) {
+        slot[11] = slot[12] = slot[13] = 0.0;
+        continue;
+      }
+      const bool i_is_a = ti < tj;
+      if (!i_is_a && j < nlocal) continue;  // listed from the lower-tag atom
+      int q = -1;
+      if (j < nlocal) {
+        const double* sj = st[j] + kHead;
+        for (int r = 0; r < maxb_; ++r) {
+          if (sj[kSlot * r] == 0.0) break;
+          if (static_cast<int>(std::fabs(sj[kSlot * r])) == ti) {
+            q = r;
+            break;
+          }
+        }
+      }
+      const int id = static_cast<int>(cia_.size());
+      const int a = i_is_a ? i : j, b = i_is_a ? j : i;
+      cia_.push_back(a);
+      cib_.push_back(b);
+      cta_.push_back(tag[a]);
+      ctb_.push_back(tag[b]);
+      csa_.push_back(static_cast<signed char>(i_is_a ? s : q));
+      csb_.push_back(static_cast<signed char>(i_is_a ? q : s));
+      pair_of[static_cast<size_t>(i) * maxb_ + s] = id;
+      if (q >= 0) pair_of[static_cast<size_t>(j) * maxb_ + q] = id;
+      hist.insert(hist.end(), slot + 11, slot + 14);
+    }
+  }
+  nc_ = static_cast<int>(cia_.size());
+  ccap_ = std::max<long>(8, (nc_ + 7) / 8 * 8);
+  ch_.assign(3 * ccap_, 0.0);
+  cout_.assign(9 * ccap_, 0.0);
+  // A bond whose pair LIGGGHTS' lists exclude (neigh_modify exclude: frozen ice when the bonds are
+  // not skipped there) has no contact: its lane is switched off, and the bond batch then leaves all
+  // contacts to the contact batch.
+  con_.assign(ccap_, 1);
+  cfused_ok_ = true;
+  for (int p = 0; p < nb_; ++p)
+    if (neighbor_excludes(lmp_, cia_[p], cib_[p])) {
+      con_[p] = 0;
+      cfused_ok_ = false;
+    }
+  for (int p = 0; p < nc_; ++p) {
+    double h[3] = {hist[3 * static_cast<size_t>(p)], hist[3 * static_cast<size_t>(p) + 1],
+                   hist[3 * static_cast<size_t>(p) + 2]};
+    if (!con_[p]) h[0] = h[1] = h[2] = 0.0;
+    if (reneighboured) {
+      // LIGGGHTS' neighbour list keeps a pair (and its history) only within r_a + r_b + skin.
+      const int a = cia_[p], b = cib_[p];
+      const double dx = x[a][0] - x[b][0], dy = x[a][1] - x[b][1], dz = x[a][2] - x[b][2];
+      const double cut = radius[a] + radius[b] + skin_;
+      if (!(dx * dx + dy * dy + dz * dz <= cut * cut)) h[0] = h[1] = h[2] = 0.0;
+    }
+    for (int k = 0; k < 3; ++k) ch_[k * ccap_ + p] = h[k];
+  }
+  // Per pair, its type pair's entry in ccst_; uniform (one entry, one size and mass: all ice of
+  // one diameter) in the usual case, and the batches then take them as constants.
+  int* type = atom->type;
+  const int nt1 = cc_ntypes_ + 1;
+  cidx_.resize(nc_);
+  cuniform_ = true;
+  for (int p = 0; p < nc_; ++p) {
+    cidx_[p] = type[cia_[p]] * nt1 + type[cib_[p]];
+    cuniform_ = cuniform_ && cidx_[p] == cidx_[0] && radius[cia_[p]] == radius[cia_[0]] &&
+                radius[cib_[p]] == radius[cib_[0]] && rmass[cia_[p]] == rmass[cia_[0]] &&
+                rmass[cib_[p]] == rmass[cib_[0]];
+  }
+  if (nc_ > 0) {
+    cuni_.ra = radius[cia_[0]];
+    cuni_.rb = radius[cib_[0]];
+    cuni_.ma = rmass[cia_[0]];
+    cuni_.mb = rmass[cib_[0]];
+    cuni_.c = ccst_[cidx_[0]];
+  }
+
+  // Per owned atom, its pairs that are not in the bond list, in slot order.
+  cstart_.assign(nlocal + 1, 0);
+  cent_.clear();
+  centslot_.clear();
+  for (int i = 0; i < nlocal; ++i) {
+    cstart_[i] = static_cast<int>(cent_.size());
+    const double* si = st[i] + kHead;
+    for (int s = 0; s < maxb_; ++s) {
+      const double partner = si[kSlot * s];
+      if (partner == 0.0) break;
+      const int id = pair_of[static_cast<size_t>(i) * maxb_ + s];
+      if (id < 0) continue;
+      cent_.push_back(2 * id + (tag[i] > static_cast<int>(std::fabs(partner)) ? 1 : 0));
+      centslot_.push_back(static_cast<signed char>(s));
+    }
+  }
+  cstart_[nlocal] = static_cast<int>(cent_.size());
+}
+
+ContactBatchIn ParallelBonds::contact_input(bool increment, double dt) const {
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  ContactBatchIn in;
+  in.n = nc_;
+  in.ia = cia_.data();
+  in.ib = cib_.data();
+  in.x = atom->x[0];
+  in.v = atom->v[0];
+  in.w = atom->omega[0];
+  in.radius = atom->radius;
+  in.mass = atom->rmass;
+  in.hist = const_cast<double*>(ch_.data());
+  in.out = const_cast<double*>(cout_.data());
+  in.stride = ccap_;
+  in.cidx = cuniform_ ? nullptr : cidx_.data();
+  in.on = cfused_ok_ ? nullptr : con_.data();
+  in.cst = ccst_.data();
+  in.uniform = cuni_;
+  in.dt = dt;
+  in.update = increment;
+  return in;
+}
+
+void ParallelBonds::contact_loads(const ContactBatchIn& all, int from) {
+  // Pairs [from, nc_): the SoA rows keep their stride, the pointers move.
+  if (from >= nc_) return;
+  ContactBatchIn in = all;
+  in.n = nc_ - from;
+  in.ia += from;
+  in.ib += from;
+  in.hist += from;
+  in.out += from;
+  if (in.cidx) in.cidx += from;
+  if (in.on) in.on += from;
+  contact_batch(in);
+}
+
+void ParallelBonds::write_contact_row(int i) {
+  if (!contacts_ || i >= static_cast<int>(cstart_.size()) - 1) return;
+  double* row = fix_state_->array_atom[i];
+  for (int k = cstart_[i]; k < cstart_[i + 1]; ++k) {
+    const int p = cent_[k] >> 1;
+    double* slot = row + kHead + kSlot * centslot_[k];
+    for (int d = 0; d < 3; ++d) slot[11 + d] = ch_[d * ccap_ + p];
+  }
+}
+
+void ParallelBonds::write_contact_rows_by_tag() {
+  if (!contacts_) return;
+  LAMMPS_NS::Atom* atom = lmp_->atom;
+  const int nlocal = atom->nlocal;
+  double** st = fix_state_->array_atom;
+  for (int p = 0; p < nc_; ++p) {
+    for (int end = 0; end < 2; ++end) {
+      const int t = end ? ctb_[p] : cta_[p], partner = end ? cta_[p] : ctb_[p];
+      const int i = atom->map(t);
+      if (i < 0 || i >= nlocal) continue;
+      double* row = st[i] + kHead;
+      int s = end ? csb_[p] : csa_[p];
+      if (s < 0 || static_cast<int>(std::fabs(row[kSlot * s])) != partner) {
+        s = -1;
+        for (int q = 0; q < maxb_; ++q) {
+          if (row[kSlot * q] == 0.0) break;
+          if (static_cast<int>(std::fabs(row[kSlot * q])) == partner) {
+            s = q;
+            break;
+          }
+        }
+        if (s < 0) continue;
+      }
+      double* slot = row + kSlot * s;
+      for (int d = 0; d < 3; ++d) slot[11 + d] = ch_[d * ccap_ + p];
+    }
+  }
 }
 
 }  // namespace rubble

@@ -3,13 +3,15 @@
 // Per-atom bond state lives in a `fix property/atom` vector, so it migrates with atoms between
 // MPI ranks and is written to restart files. Layout of that vector for one atom:
 //   [0]                 1 once bonds have been formed for this atom
-//   [1 + 11 s + 0]      partner atom tag of slot s: > 0 intact, < 0 broken, 0 empty
-//   [1 + 11 s + 1]      normal force Fn, N (for a broken slot: how it broke, 1 sigma 2 tau 3 both)
-//   [1 + 11 s + 2..4]   shear force vector, N
-//   [1 + 11 s + 5]      twisting moment, N m
-//   [1 + 11 s + 6..8]   bending moment vector, N m
-//   [1 + 11 s + 9]      stress ratio max(sigma/sigma_max, tau/tau_max) (at break for a broken slot)
-//   [1 + 11 s + 10]     index of this bond in the partner's slots, -1 until first looked up
+//   [1 + 14 s + 0]      partner atom tag of slot s: > 0 intact, < 0 broken, 0 empty
+//   [1 + 14 s + 1]      normal force Fn, N (for a broken slot: how it broke, 1 sigma 2 tau 3 both)
+//   [1 + 14 s + 2..4]   shear force vector, N
+//   [1 + 14 s + 5]      twisting moment, N m
+//   [1 + 14 s + 6..8]   bending moment vector, N m
+//   [1 + 14 s + 9]      stress ratio max(sigma/sigma_max, tau/tau_max) (at break for a broken slot)
+//   [1 + 14 s + 10]     index of this bond in the partner's slots, -1 until first looked up
+//   [1 + 14 s + 11..13] the pair's contact shear history, m (`contacts native`, contact_kernel.h),
+//                       kept after the bond breaks: the pair's contact stays rubble's
 // The state of a bond is stored on both of its atoms, identical bit for bit: it is the state as
 // seen from the atom with the lower tag.
 #pragma once
@@ -23,6 +25,8 @@
 
 #include "bond_batch.h"
 #include "bond_kernel.h"
+#include "contact_batch.h"
+#include "contact_kernel.h"
 #include "lmptype.h"
 
 namespace LAMMPS_NS {
@@ -38,7 +42,7 @@ namespace rubble {
 double simulated_time(LAMMPS_NS::LAMMPS* lmp);
 
 constexpr int kHead = 1;
-constexpr int kSlot = 11;
+constexpr int kSlot = 14;
 
 struct BreakEvent {
   LAMMPS_NS::bigint step;
@@ -75,6 +79,10 @@ class ParallelBonds {
   // Called by the rubble/sync fix before LIGGGHTS migrates atoms (pre_exchange): the per-atom
   // state of every atom that may leave this rank is made current.
   void pre_exchange();
+  // Called by the rubble/sync fix before the pair style runs (pre_force): with `contacts native`,
+  // takes every pair that is or was bonded out of LIGGGHTS' pair list (after each re-neighbouring,
+  // at set-up, and once right after the bonds formed); rubble computes their contacts itself.
+  void filter_pair_list(bool setup);
 
   BondStats stats() const;                    // collective
   void flush(LAMMPS_NS::bigint step);         // collective: stats line and break events to files
@@ -91,11 +99,20 @@ class ParallelBonds {
   double ratio_of(int b) const;   // exact stress ratio of bond b from its state
   const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
   void scalar_bond(int b, LAMMPS_NS::bigint step, bool increment, double dt);
-  void batch_loads(const int* sel, int n);  // the batch's loads of bonds sel[0..n) from their state
-  template <typename T>
-  void sum_loads(const T* loads, double** fext);  // per owned atom, the loads of its bonds
+  // The batch's loads of bonds sel[0..n) from their state (plus their contacts', add_contacts).
+  void batch_loads(const int* sel, int n, bool add_contacts);
+  template <typename T, int kContacts>
+  void sum_loads(const T* loads, double** fext);  // per owned atom, the loads of its bonds (and contacts)
   int nslots() const { return maxb_; }
   void ensure_ghost_cutoff();
+  // `contacts native`: the contact list (every formed slot, intact or broken, once per rank), its
+  // loads, the shear history in and out of the rows.
+  void rebuild_contacts(bool reneighboured);
+  ContactBatchIn contact_input(bool increment, double dt) const;  // every pair
+  void contact_loads(const ContactBatchIn& all, int from);          // pairs [from, nc_)
+  void write_contact_row(int i);
+  void write_contact_rows_by_tag();
+  void load_contact_constants();
 
   LAMMPS_NS::LAMMPS* lmp_;
   BondParams params_;
@@ -115,6 +132,28 @@ class ParallelBonds {
   LAMMPS_NS::FixPropertyAtom* fix_state_ = nullptr;
   LAMMPS_NS::FixPropertyAtom* fix_count_ = nullptr;
   LAMMPS_NS::FixPropertyAtom* fix_ratio_ = nullptr;
+
+  // `contacts native`: Hertz-Mindlin contacts of bonded (and once bonded) pairs computed here.
+  bool contacts_ = false;
+  bool filtered_ = false;      // LIGGGHTS' pair list no longer holds this rank's rubble pairs
+  bool need_filter_ = false;   // bonds just formed: filter at the next pre_force
+  std::vector<ContactConst> ccst_;  // per type pair (itype * (ntypes + 1) + jtype)
+  int cc_ntypes_ = 0;
+  double skin_ = 0.0;
+  int nc_ = 0;
+  long ccap_ = 0;
+  std::vector<int> cia_, cib_, cta_, ctb_;
+  std::vector<int> cidx_;      // per pair, its entry in ccst_
+  bool cuniform_ = true;       // every pair has the same type pair, radii and masses
+  ContactUniform cuni_;        // the radii, masses and constants when cuniform_
+  std::vector<uint8_t> con_;   // per pair: 0 when LIGGGHTS' lists exclude it (no contact)
+  bool cfused_ok_ = true;      // no bond of the list is excluded: the bond batch may do contacts
+  std::vector<signed char> csa_, csb_;
+  std::vector<double> ch_;     // shear history, ch_[k * ccap_ + p]
+  std::vector<double> cout_;   // loads, cout_[k * ccap_ + p]: F on a, torque on a, torque on b
+  std::vector<int> cstart_, cent_;  // per owned atom, its pairs not in the bond list, in slot order:
+                                    // 2 * p + (atom is b)
+  std::vector<signed char> centslot_;
 
   bool formed_ = false;
   bool formed_checked_ = false;
@@ -167,7 +206,7 @@ class ParallelBonds {
   // RUBBLE_BOND_PROFILE set in the environment: CPU seconds spent in each part of the callback
   // (rebuild, batch, flagged bonds, per-atom sums, rows for outputs), printed by each rank at exit.
   bool profile_ = false;
-  double prof_[5] = {0, 0, 0, 0, 0};
+  double prof_[6] = {0, 0, 0, 0, 0, 0};  // ... and contacts
   long prof_steps_ = 0, prof_rebuilds_ = 0, prof_flagged_ = 0;
 };
 
