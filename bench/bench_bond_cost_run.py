@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             s_min = min(x.seconds_per_step for x in runs["stock"])
             b_min = min(x.seconds_per_step for x in runs["bonded"])
             paired = [b.seconds_per_step / s.seconds_per_step for s, b in zip(runs["stock"], runs["bonded"])]
-            extra_cols = {}
+            extra_cols: dict[str, float] = {}
             for key, *_ in extras:
                 m_min = min(x.seconds_per_step for x in runs[f"bonded-{key}"])
                 m_paired = [
