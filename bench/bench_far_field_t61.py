@@ -18,7 +18,9 @@ when a frozen particle carries 0.25 of a bond's strength); ``ff-load-0.5``; ``ff
 far field without the load rule, as before it existed); ``gap-1e-6`` (no far field: the lattice
 spaced 1e-6 d beyond touching, numerics.lattice_gap_d; run it with ``--jitter-m`` below half the
 gap, 2e-7, or the jitter closes the gaps it opens); ``mixed`` (no far field: the bond model in
-mixed precision, numerics.bond_precision).
+mixed precision, numerics.bond_precision); ``liggghts-contacts`` (no far field: the bonded pairs'
+contacts by LIGGGHTS' pair style, numerics.bonded_contacts = liggghts, as before the driver
+computed them).
 
 Writes far_field_t61.md and far_field_t61.csv (one row per run) into ``--out``. Runs are kept in
 ``--work`` and reused when their results exist. Usage::
@@ -63,6 +65,8 @@ SETTINGS: dict[str, list[str]] = {
     "gap-1e-6": ["numerics.lattice_gap_d=1e-6"],
     # nor this: the bond model in mixed precision
     "mixed": ["numerics.bond_precision=mixed"],
+    # nor this: the bonded pairs' contacts by LIGGGHTS' pair style, not the bond model
+    "liggghts-contacts": ["numerics.bonded_contacts=liggghts"],
 }
 STATS = (*METRICS, "breaks", "far_breaks")
 

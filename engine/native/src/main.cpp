@@ -8,6 +8,8 @@
 //   rubble_bonds key value ...       parallel bonds (see parallel_bond.h); keys: kn kt sigma_max
 //                                    tau_max [lambda 1] [criterion abs|tension] [damping 0]
 //                                    [precision double|mixed]
+//                                    [contacts liggghts|native] (native: the bonded pairs'
+//                                    contacts by the driver, docs/native.md)
 //                                    [cutoff 1.1] [form_step 0] [max_bonds 12] [max_stretch 0.5]
 //                                    [group all] [skip_group G] [stats FILE] [breaks FILE]
 //                                    [append no]
