@@ -84,15 +84,32 @@ ContactBatchFn contact_batch_build(const char* isa) {
 
 const char* bond_batch_isa() { return chosen().name; }
 
+#if defined(__x86_64__) || defined(__i386__)
+namespace {
+// Intel family 6 model number (CPUID leaf 1), 0 elsewhere.
+unsigned intel_model() {
+  if (!__builtin_cpu_is("intel")) return 0;
+  unsigned a, b, c, d;
+  __asm__ volatile("cpuid" : "=a"(a), "=b"(b), "=c"(c), "=d"(d) : "a"(1), "c"(0));
+  const unsigned family = (a >> 8) & 0xf, model = ((a >> 4) & 0xf) | (((a >> 16) & 0xf) << 4);
+  return family == 6 ? model : 0;
+}
+}  // namespace
+#endif
+
 bool bond_batch_hw_gather() {
-  // Measured on the 1-layer bench sheet (docs/benchmarks/bond_cost.md): on AMD Zen 5 the batch
-  // takes 15 % less time with plain loads than with 512-bit gathers; on Intel the gathers win.
+  // Measured on the 1-layer bench sheet (docs/benchmarks/bond_cost.md, docs/native.md): on AMD
+  // Zen 5 the batch takes 15 % less time with plain loads than with 512-bit gathers; on Intel
+  // Emerald Rapids (model 207) the gathers win; on an Intel Skylake-SP/Cascade Lake (model 85) the
+  // plain loads win by 15-30 % (2026-12-19; a likely reason, not checked: Intel's Gather Data
+  // Sampling microcode fix slows gathers on its cores before Sapphire Rapids, model 143). So:
+  // gathers on Intel from model 143 on.
   static const bool hw = [] {
     const char* e = std::getenv("RUBBLE_BATCH_GATHER");
     if (e && !std::strcmp(e, "hw")) return true;
     if (e && !std::strcmp(e, "loads")) return false;
 #if defined(__x86_64__) || defined(__i386__)
-    return !__builtin_cpu_is("amd");
+    return intel_model() >= 143;
 #else
     return false;
 #endif

@@ -112,6 +112,17 @@ double now_s() {
 }
 }  // namespace
 
+namespace {
+// The slot of `partner` (intact or broken) in an atom's slots (its row past the head), -1 if none.
+int slot_of(const double* slots, int maxb, int partner) {
+  for (int r = 0; r < maxb; ++r) {
+    if (slots[kSlot * r] == 0.0) break;
+    if (static_cast<int>(std::fabs(slots[kSlot * r])) == partner) return r;
+  }
+  return -1;
+}
+}  // namespace
+
 ParallelBonds::ParallelBonds(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), profile_(std::getenv("RUBBLE_BOND_PROFILE") != nullptr) {}
 
 ParallelBonds::~ParallelBonds() {
@@ -1275,17 +1286,7 @@ void ParallelBonds::rebuild_contacts(bool reneighboured) {
       }
       const bool i_is_a = ti < tj;
       if (!i_is_a && j < nlocal) continue;  // listed from the lower-tag atom
-      int q = -1;
-      if (j < nlocal) {
-        const double* sj = st[j] + kHead;
-        for (int r = 0; r < maxb_; ++r) {
-          if (sj[kSlot * r] == 0.0) break;
-          if (static_cast<int>(std::fabs(sj[kSlot * r])) == ti) {
-            q = r;
-            break;
-          }
-        }
-      }
+      const int q = j < nlocal ? slot_of(st[j] + kHead, maxb_, ti) : -1;
       const int id = static_cast<int>(cia_.size());
       const int a = i_is_a ? i : j, b = i_is_a ? j : i;
       cia_.push_back(a);
@@ -1424,17 +1425,8 @@ void ParallelBonds::write_contact_rows_by_tag() {
       if (i < 0 || i >= nlocal) continue;
       double* row = st[i] + kHead;
       int s = end ? csb_[p] : csa_[p];
-      if (s < 0 || static_cast<int>(std::fabs(row[kSlot * s])) != partner) {
-        s = -1;
-        for (int q = 0; q < maxb_; ++q) {
-          if (row[kSlot * q] == 0.0) break;
-          if (static_cast<int>(std::fabs(row[kSlot * q])) == partner) {
-            s = q;
-            break;
-          }
-        }
-        if (s < 0) continue;
-      }
+      if (s < 0 || static_cast<int>(std::fabs(row[kSlot * s])) != partner) s = slot_of(row, maxb_, partner);
+      if (s < 0) continue;
       double* slot = row + kSlot * s;
       for (int d = 0; d < 3; ++d) slot[11 + d] = ch_[d * ccap_ + p];
     }
