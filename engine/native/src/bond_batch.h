@@ -43,8 +43,9 @@ enum BatchConstField {
   kNumBatchConst
 };
 
-// What BatchIn::hw_gather starts as on this CPU: false on AMD, true elsewhere; the environment
-// variable RUBBLE_BATCH_GATHER=hw or =loads overrides it (for benchmarks).
+// What BatchIn::hw_gather starts as on this CPU: true on Intel from Sapphire Rapids (model 143)
+// on, false elsewhere (bond_batch_dispatch.cpp has the measurements); the environment variable
+// RUBBLE_BATCH_GATHER=hw or =loads overrides it (for benchmarks).
 bool bond_batch_hw_gather();
 
 struct BatchIn {
@@ -76,7 +77,7 @@ struct BatchIn {
   // restart gives the loads of the uninterrupted run bit for bit.
   bool increment = true;
   // AVX-512 build only: how the atoms' x, v, omega reach the per-block arrays. true: hardware
-  // gathers (faster on Intel); false: plain loads and stores (faster on AMD Zen, where a 512-bit
+  // gathers (faster on recent Intel); false: plain loads and stores (faster on AMD Zen, where a 512-bit
   // gather is slow). The same values either way, so the results do not depend on it.
   bool hw_gather = bond_batch_hw_gather();
   // Double precision, uniform lists, increment calls only: contact pairs [0, n) are these bonds
