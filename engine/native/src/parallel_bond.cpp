@@ -1170,8 +1170,9 @@ void ParallelBonds::filter_pair_list(bool setup) {
   double** st = fix_state_->array_atom;
   bool any_formed = formed_;
   int partners[64];
-  // A pair is rubble's once its atoms are bonded, for good: the list of the lower-index atom of the
-  // pair (newton off: every owned-owned pair once, every owned-ghost pair on both ranks) loses it.
+  // A pair is rubble's once its atoms are bonded, for good: it leaves the neighbour list of the
+  // owned atom that holds it (newton off: an owned-owned pair once, an owned-ghost pair on both
+  // ranks); the owned atom's slots name all its partners.
   for (int ii = 0; ii < list->inum; ++ii) {
     const int i = list->ilist[ii];
     if (i >= nlocal) continue;
