@@ -59,26 +59,27 @@ def test_neighbour_skin_follows_the_spec(tmp_path: Path) -> None:
         assert f"neighbor {skin_d * d_m:g} bin" in lines
 
 
+def _t61_deck_lines(folder: Path, override: str) -> tuple[list[str], int]:
+    """T61's case deck with one override: its lines, and the index of its one rubble_bonds line."""
+    scene = build_scene(apply_overrides(presets.preset("T61"), [override]))
+    lines = dk.case_deck(scene, write_scene(scene, folder), plan_for(scene)).text().splitlines()
+    bond_lines = [k for k, ln in enumerate(lines) if ln.startswith("rubble_bonds")]
+    assert len(bond_lines) == 1
+    return lines, bond_lines[0]
+
+
 def test_bond_precision_reaches_the_bond_directive(tmp_path: Path) -> None:
     for precision in ("double", "mixed"):
-        spec = apply_overrides(presets.preset("T61"), [f"numerics.bond_precision={precision}"])
-        scene = build_scene(spec)
-        files = write_scene(scene, tmp_path / precision)
-        lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
-        bond_lines = [ln for ln in lines if ln.startswith("rubble_bonds")]
-        assert len(bond_lines) == 1 and f" precision {precision} " in bond_lines[0]
+        lines, k = _t61_deck_lines(tmp_path / precision, f"numerics.bond_precision={precision}")
+        assert f" precision {precision} " in lines[k]
 
 
 def test_bonded_contacts_reach_the_bond_directive(tmp_path: Path) -> None:
     for contacts in ("native", "liggghts"):
-        spec = apply_overrides(presets.preset("T61"), [f"numerics.bonded_contacts={contacts}"])
-        scene = build_scene(spec)
-        files = write_scene(scene, tmp_path / contacts)
-        lines = dk.case_deck(scene, files, plan_for(scene)).text().splitlines()
-        bond_lines = [ln for ln in lines if ln.startswith("rubble_bonds")]
-        assert len(bond_lines) == 1 and f" contacts {contacts} " in bond_lines[0]
+        lines, k = _t61_deck_lines(tmp_path / contacts, f"numerics.bonded_contacts={contacts}")
+        assert f" contacts {contacts} " in lines[k]
         # The driver's contacts need the pair style (and its constants) defined before the bonds.
-        assert any(ln.startswith("pair_style gran") for ln in lines[: lines.index(bond_lines[0])])
+        assert any(ln.startswith("pair_style gran") for ln in lines[:k])
 
 
 def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength() -> None:

@@ -269,6 +269,11 @@ void ParallelBonds::configure(int narg, char** arg) {
   ensure_ghost_cutoff();
 }
 
+bool ParallelBonds::skipped(int i, int j) const {
+  const int* mask = lmp_->atom->mask;
+  return skip_bit_ && (mask[i] & skip_bit_) && (mask[j] & skip_bit_);
+}
+
 void ParallelBonds::ensure_ghost_cutoff() {
   // Bond partners must be owned or ghost atoms: the ghost shell has to reach past the longest bond
   // that can still be intact. Velocities of ghosts are needed for the relative motion.
@@ -425,7 +430,8 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.tension_only = params_.tension_only;
     // fused: the bond batch computes the bonds' contacts (pairs [0, nb_)) from the atom data it
     // gathers anyway; the contact batch the rest.
-    const ContactBatchIn cin = contact_input(true, dt);
+    ContactBatchIn cin;
+    if (with_contacts) cin = contact_input(true, dt);
     if (fused) in.contact = &cin;
     const int nflag = nb_ > 0 ? bond_batch(in, uniform_, params_.damping > 0.0) : 0;
     if (with_contacts) {
@@ -865,7 +871,7 @@ void ParallelBonds::rebuild(bigint step) {
       // Both ends held still (the frozen far field): no relative motion, so no increment and, as such
       // bonds are frozen unloaded, no load. Left out until an end is released (which forces a
       // re-neighbouring, so a rebuild here); its row keeps its state and it still counts as intact.
-      if (skip_bit_ && (atom->mask[i] & skip_bit_) && (atom->mask[j] & skip_bit_)) continue;
+      if (skipped(i, j)) continue;
       // The partner's slot of this bond when the partner is owned here too; slot[10] remembers it
       // (slots never move once formed).
       int q = -1;
@@ -1249,7 +1255,7 @@ void ParallelBonds::rebuild_contacts(bool reneighboured) {
   double* rmass = atom->rmass;
   double** st = fix_state_->array_atom;
   if (cc_ntypes_ != atom->ntypes) load_contact_constants();
-  skin_ = lmp_->neighbor->skin;
+  const double skin = lmp_->neighbor->skin;
 
   cia_.assign(ia_.begin(), ia_.end());
   cib_.assign(ib_.begin(), ib_.end());
@@ -1275,7 +1281,7 @@ void ParallelBonds::rebuild_contacts(bool reneighboured) {
       if (slot[0] > 0.0) {
         // Intact: in the bond list, unless both ends are frozen (skip_group); LIGGGHTS excludes
         // such pairs (neigh_modify exclude group frozen frozen), history and all.
-        if (j >= 0 && skip_bit_ && (atom->mask[i] & skip_bit_) && (atom->mask[j] & skip_bit_))
+        if (j >= 0 && skipped(i, j))
           slot[11] = slot[12] = slot[13] = 0.0;
         continue;
       }
@@ -1323,7 +1329,7 @@ void ParallelBonds::rebuild_contacts(bool reneighboured) {
       // LIGGGHTS' neighbour list keeps a pair (and its history) only within r_a + r_b + skin.
       const int a = cia_[p], b = cib_[p];
       const double dx = x[a][0] - x[b][0], dy = x[a][1] - x[b][1], dz = x[a][2] - x[b][2];
-      const double cut = radius[a] + radius[b] + skin_;
+      const double cut = radius[a] + radius[b] + skin;
       if (!(dx * dx + dy * dy + dz * dz <= cut * cut)) h[0] = h[1] = h[2] = 0.0;
     }
     for (int k = 0; k < 3; ++k) ch_[k * ccap_ + p] = h[k];

@@ -121,6 +121,7 @@ class ParallelBonds {
   int maxb_ = 12;
   int groupbit_ = 1;
   int skip_bit_ = 0;  // bonds with both ends in this group are left out of the list (far field)
+  bool skipped(int i, int j) const;  // both atoms (local indices) in the skip group
   double max_stretch_ = 0.5;     // a bond longer than (1 + this) (r_a + r_b) is an error
   bool mixed_ = false;           // the batch in mixed precision (keyword precision mixed)
   LAMMPS_NS::bigint ratio_every_ = 0;  // > 0: per-atom stress ratios also on multiples of this step
@@ -139,7 +140,6 @@ class ParallelBonds {
   bool need_filter_ = false;   // bonds just formed: filter at the next pre_force
   std::vector<ContactConst> ccst_;  // per type pair (itype * (ntypes + 1) + jtype)
   int cc_ntypes_ = 0;
-  double skin_ = 0.0;
   int nc_ = 0;
   long ccap_ = 0;
   std::vector<int> cia_, cib_, cta_, ctb_;
