@@ -267,6 +267,17 @@ class RunPlan:
     ranks: int = 1
     """Far-field release check every this many steps (divides frame_every); 0: no far-field freezing."""
 
+    @property
+    def final_frame(self) -> bool:
+        """Whether the run needs a frame of its own at its last step (the frame interval does not
+        divide it: with an 'auto' dt, or a run that ends where the cone reaches the far wall)."""
+        return self.total_steps > 0 and self.total_steps % self.frame_every != 0
+
+    @property
+    def final_metrics(self) -> bool:
+        """Whether the run needs a metrics row of its own at its last step (as :attr:`final_frame`)."""
+        return self.total_steps > 0 and self.total_steps % self.metrics_every != 0
+
 
 def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     """The full deck of a case: scene, contacts, water, cone, walls, bonds, outputs, chunked run."""
@@ -431,6 +442,15 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         f'fix metrics all print {plan.metrics_every} "{" ".join("${m_" + n + "}" for n in names)}" '
         f'file metrics.{int(plan.segment)}.txt screen no title "{" ".join(names)}"',
     )
+    if plan.final_metrics:
+        # A fix print fires on multiples of its interval: with the run's step count as the interval it
+        # fires once, at the last step (a second file: two fix prints on one file would truncate it).
+        d.add(
+            f"The metrics at the last step too ({plan.total_steps} is not a multiple of "
+            f"{plan.metrics_every}).",
+            f'fix metrics_final all print {plan.total_steps} "{" ".join("${m_" + n + "}" for n in names)}" '
+            f'file metrics_final.{int(plan.segment)}.txt screen no title "{" ".join(names)}"',
+        )
     extra = ["f_rubbleBondCount", "f_rubbleBondRatio"] if spec.bonds.enabled else []
     cols = ["id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", *extra]
     fmt = " ".join("%d" if c == "id" else "%.9g" for c in cols)
@@ -455,5 +475,28 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
             )
         if plan.bond_frames:
             run += f" bonds_every {plan.frame_every} bonds_prefix frames/bonds"
-    d.add("Run in chunks: progress, bond statistics and break events after each; checkpoints.", run)
+    end = scene.end
+    d.add(
+        "Run in chunks: progress, bond statistics and break events after each; checkpoints."
+        + (
+            f"\nThe run ends at t = {end.duration_s:.6g} s, where the cone's front reaches the far end of "
+            f"the sheet\n(the spec asks for {end.requested_s:g} s; engine/scene/build.py RunEnd)."
+            if end.at_far_wall
+            else ""
+        ),
+        run,
+    )
+    if plan.final_frame:
+        # Only reached when the run was not stopped (the driver ends the deck at a stop); a resumed run
+        # that stopped at its last step writes it on resume.
+        lines = [
+            f"write_dump all custom frames/particles.{plan.total_steps}.txt {' '.join(cols)} "
+            f'modify sort id format "{fmt}"'
+        ]
+        if spec.bonds.enabled and plan.bond_frames:
+            lines.append(f"rubble_dump_bonds frames/bonds.{plan.total_steps}.txt")
+        d.add(
+            f"The last frame, at the last step ({plan.total_steps} is not a multiple of {plan.frame_every}).",
+            *lines,
+        )
     return d

@@ -5,7 +5,9 @@ engine/native/src/run_guard.h): non-finite positions, velocities or spins; parti
 a particle faster than :func:`GuardLimits.speed_max_m_s`; a total kinetic energy above
 :func:`GuardLimits.energy_max_j`. The bond model stops a run on a bond stretched past
 ``max_stretch`` and LIGGGHTS on lost atoms (``thermo_modify lost error``). :func:`explain` turns any of
-these errors into one line with a suggested time step.
+these errors into one line: with a time step that will help, or, where the particle is jammed between
+the cone and a wall the cone has come close to (:data:`JAM_DISTANCE_D`), saying so (a smaller time step
+does not help there).
 
 The limits are physical budgets, deliberately loose (a run that breaks them has no physical cause to):
 
@@ -23,9 +25,13 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from engine import physics
 from engine.spec import AUTO_DT_SAFETY, CaseSpec, Derived
+
+if TYPE_CHECKING:
+    from engine.scene.build import Scene
 
 GUARD_EVERY_STEPS = 10
 """Steps between two guard checks (cost: one pass over the particles and two reductions)."""
@@ -79,40 +85,116 @@ _PATTERNS = [
 
 
 INSTABILITY_PREFIX = "numerical instability: "
-"""How :func:`explain` starts the reason of every guard stop (what RunError carries)."""
+"""How :func:`explain` starts the reason of a guard stop (what RunError carries)."""
+
+JAM_PREFIX = "ice jammed between the cone and the "
+"""How :func:`explain` starts the reason of a guard stop caused by ice jammed against a wall."""
+
+JAM_DISTANCE_D = 5.0
+"""Particle diameters: a cone within this of a wall, and a particle within this of the same wall (or
+nearer to it than the cone's axis), make a guard stop a jam of ice between them, not a time step
+problem (a cone driven at constant speed crushes what it traps against a rigid wall)."""
+
+_TIME = re.compile(r"\bt = (\S+?) s\b")
+_STEP = re.compile(r"at step (\d+)")
+_WHERE = re.compile(r"at x = \(([^,]+), ([^,]+), ([^)]+)\) m")
+_TAG = re.compile(r"^numerical instability: ")
 
 
 def is_instability(reason: str) -> bool:
     """Whether a failure reason is one of the guards' (an unstable run, not a bad deck or a crash):
     a raw guard message from the log, or the one-line reason :func:`explain` made of it."""
-    return reason.startswith(INSTABILITY_PREFIX) or any(pattern.search(reason) for pattern, _ in _PATTERNS)
+    return reason.startswith((INSTABILITY_PREFIX, JAM_PREFIX)) or any(
+        pattern.search(reason) for pattern, _ in _PATTERNS
+    )
 
 
-def explain(reason: str, derived: Derived | None) -> str:
-    """One line for a failed run: the guard's finding and, for an instability, a time step to try.
+def _when_and_where(reason: str, dt_s: float) -> tuple[float | None, tuple[float, float] | None]:
+    """The simulated time, s, and the plan position (x, y), m, a guard message names (None if not)."""
+    t: float | None = None
+    m = _TIME.search(reason)
+    if m:
+        t = float(m.group(1))
+    else:
+        m = _STEP.search(reason)
+        if m:
+            t = int(m.group(1)) * dt_s
+    w = _WHERE.search(reason)
+    return t, ((float(w.group(1)), float(w.group(2))) if w else None)
+
+
+def wall_jam(reason: str, scene: Scene) -> str | None:
+    """The wall a guard stop's particle was jammed against by the cone, worded for :func:`explain`
+    (``"far-end wall (...)"``), or None.
+
+    Far-end wall: the cone's front (at the ice's underside) within :data:`JAM_DISTANCE_D` diameters of
+    it, or past it, at the time of the finding; side walls: the cone's side that close to one. The
+    particle (where the message names one) must be near that wall too: within that distance, or
+    nearer to it than the cone's axis (ice trapped between the two). Positions in the deck's frame;
+    x and y are the spec's.
+    """
+    t, where = _when_and_where(reason, scene.derived.dt_s)
+    if t is None:
+        return None
+    near = JAM_DISTANCE_D * scene.derived.diameter_m
+    v = scene.spec.motion.cone_speed_m_s
+    axis_x = scene.cone_axis_x_m + v * t
+    to_far = scene.far_wall_x_m - (scene.cone_front_x_m + v * t)
+    if to_far < near and (where is None or where[0] >= min(scene.far_wall_x_m - near, axis_x)):
+        state = f"{to_far:.2g} m from it" if to_far >= 0 else f"{-to_far:.2g} m past it"
+        return f"far-end wall (the cone's front {state} at t = {t:.4g} s)"
+    if where is None or abs(where[0] - axis_x) > scene.cone_half_width_m + near:
+        return None  # side walls: only ice beside the cone is trapped by it
+    for wall_y, sign in ((scene.side_walls_y_m[1], 1.0), (scene.side_walls_y_m[0], -1.0)):
+        to_side = sign * wall_y - scene.cone_half_width_m
+        if to_side < near and sign * (wall_y - where[1]) < near:
+            return f"side wall at y = {wall_y:.4g} m (the cone's side {max(to_side, 0.0):.2g} m from it)"
+    return None
+
+
+def _dt_advice(derived: Derived) -> str:
+    """A time step to try after a genuine instability: at most half the one in use ('auto' only where
+    it is that much smaller: a marginally smaller step would fail the same way)."""
+    dt, auto = derived.dt_s, derived.dt_auto_s
+    bound = derived.dt_bounds_s[derived.dt_governing]
+    text = f"; time step {dt:.3g} s"
+    if dt > auto * (1 + 1e-9):
+        text += (
+            f" is above 'auto' ({auto:.3g} s, {AUTO_FRACTION_TEXT} the {derived.dt_governing} bound "
+            f"{bound:.3g} s): "
+        )
+        if auto <= dt / 2:
+            return text + "try numerics.dt_s = 'auto'"
+        return text + f"try numerics.dt_s = {dt / 2:.3g} s (half of it; 'auto' is not much smaller)"
+    return text + (
+        f" ('auto' or below, {derived.dt_governing} bound {bound:.3g} s): try numerics.dt_s = "
+        f"{dt / 2:.3g} s and please report the case"
+    )
+
+
+def explain(reason: str, derived: Derived | None, scene: Scene | None = None) -> str:
+    """One line for a failed run: the guard's finding and, for an instability, what to change.
 
     ``reason`` is what :func:`engine.native.failure_reason` read from the log; ``derived`` the case's
-    derived values (for the time step in use and the auto one).
+    derived values (for the time step in use and the auto one); ``scene`` (optional) its geometry, to
+    tell ice jammed between the cone and a wall (:func:`wall_jam`: the sheet is too short or too narrow
+    for the run, a smaller time step does not help) from a time step that is too large.
     """
     for pattern, template in _PATTERNS:
         m = pattern.search(reason)
         if not m:
             continue
         text = template.format(*m.groups())
+        wall = wall_jam(reason, scene) if scene is not None else None
+        if wall is not None:
+            remedy = (
+                "make the sheet longer (sheet.length_m) or the run shorter (numerics.duration_s)"
+                if wall.startswith("far")
+                else "make the sheet wider (sheet.width_m) or the cone narrower"
+            )
+            return f"{JAM_PREFIX}{wall}: {_TAG.sub('', text)}; a smaller time step will not help: {remedy}"
         if derived is not None:
-            bound = derived.dt_bounds_s[derived.dt_governing]
-            text += f"; time step {derived.dt_s:.3g} s"
-            if derived.dt_s > derived.dt_auto_s * (1 + 1e-9):
-                text += (
-                    f" is above 'auto' ({derived.dt_auto_s:.3g} s, {AUTO_FRACTION_TEXT} the "
-                    f"{derived.dt_governing} bound {bound:.3g} s): "
-                    f"try numerics.dt_s = 'auto' or {derived.dt_s / 2:.3g} s"
-                )
-            else:
-                text += (
-                    f" ('auto' or below, {derived.dt_governing} bound {bound:.3g} s): try numerics.dt_s = "
-                    f"{derived.dt_s / 2:.3g} s and please report the case"
-                )
+            text += _dt_advice(derived)
         return text
     return reason
 

@@ -4,7 +4,10 @@ Schema (docs/results.md has the full table). Heights are relative to the waterli
 spec's frame. Time in s, lengths in m, forces in N.
 
 - ``/`` attributes: ``engine_version``, ``spec`` (canonical JSON), ``spec_hash``, ``dt_s``,
-  ``water_level_z_m`` (deck frame), ``z_max_0_m``, ``particles``, ``bonds``.
+  ``water_level_z_m`` (deck frame), ``z_max_0_m``, ``particles``, ``bonds``; ``end_note`` only for a
+  run that ended where the cone reached the far end of the sheet (before the spec's duration).
+- The last frame and the last metrics row are at the run's last step, whether or not the intervals
+  divide the run.
 - ``/particles``: ``id`` (N,), ``radius_m`` (N,), ``initial_position_m`` (N, 3).
 - ``/frames``: ``step`` (F,), ``time_s`` (F,), ``position_m`` (F, N, 3), ``velocity_m_s`` (F, N, 3),
   ``angular_velocity_rad_s`` (F, N, 3), ``bond_count`` (F, N), ``fragment`` (F, N), and
@@ -53,9 +56,12 @@ def frame_files(folder: Path, prefix: str = "particles") -> list[tuple[int, Path
 
 
 def _metrics_table(folder: Path) -> NDArray[np.float64]:
-    """The metrics of every run segment, later segments replacing the rows they repeat."""
+    """The metrics of every run segment, later segments replacing the rows they repeat, and the row at
+    the last step (``metrics_final.K.txt``, where the metrics interval does not divide the run)."""
     rows: dict[int, NDArray[np.float64]] = {}
-    for f in sorted(folder.glob("metrics.*.txt"), key=lambda p: int(p.stem.split(".")[-1])):
+    segments = sorted(folder.glob("metrics.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
+    finals = sorted(folder.glob("metrics_final.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
+    for f in segments + finals:
         for line in f.read_text().splitlines():
             if line[:1].isdigit():  # skips the title line
                 r = np.array(line.split(), dtype=np.float64)
@@ -218,6 +224,9 @@ def collect(folder: Path, scene: Scene) -> Path:
         h.attrs["z_max_0_m"] = scene.initial_z_max_m
         h.attrs["particles"] = n
         h.attrs["bonds"] = nb
+        note = scene.end.note()
+        if note:
+            h.attrs["end_note"] = note  # the run ended before the spec's duration, and why
         g = h.create_group("particles")
         g["id"] = ids
         g["radius_m"] = np.full(n, der.radius_m)

@@ -53,6 +53,9 @@ class RunProgress:
 
 @dataclass
 class RunSummary:
+    """A finished (or stopped) run. ``duration_s`` is the simulated time it went to, s: the spec's, or
+    less where the cone reached the far end of the sheet (``note`` says so)."""
+
     name: str
     folder: str
     particles: int
@@ -66,6 +69,8 @@ class RunSummary:
     stopped: bool
     results: str | None
     final_metrics: dict[str, float] = field(default_factory=dict)
+    note: str | None = None
+    """Why the run ended before the spec's duration (the cone reached the far end of the sheet)."""
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -189,6 +194,7 @@ def run_case(
     else:
         scene, plan, deck_path = prepare(spec, folder)
     der = scene.derived
+    duration_s = scene.end.duration_s
 
     monitor = (
         guards.BreakMonitor(
@@ -212,9 +218,7 @@ def run_case(
         done_here = p.step - p.start_step
         rate = done_here / p.wall_s if p.wall_s > 0 and done_here > 0 else None
         eta = (plan.total_steps - p.step) / rate if rate else None
-        on_progress(
-            RunProgress(p.step, plan.total_steps, p.time_s, spec.numerics.duration_s, frac, p.wall_s, eta)
-        )
+        on_progress(RunProgress(p.step, plan.total_steps, p.time_s, duration_s, frac, p.wall_s, eta))
 
     def cancel() -> bool:
         if monitor is not None and monitor.reason:
@@ -232,7 +236,7 @@ def run_case(
     )
     found = monitor.reason if monitor is not None else None
     if found or not result.ok:
-        reason = guards.explain(found or native.failure_reason(result), der)
+        reason = guards.explain(found or native.failure_reason(result), der, scene)
         _collect_partial(folder, scene, reason)
         raise RunError(reason)
     results_path = None
@@ -249,13 +253,14 @@ def run_case(
         bonds=estimated_bonds(scene),
         steps=der.steps,
         dt_s=der.dt_s,
-        duration_s=spec.numerics.duration_s,
+        duration_s=duration_s,
         ranks=plan.ranks,
         wall_s=time.monotonic() - t0,
         resumed=resumed,
         stopped=result.stopped,
         results=str(results_path) if results_path else None,
         final_metrics=final,
+        note=scene.end.note(),
     )
     (folder / "summary.json").write_text(json.dumps(summary.as_dict(), indent=2))
     return summary

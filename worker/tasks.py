@@ -188,8 +188,11 @@ def run(
                 "final_metrics": summary.final_metrics,
                 "summary": summary.as_dict(),
             }
+            notes = [n for n in (case.note, summary.note) if n]  # summary.note: ended at the far wall
             if resume:
-                values["note"] = (case.note or "") + f"; resumed from its checkpoint on {hostname}"
+                notes.append(f"resumed from its checkpoint on {hostname}")
+            if notes != [n for n in (case.note,) if n]:
+                values["note"] = "; ".join(notes)
             full = disk_full(folder)
             if full:  # the solver's writes may have been cut short without an error
                 values = {"status": "failed", "error": full}

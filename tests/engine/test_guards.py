@@ -8,6 +8,7 @@ import pytest
 from engine import guards, presets
 from engine import spec as sp
 from engine.run import RunError, run_case
+from engine.scene.build import Scene, build_scene
 
 
 def test_limits_are_the_physical_budget() -> None:
@@ -51,7 +52,7 @@ def test_every_guard_reads_as_one_line_with_a_time_step_to_try(raw: str, start: 
     text = guards.explain(raw, _derived(2e-3))
     assert text.startswith(start) and "\n" not in text
     assert "time step 0.002 s is above 'auto' (0.00013 s" in text
-    assert text.endswith("try numerics.dt_s = 'auto' or 0.001 s")
+    assert text.endswith("try numerics.dt_s = 'auto'")  # 15x smaller; half of 2e-3 would fail again
     # at or below auto the suggestion is half of it, and a plea for the case
     at_auto = guards.explain(raw, _derived("auto"))
     assert "try numerics.dt_s = 6.49e-05 s and please report the case" in at_auto
@@ -129,3 +130,62 @@ def test_a_step_just_above_the_lattice_bound_is_caught(tiny_spec, tmp_path: Path
     assert (tmp_path / "above" / "results.h5").is_file()  # what ran is kept
     ok = run_case(tiny_spec(numerics__dt_s=2.5e-4, numerics__duration_s=0.3), tmp_path / "below")
     assert ok.final_metrics["broken_bonds"] == 0
+
+
+def test_a_step_marginally_above_auto_is_advised_half_of_it_not_auto() -> None:
+    # 'auto' only 8 % below the step that failed would fail the same way: the advice halves the step
+    der = _derived(1.4e-4)
+    assert der.dt_auto_s < der.dt_s < 2 * der.dt_auto_s
+    raw = "LIGGGHTS: Lost atoms: original 149 current 140"
+    advice = "try numerics.dt_s = 7e-05 s (half of it; 'auto' is not much smaller)"
+    assert guards.explain(raw, der).endswith(advice)
+
+
+def _wall_scene(width_m: float = 20.0) -> Scene:
+    spec = sp.apply_overrides(
+        presets.preset("T61"),
+        ["sheet.length_m=20", f"sheet.width_m={width_m}", "numerics.dt_s=auto", "numerics.duration_s=90"],
+    )
+    return build_scene(spec)
+
+
+def _fast(t: float, x: float, y: float) -> str:
+    return (
+        f"LIGGGHTS: rubble guard: particle 75 moves faster than the scene allows (44.1 m/s, limit 19.6 m/s) "
+        f"at step {round(t / 1.2971e-4)}, t = {t:g} s, at x = ({x:g}, {y:g}, 100.4) m; time step 0.00013 s"
+    )
+
+
+def test_ice_jammed_against_the_far_wall_is_not_called_a_time_step_problem() -> None:
+    # issue 22: T61 on a 20 m sheet, 90 s, stopped at t = 44.46 s with "try dt = 6.49e-05 s" (which
+    # failed again at 42.49 s): the cone had reached the far-end wall and crushed the ice against it
+    scene = _wall_scene()
+    reason = guards.explain(_fast(44.46, 19.8, 3.0), scene.derived, scene)
+    assert reason.startswith(
+        "ice jammed between the cone and the far-end wall (the cone's front 1.4 m past it at t = 44.46 s): "
+    )
+    assert "particle 75 moves faster than the scene allows (44.1 m/s" in reason and "\n" not in reason
+    assert reason.endswith(
+        "a smaller time step will not help: make the sheet longer (sheet.length_m) or the run shorter "
+        "(numerics.duration_s)"
+    )
+    assert "try numerics.dt_s" not in reason and guards.is_instability(reason)
+    # a particle left behind the cone, far from that wall, is not jammed against it
+    behind = guards.explain(_fast(44.46, 5.0, 3.0), scene.derived, scene)
+    assert behind.startswith("numerical instability: particle 75") and "try numerics.dt_s" in behind
+    # the same particle early in the run, the cone 20 m from the wall: a time step to try, as before
+    early = guards.explain(_fast(5.0, 19.8, 3.0), scene.derived, scene)
+    assert early.startswith("numerical instability: particle 75")
+    assert early.endswith("try numerics.dt_s = 6.49e-05 s and please report the case")
+
+
+def test_ice_jammed_against_a_side_wall_beside_the_cone() -> None:
+    scene = _wall_scene(width_m=18.0)  # 2 m of ice beside the 14 m cone
+    axis_x = scene.cone_axis_x_m + 0.5 * 10.0
+    reason = guards.explain(_fast(10.0, axis_x, 9.2), scene.derived, scene)
+    assert reason.startswith(
+        "ice jammed between the cone and the side wall at y = 9.5 m (the cone's side 1.6 m from it): "
+    )
+    assert reason.endswith("make the sheet wider (sheet.width_m) or the cone narrower")
+    far_behind = guards.explain(_fast(10.0, axis_x + 15.0, 9.2), scene.derived, scene)
+    assert far_behind.startswith("numerical instability: ")  # not beside the cone

@@ -181,3 +181,20 @@ def test_health_sees_the_workers(stack: Any) -> None:
     h = stack.http.get("/health").json()
     assert h["status"] == "ok" and h["database"] == "ok" and h["broker"] == "ok"
     assert {w.name for w in stack.workers} <= set(h["workers"])
+
+
+def test_a_case_whose_cone_reaches_the_far_wall_succeeds_with_a_note(stack: Any) -> None:
+    # issue 22: a 4 m sheet and 20 s asked for; the cone reaches the far end at 4.57 s and the run ends
+    # there, as a success whose note says so (not a "numerical instability")
+    spec = tiny(20.0)
+    spec["sheet"]["length_m"] = 4
+    r = stack.http.post("/cases:validate", json={"spec": spec})
+    assert r.status_code == 200, r.text
+    warning = [i for i in r.json()["warnings"] if i["field"] == "numerics.duration_s"]
+    assert warning and "the run will end there" in warning[0]["message"]
+    cid = stack.http.post("/cases", json={"spec": spec}).json()["id"]
+    done = wait_until(stack.http, cid, lambda c: c["status"] in ("succeeded", "failed"), 150, "the case")
+    assert done["status"] == "succeeded", done
+    assert done["note"].startswith("the cone reached the far end of the sheet at t = 4.566 s"), done["note"]
+    assert done["final_metrics"]["time_s"] == pytest.approx(4.5663, abs=1e-3)
+    assert done["progress"]["sim_time_s"] == pytest.approx(4.5663, abs=1e-3)
