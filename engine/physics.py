@@ -142,16 +142,25 @@ def damping_number_for_restitution(restitution: float) -> float:
     About a tenth of a second of ODE solving the first time for each e, then cached. Threads (the service's
     request handlers) asking at once wait for the first one instead of all solving it.
     """
+    known = KNOWN_DAMPING_NUMBERS.get(restitution)
+    if known is not None:
+        return known
     with _DAMPING_LOCK:
         return _damping_number(restitution)
+
+
+# _damping_number of the spec's default restitution (ice-ice and ice-cone), which would otherwise cost
+# a tenth of a second of the first request that validates a spec; tests/engine/test_physics.py
+# recomputes it.
+KNOWN_DAMPING_NUMBERS: dict[float, float] = {0.01: 3.5643051260466194}
 
 
 @lru_cache(maxsize=64)
 def _damping_number(restitution: float) -> float:
     if not 0.0 < restitution <= 1.0:
         raise ValueError(f"restitution must be in (0, 1], got {restitution}")
-    if restitution == 1.0:
-        return 0.0
+    if restitution >= _rebound(0.0):
+        return 0.0  # elastic to the ODE's tolerance (it gives 1 - 2e-12 undamped)
     hi = 1.0
     while _rebound(hi) > restitution:
         hi *= 2.0

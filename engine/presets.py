@@ -95,5 +95,20 @@ def preset(name: str) -> CaseSpec:
     return parse_spec(data)
 
 
-def describe(name: str) -> str:
+def note(name: str) -> str:
+    """What sets a sensitivity case apart ("" for the cases of Table 2)."""
     return TABLE_2[name.upper()].note
+
+
+def describe(name: str) -> str:
+    """One line on the case: its sheet, bonds, cone and simulated time (and its note, if any)."""
+    key = name.upper()
+    row = TABLE_2[key]
+    layers = f"{row.layers} layer" + ("s" if row.layers > 1 else "")
+    bonds = f"bonded, sigma_max = {row.sigma_max_pa:.3g} Pa" if row.sigma_max_pa else "unbonded"
+    cone = "52/78 deg (Confederation Bridge)" if row.slope_deg == 52 else f"{row.slope_deg:g} deg"
+    text = (
+        f"{key}: {row.length_m:g} x {row.width_m:g} m sheet, h = {row.thickness_m:g} m in {layers}, "
+        f"{bonds}; {cone} cone at 0.5 m/s; {row.duration_s:g} s"
+    )
+    return f"{text}. {row.note}" if row.note else text

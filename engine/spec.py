@@ -31,17 +31,37 @@ from engine import __version__, physics, timestep
 
 SPEC_VERSION = 1
 
+MIN_RESTITUTION = 1e-3
+"""The lowest restitution coefficient accepted: below it the contact model's damping number grows
+without bound (engine.physics.damping_number_for_restitution)."""
+
+MIN_SHEET_PARTICLES = 3
+"""A sheet is at least this many particle diameters long and wide."""
+
+MIN_DT_S = 1e-8
+"""The smallest time step accepted, s (a thousandth of the reference's 1e-5 s)."""
+
+UNBREAKABLE_PA = 1e20
+"""The largest bond strength accepted, Pa: a bond this strong never breaks in any scene (the named
+choice for unbreakable bonds; infinity is not a number the deck can carry)."""
+
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    # Strict: a number is a number (no true for 1, no "20" for 20.0), and every float is finite: the
+    # deck writes each value as text and a run needs real numbers (an int is still a valid float).
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, strict=True, allow_inf_nan=False)
 
 
 class Sheet(_Model):
     """The level ice sheet (reference Table 2: length, width, thickness, layers)."""
 
-    length_m: float = Field(100.0, gt=0, le=2000, description="Sheet length along the cone's travel (x), m.")
-    width_m: float = Field(50.0, gt=0, le=2000, description="Sheet width across the travel (y), m.")
-    thickness_m: float = Field(1.0, gt=0, le=20, description="Sheet thickness h, m; d follows from h and w.")
+    length_m: float = Field(
+        100.0, ge=0.1, le=2000, description="Sheet length along the cone's travel (x), m."
+    )
+    width_m: float = Field(50.0, ge=0.1, le=2000, description="Sheet width across the travel (y), m.")
+    thickness_m: float = Field(
+        1.0, ge=0.05, le=20, description="Sheet thickness h, m; d follows from h and w."
+    )
     layers: int = Field(1, ge=1, le=8, description="Number of particle layers w (HCP, ABAB stacking).")
     packing: Literal["hcp"] = Field("hcp", description="Particle packing (the reference uses HCP).")
     gap_to_cone_m: float = Field(
@@ -62,20 +82,31 @@ class Particles(_Model):
 
     youngs_modulus_pa: float = Field(1e9, gt=5e6, le=1e12, description="Young's modulus E, Pa.")
     poisson_ratio: float = Field(0.3, ge=0.0, lt=0.5, description="Poisson's ratio nu.")
-    density_kg_m3: float = Field(900.0, gt=0, le=5000, description="Ice density, kg/m^3.")
+    density_kg_m3: float = Field(900.0, ge=100, le=5000, description="Ice density, kg/m^3.")
     friction: float = Field(0.3, ge=0, le=5, description="Ice-ice friction coefficient.")
-    restitution: float = Field(0.01, gt=0, le=1, description="Ice-ice restitution coefficient.")
+    restitution: float = Field(0.01, ge=MIN_RESTITUTION, le=1, description="Ice-ice restitution coefficient.")
 
 
 class Bonds(_Model):
     """Parallel bonds (Potyondy & Cundall 2004; reference eqs. 2, 3, 5)."""
 
     enabled: bool = Field(True, description="Bond all adjacent particles at the start.")
-    radius_multiplier: float = Field(1.0, gt=0, le=2, description="lambda: R_b = lambda min(r_i, r_j).")
-    kn_pa_m: float | None = Field(None, gt=0, description="Normal stiffness per area, N/m^3; default E/d.")
-    kt_pa_m: float | None = Field(None, gt=0, description="Tangential stiffness per area, N/m^3; default kn.")
-    sigma_max_pa: float = Field(9e4, gt=0, description="Normal strength sigma_max, Pa.")
-    tau_max_pa: float | None = Field(None, gt=0, description="Shear strength tau_max, Pa; default sigma_max.")
+    radius_multiplier: float = Field(1.0, ge=0.1, le=2, description="lambda: R_b = lambda min(r_i, r_j).")
+    kn_pa_m: float | None = Field(
+        None, ge=1e3, le=1e16, description="Normal stiffness per area, N/m^3; default E/d."
+    )
+    kt_pa_m: float | None = Field(
+        None, ge=1e3, le=1e16, description="Tangential stiffness per area, N/m^3; default kn."
+    )
+    sigma_max_pa: float = Field(
+        9e4,
+        ge=1,
+        le=UNBREAKABLE_PA,
+        description="Normal strength sigma_max, Pa (UNBREAKABLE_PA: never breaks).",
+    )
+    tau_max_pa: float | None = Field(
+        None, ge=1, le=UNBREAKABLE_PA, description="Shear strength tau_max, Pa; default sigma_max."
+    )
     criterion: Literal["abs", "tension"] = Field(
         "abs", description="'abs': sigma from |Fn| (reference eq. 2); 'tension': signed Fn (P&C)."
     )
@@ -91,7 +122,11 @@ class Cone(_Model):
     )
     upper_slope_deg: float | None = Field(78.0, gt=5, lt=90, description="Steeper upper part, deg, or none.")
     upper_start_m: float | None = Field(
-        4.0, description="Height above the waterline where the upper slope starts, m (an assumption)."
+        4.0,
+        ge=0,
+        le=200,
+        description="Height above the waterline where the upper slope starts, m (an assumption); below "
+        "height_above_m.",
     )
     waterline_diameter_m: float = Field(14.0, gt=0.5, le=200, description="Diameter at the waterline, m.")
     depth_below_m: float = Field(4.0, gt=0, le=100, description="Depth of the cone below the waterline, m.")
@@ -101,20 +136,22 @@ class Cone(_Model):
     facets: int = Field(12, ge=6, le=256, description="Number of facets (the reference uses 12; 64 tested).")
     meets: Literal["edge", "facet"] = Field("edge", description="The sheet meets a facet edge or a facet.")
     friction: float = Field(0.3, ge=0, le=5, description="Ice-cone friction coefficient.")
-    restitution: float = Field(0.01, gt=0, le=1, description="Ice-cone restitution coefficient.")
+    restitution: float = Field(
+        0.01, ge=MIN_RESTITUTION, le=1, description="Ice-cone restitution coefficient."
+    )
 
 
 class Water(_Model):
     """Sea water: buoyancy by submerged volume and drag (reference: viscosity 0.00188 N s/m^2)."""
 
     enabled: bool = Field(True, description="Gravity acts either way; this adds buoyancy and drag.")
-    density_kg_m3: float = Field(1010.0, gt=0, le=2000, description="Water density, kg/m^3.")
+    density_kg_m3: float = Field(1010.0, ge=500, le=2000, description="Water density, kg/m^3.")
     viscosity_pa_s: float = Field(0.00188, ge=0, le=10, description="Dynamic viscosity, N s/m^2.")
     drag: bool = Field(True, description="Stokes drag 3 pi mu d v on submerged particles.")
 
 
 class Motion(_Model):
-    cone_speed_m_s: float = Field(0.5, gt=0, le=10, description="Speed of the cone into the sheet, m/s.")
+    cone_speed_m_s: float = Field(0.5, ge=0.001, le=10, description="Speed of the cone into the sheet, m/s.")
 
 
 class FarField(_Model):
@@ -123,16 +160,16 @@ class FarField(_Model):
     enabled: bool = Field(False, description="Freeze the far field and release it as the cone approaches.")
     margin_m: float | None = Field(
         None,
-        gt=0,
+        ge=0.1,
         le=1000,
         description="Ice within this distance of the cone's waterline circle moves, m; default "
         "FAR_FIELD_MARGIN_LENGTHS flexural lengths of the sheet.",
     )
     check_interval_s: float = Field(
-        0.05, gt=0, le=10, description="Release check every this many s of simulated time."
+        0.05, ge=1e-4, le=10, description="Release check every this many s of simulated time."
     )
     release_ratio: float = Field(
-        0.5, gt=0, le=1, description="A frozen particle whose bond stress ratio reaches this is released."
+        0.5, ge=0.01, le=1, description="A frozen particle whose bond stress ratio reaches this is released."
     )
     band_m: float = Field(
         0.0,
@@ -178,16 +215,16 @@ FAR_FIELD_MARGIN_LENGTHS = 3.0
 
 class Numerics(_Model):
     dt_s: float | Literal["auto"] = Field("auto", description="Time step, s, or 'auto' (stability bounds).")
-    duration_s: float = Field(100.0, gt=0, le=10_000, description="Simulated time, s.")
-    output_interval_s: float = Field(0.5, gt=0, le=1000, description="Particle frames every this many s.")
+    duration_s: float = Field(100.0, ge=1e-3, le=10_000, description="Simulated time, s.")
+    output_interval_s: float = Field(0.5, ge=1e-4, le=1000, description="Particle frames every this many s.")
     force_interval_s: float = Field(
-        0.01, gt=0, le=100, description="Cone force and metrics every this many s."
+        0.01, ge=1e-5, le=100, description="Cone force and metrics every this many s."
     )
     ranks: int | Literal["auto"] = Field(
         "auto", description="MPI ranks, or 'auto': one per 2,500 particles, at most one per core."
     )
     checkpoint_wall_s: float = Field(
-        300.0, gt=0, description="Checkpoint at most every this many s of wall time."
+        300.0, ge=1e-6, le=1e6, description="Checkpoint at most every this many s of wall time."
     )
     neighbor_skin_d: float = Field(
         0.3,
@@ -226,8 +263,8 @@ class Numerics(_Model):
     @field_validator("dt_s")
     @classmethod
     def _dt_positive(cls, v: float | str) -> float | str:
-        if isinstance(v, float | int) and not (0 < float(v) <= 0.1):
-            raise ValueError(f"dt_s must be 'auto' or in (0, 0.1] s, got {v}")
+        if isinstance(v, float | int) and not (MIN_DT_S <= float(v) <= 0.1):
+            raise ValueError(f"dt_s must be 'auto' or in [{MIN_DT_S:g}, 0.1] s, got {v}")
         return v
 
 
@@ -240,7 +277,7 @@ class Analysis(_Model):
 
     flexural_strength_pa: float | None = Field(
         None,
-        gt=0,
+        ge=1e3,
         le=1e8,
         description="Flexural strength sigma_f for ISO 19906 and Ralston, Pa; none: skip them.",
     )
@@ -263,7 +300,7 @@ class CaseSpec(_Model):
     preset: str | None = Field(
         None, description="The preset this case started from, if any (1 to 16 of A-Z a-z 0-9 _ . -)."
     )
-    spec_version: int = SPEC_VERSION
+    spec_version: Literal[1] = Field(1, description="The spec format's version (1).")
     sheet: Sheet = Sheet()
     particles: Particles = Particles()
     bonds: Bonds = Bonds()
@@ -280,6 +317,11 @@ class CaseSpec(_Model):
         # it is written into the deck's first line: no line breaks, no deck syntax
         if v is not None and not PRESET_PATTERN.match(v):
             raise ValueError(f"{v!r} is not allowed: a preset is 1 to 16 of A-Z a-z 0-9 _ . -")
+        if v is not None:
+            from engine.presets import TABLE_2  # presets build on this module
+
+            if v not in TABLE_2:
+                raise ValueError(f"unknown preset {v!r}; known: {', '.join(TABLE_2)}")
         return v
 
 
@@ -442,7 +484,12 @@ def _pydantic_issues(exc: ValidationError) -> list[Issue]:
     for err in exc.errors():
         path = ".".join(str(x) for x in err["loc"])
         value = err.get("input")
-        out.append(Issue(path or "(root)", f"{err['msg']} (got {value!r})", "error"))
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        try:
+            got = _short(repr(value))
+        except ValueError:  # an int of more digits than Python prints
+            got = "an integer of over 4,300 digits"
+        out.append(Issue(path or "(root)", f"{msg} (got {got})", "error"))
     return out
 
 
@@ -451,9 +498,25 @@ def validate(spec: CaseSpec) -> list[Issue]:
     issues: list[Issue] = []
     der = derive(spec)
     s, c = spec.sheet, spec.cone
-    if der.diameter_m > min(s.length_m, s.width_m):
+    for field, extent in (("sheet.length_m", s.length_m), ("sheet.width_m", s.width_m)):
+        if extent < MIN_SHEET_PARTICLES * der.diameter_m:
+            issues.append(
+                Issue(
+                    field,
+                    f"{extent:g} m is less than {MIN_SHEET_PARTICLES} particle diameters "
+                    f"({MIN_SHEET_PARTICLES * der.diameter_m:.3g} m at d = {der.diameter_m:.3g} m)",
+                    "error",
+                )
+            )
+    if spec.particles.density_kg_m3 >= spec.water.density_kg_m3:
+        # the sheet is placed at its floating height (also in a dry case, engine.scene.build)
         issues.append(
-            Issue("sheet.thickness_m", f"particle diameter {der.diameter_m:.3g} m exceeds the sheet", "error")
+            Issue(
+                "particles.density_kg_m3",
+                f"{spec.particles.density_kg_m3:g} kg/m^3 must be below the water's "
+                f"{spec.water.density_kg_m3:g} kg/m^3: the sheet must float",
+                "error",
+            )
         )
     side = (s.width_m - c.waterline_diameter_m) / 2
     if side < 2 * der.diameter_m:
@@ -515,7 +578,21 @@ def validate(spec: CaseSpec) -> list[Issue]:
                 )
             )
     travel = spec.motion.cone_speed_m_s * spec.numerics.duration_s
-    if travel > s.length_m:
+    if not any(i.severity == "error" for i in issues):
+        # where the run ends comes from the scene (the cone's start); build imports this module
+        from engine.scene.build import run_end
+
+        end = run_end(spec)
+        if end.at_far_wall:
+            issues.append(
+                Issue(
+                    "numerics.duration_s",
+                    f"the cone would travel {travel:.3g} m: it reaches the far end of the {s.length_m:g} m "
+                    f"sheet at t = {end.duration_s:.4g} s and the run will end there",
+                    "warning",
+                )
+            )
+    elif travel > s.length_m:
         issues.append(
             Issue(
                 "numerics.duration_s",
@@ -543,6 +620,35 @@ def validate(spec: CaseSpec) -> list[Issue]:
 # --- reading, overrides, canonical form ----------------------------------------------------------
 
 
+class _SpecLoader(yaml.SafeLoader):
+    """YAML as the spec reads it: YAML 1.2's numbers, so ``1e-4`` is a float as in JSON (YAML 1.1, which
+    PyYAML follows, reads a float without a dot as a string)."""
+
+
+_SpecLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def read_yaml(text: str) -> Any:
+    """A YAML document (a spec, an override's value, a sweep's values) as Python data; raises
+    :class:`SpecError` on text that is not YAML."""
+    try:
+        return yaml.load(text, Loader=_SpecLoader)  # noqa: S506 - a SafeLoader
+    except yaml.YAMLError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SpecError([Issue("(yaml)", f"not YAML: {first}", "error")]) from None
+    except ValueError as exc:  # a number YAML reads but Python will not hold (over 4,300 digits)
+        raise SpecError([Issue("(yaml)", f"not a value: {_short(str(exc))}", "error")]) from None
+
+
+def _short(text: str, limit: int = 80) -> str:
+    """``text`` cut to ``limit`` characters (a value echoed in an error may be megabytes long)."""
+    return text if len(text) <= limit else f"{text[: limit - 15]}... ({len(text)} characters)"
+
+
 def parse_spec(data: dict[str, Any]) -> CaseSpec:
     """A spec from a dict; raises :class:`SpecError` listing every invalid field."""
     try:
@@ -553,16 +659,24 @@ def parse_spec(data: dict[str, Any]) -> CaseSpec:
 
 def load_spec(path: Path) -> CaseSpec:
     """A spec from a YAML or JSON file."""
-    text = path.read_text()
-    data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError([Issue("(file)", f"cannot read {path}: {exc}", "error")]) from None
+    if path.suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SpecError([Issue("(file)", f"{path} is not JSON: {exc}", "error")]) from None
+    else:
+        data = read_yaml(text)
     if not isinstance(data, dict):
         raise SpecError([Issue("(root)", f"{path} does not hold a mapping", "error")])
     return parse_spec(data)
 
 
 def _coerce(text: str) -> Any:
-    value = yaml.safe_load(text)
-    return value
+    return read_yaml(text)
 
 
 def apply_overrides(spec: CaseSpec, overrides: list[str]) -> CaseSpec:
@@ -584,7 +698,10 @@ def apply_overrides(spec: CaseSpec, overrides: list[str]) -> CaseSpec:
         if not isinstance(node, dict) or keys[-1] not in node:
             issues.append(Issue(path, "no such field", "error"))
             continue
-        node[keys[-1]] = _coerce(raw)
+        try:
+            node[keys[-1]] = _coerce(raw)
+        except SpecError as exc:
+            issues += [Issue(path.strip(), i.message, "error") for i in exc.issues]
     if issues:
         raise SpecError(issues)
     return parse_spec(data)

@@ -85,8 +85,37 @@ def bond_stiffness_matrix(
     return np.asarray(b.T @ dmat @ b)
 
 
-@lru_cache(maxsize=64)
+# _patch_eigenvalue of the spec's default bonds (kt = kn, lambda = 1, cutoff 1.1) for 1 to 8 layers,
+# (full, axial only): each costs 0.05-1 s to compute, and the service validates specs on request.
+# tests/engine/test_timestep.py recomputes every entry.
+KNOWN_EIGENVALUES: dict[tuple[int, float, float, float, bool], float] = {
+    (1, 1.0, 1.0, 1.1, False): 29.82391934960448,
+    (2, 1.0, 1.0, 1.1, False): 36.044127392243404,
+    (3, 1.0, 1.0, 1.1, False): 41.188091412322585,
+    (4, 1.0, 1.0, 1.1, False): 41.731468692694804,
+    (5, 1.0, 1.0, 1.1, False): 41.95000150480121,
+    (6, 1.0, 1.0, 1.1, False): 42.05959852494884,
+    (7, 1.0, 1.0, 1.1, False): 42.12151664361173,
+    (8, 1.0, 1.0, 1.1, False): 42.16002843765683,
+    (1, 1.0, 1.0, 1.1, True): 5.942596096813899,
+    (2, 1.0, 1.0, 1.1, True): 6.771671125132434,
+    (3, 1.0, 1.0, 1.1, True): 7.334141202893784,
+    (4, 1.0, 1.0, 1.1, True): 7.541808829416539,
+    (5, 1.0, 1.0, 1.1, True): 7.657075501883966,
+    (6, 1.0, 1.0, 1.1, True): 7.7416048306308,
+    (7, 1.0, 1.0, 1.1, True): 7.7931463815854505,
+    (8, 1.0, 1.0, 1.1, True): 7.82711158045318,
+}
+
+
 def _lattice_eigenvalue(layers: int, kt_over_kn: float, lam: float, cutoff: float, axial_only: bool) -> float:
+    """:func:`_patch_eigenvalue`, from :data:`KNOWN_EIGENVALUES` where it holds the arguments."""
+    known = KNOWN_EIGENVALUES.get((layers, kt_over_kn, lam, cutoff, axial_only))
+    return known if known is not None else _patch_eigenvalue(layers, kt_over_kn, lam, cutoff, axial_only)
+
+
+@lru_cache(maxsize=64)
+def _patch_eigenvalue(layers: int, kt_over_kn: float, lam: float, cutoff: float, axial_only: bool) -> float:
     """Largest eigenvalue of M^-1/2 K M^-1/2 for a patch of HCP lattice with d = 1 m, m = 1 kg and
     kn A = 1 N/m, in 1/s^2 (so the real one is this times kn A / m)."""
     from engine.scene.hcp import hcp_sheet  # the lattice itself, not a copy of it

@@ -38,7 +38,7 @@ from engine import native, physics
 from engine.outputs import read_dump, read_table
 from engine.scene.datafile import box_around, write_granular_data
 from engine.scene.hcp import hcp_sheet
-from engine.spec import BOND_PRECISIONS
+from engine.spec import BOND_PRECISIONS, UNBREAKABLE_PA
 
 E_PA = 1e9
 NU = 0.3
@@ -47,7 +47,6 @@ RHO_WATER = 1010.0
 D_M = 1.0
 R_M = D_M / 2
 KN = physics.bond_stiffness_per_area(E_PA, D_M)  # 1e9 N/m^3, reference eq. 5
-UNBREAKABLE_PA = 1e20
 
 
 @dataclass

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
-import functools
 import itertools
 import json
 import logging
@@ -25,12 +24,13 @@ from sqlalchemy import and_, select, update
 from sqlalchemy.orm import Session
 
 from engine import presets
+from engine.scene.build import run_end
+from engine.scene.counts import case_counts
 from engine.spec import (
     CaseSpec,
     Issue,
     SpecError,
     apply_overrides,
-    canonical_json,
     derive,
     parse_spec,
     ranks_for,
@@ -65,6 +65,16 @@ def new_id() -> str:
 def _set_paths(data: dict[str, Any], overrides: dict[str, Any]) -> list[Issue]:
     issues = []
     for path, value in overrides.items():
+        if path == "preset":  # the label would change and the physics not: the grid/request says it
+            issues.append(
+                Issue(
+                    path,
+                    "the preset is not an override: name it as the request's 'preset' "
+                    "(or as a sweep grid over 'preset', or use matrix)",
+                    "error",
+                )
+            )
+            continue
         keys = path.split(".")
         node: Any = data
         for k in keys[:-1]:
@@ -102,38 +112,20 @@ def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) 
     return spec
 
 
-@functools.lru_cache(maxsize=256)
-def _counts(canonical: str) -> tuple[int, int]:
-    from engine.scene.build import build_scene, estimated_bonds, sheet_particle_count
-
-    spec = parse_spec({"name": "x", **_json(canonical)})
-    particles = sheet_particle_count(spec)
-    if not spec.bonds.enabled:
-        return particles, 0
-    if particles <= 500_000:
-        return particles, estimated_bonds(build_scene(spec))
-    per = 6 if spec.sheet.layers == 1 else 12
-    return particles, per * particles // 2
-
-
-def _json(text: str) -> dict[str, Any]:
-    out: dict[str, Any] = json.loads(text)
-    return out
-
-
 def estimate(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
     """Particles, bonds, steps and the wall time from the documented rate; the run's time limit."""
     der = derive(spec)
-    particles, bonds = _counts(canonical_json(spec))
+    steps = run_end(spec).steps  # fewer than the spec's where the cone reaches the far end of the sheet
+    particles, bonds = case_counts(spec)  # closed form: nothing is built, whatever the sheet's size
     rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
     ranks = ranks_for(spec, particles)
-    work = float(particles) * der.steps
+    work = float(particles) * steps
     wall = START_OVERHEAD_S + work / (rate * ranks)
     limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * wall))
     return schemas.Estimate(
         particles=particles,
         bonds=bonds,
-        steps=der.steps,
+        steps=steps,
         ranks=ranks,
         dt_s=der.dt_s,
         particle_steps=work,
@@ -341,6 +333,16 @@ def sweep_points(
     if req.matrix is None and req.base is None:
         raise SpecError([Issue("base", "give a base case, or matrix: reference", "error")])
     keys = list(req.grid)
+    if req.matrix is not None and "preset" in keys:
+        raise SpecError(
+            [
+                Issue(
+                    "grid.preset",
+                    "the matrix gives the presets: a grid over 'preset' too is one too many",
+                    "error",
+                )
+            ]
+        )
     combos = list(itertools.product(*(req.grid[k] for k in keys))) if keys else [()]
     if req.matrix is not None:
         names = REFERENCE_MATRIX + (SENSITIVITY if req.matrix == "reference+sensitivity" else [])
@@ -353,7 +355,21 @@ def sweep_points(
     for label, b in bases:
         for combo in combos:
             extra = dict(zip(keys, combo))
-            out.append(({**label, **extra}, b, extra))
+            base = b
+            if "preset" in extra:  # a grid over presets: each point starts from its preset, physics too
+                name = extra.pop("preset")
+                if b.preset is None or not isinstance(name, str):
+                    raise SpecError(
+                        [
+                            Issue(
+                                "grid.preset",
+                                "a grid over 'preset' needs a preset base and preset names",
+                                "error",
+                            )
+                        ]
+                    )
+                base = b.model_copy(update={"preset": name})
+            out.append(({**label, **dict(zip(keys, combo))}, base, extra))
     return out
 
 

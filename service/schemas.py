@@ -66,7 +66,7 @@ class CaseRequest(BaseModel):
                 if not re.fullmatch(OVERRIDE_PATH, path):
                     raise ValueError(f"{path!r} is not a dotted path such as sheet.length_m")
         if isinstance(v, list):
-            import yaml
+            from engine.spec import SpecError, read_yaml
 
             for i, item in enumerate(v):
                 path, eq, raw = item.partition("=")
@@ -75,9 +75,9 @@ class CaseRequest(BaseModel):
                         f"overrides[{i}] {item!r}: an override is PATH=VALUE, e.g. sheet.length_m=2"
                     )
                 try:
-                    yaml.safe_load(raw)
-                except yaml.YAMLError as exc:
-                    first = str(exc).splitlines()[0]
+                    read_yaml(raw)
+                except SpecError as exc:
+                    first = exc.issues[0].message
                     raise ValueError(f"overrides[{i}] {item!r}: the value does not read ({first})") from None
         return v
 
@@ -193,6 +193,15 @@ class SweepRequest(BaseModel):
         "base.overrides apply to each (e.g. a shorter duration).",
     )
     force: bool = False
+
+    @field_validator("grid")
+    @classmethod
+    def _grid_has_values(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        """Each path of the grid has at least one value (an empty list would make a sweep of no cases)."""
+        for path, values in v.items():
+            if not values:
+                raise ValueError(f"grid[{path!r}] has no values: give at least one")
+        return v
 
 
 class SweepPoint(BaseModel):

@@ -51,11 +51,15 @@ def test_draft_of_a_floating_sphere() -> None:
 
 def test_restitution_calibration_round_trip() -> None:
     assert physics.damping_number_for_restitution(1.0) == 0.0
+    # just below 1 (the fuzz test's edge): elastic, not a root finder's error
+    assert physics.damping_number_for_restitution(math.nextafter(1.0, 0.0)) == 0.0
     for e in (0.5, 0.1, 0.01):
         zeta = physics.damping_number_for_restitution(e)
         assert physics._rebound(zeta) == pytest.approx(e, rel=1e-6)
     with pytest.raises(ValueError):
         physics.damping_number_for_restitution(0.0)
+    for e, known in physics.KNOWN_DAMPING_NUMBERS.items():
+        assert physics._damping_number(e) == pytest.approx(known, rel=1e-9)
 
 
 def test_hertz_stiffness_elastic_part_is_hertz_mindlin() -> None:

@@ -138,8 +138,16 @@ def test_combined_step_is_springs_in_parallel_and_reproducible() -> None:
     assert timestep.combined_timestep(3.0, 4.0) == pytest.approx(1 / math.sqrt(1 / 9 + 1 / 16))
     assert timestep.combined_timestep(2.0) == 2.0
     assert timestep.contact_coordination(1) == 1.0 and timestep.contact_coordination(3) == 2.0
-    # the lattice eigenvalue is the same bits every time (fixed ARPACK start vector)
-    timestep._lattice_eigenvalue.cache_clear()
-    a = timestep.bond_lattice_timestep(2, 1.0, 1.0, 1.0, 0.5, 0.5)
-    timestep._lattice_eigenvalue.cache_clear()
-    assert timestep.bond_lattice_timestep(2, 1.0, 1.0, 1.0, 0.5, 0.5) == a
+    # the lattice eigenvalue is the same bits every time (fixed ARPACK start vector); kt = kn / 2 is
+    # not in the table of known values, so this computes it
+    timestep._patch_eigenvalue.cache_clear()
+    a = timestep.bond_lattice_timestep(2, 1.0, 1.0, 0.5, 0.5, 0.5)
+    timestep._patch_eigenvalue.cache_clear()
+    assert timestep.bond_lattice_timestep(2, 1.0, 1.0, 0.5, 0.5, 0.5) == a
+
+
+def test_known_lattice_eigenvalues_are_what_the_patch_gives() -> None:
+    """The table that spares the service the eigenvalue of the default bonds holds the computed values."""
+    assert len(timestep.KNOWN_EIGENVALUES) == 16
+    for args, known in timestep.KNOWN_EIGENVALUES.items():
+        assert timestep._patch_eigenvalue(*args) == pytest.approx(known, rel=1e-10), args

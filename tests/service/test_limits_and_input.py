@@ -202,11 +202,13 @@ def test_strings_that_could_inject_deck_commands_are_refused(
         assert not list((tmp_path / "data" / "cases").glob("*/in.case"))
 
 
-def test_a_long_preset_is_refused_not_truncated_by_the_database(tmp_path: Path, redis_url: str) -> None:
+def test_a_long_or_unknown_preset_is_refused_not_truncated_by_the_db(tmp_path: Path, redis_url: str) -> None:
+    """A spec's preset label names a preset of the reference (the ?preset= filter relies on it)."""
     with api(tmp_path, redis_url) as c:
         refused(c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T" * 17}}), "preset", "1 to 16")
-        r = c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T61-short"}})
-        assert r.status_code == 202 and r.json()["preset"] == "T61-short"
+        refused(c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T61-short"}}), "preset", "unknown")
+        r = c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T61"}})
+        assert r.status_code == 202 and r.json()["preset"] == "T61"
 
 
 def test_an_accepted_spec_writes_a_deck_of_plain_words(tmp_path: Path) -> None:
