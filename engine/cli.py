@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 from engine import __version__
 
 if TYPE_CHECKING:
-    from engine.spec import CaseSpec
+    from engine.spec import CaseSpec, Issue
 
 
 def _verify(argv: Sequence[str]) -> int:
@@ -53,7 +53,7 @@ def _presets(argv: Sequence[str]) -> int:
         size = f"{s.sheet.length_m:g}x{s.sheet.width_m:g}"
         print(
             f"{name:5} {size:>10} {s.sheet.thickness_m:>6g} {s.sheet.layers:>2} {der.diameter_m:>7.4g} "
-            f"{bonds:>8} {cone:>6} {s.numerics.duration_s:>6g}  {presets.describe(name)}"
+            f"{bonds:>8} {cone:>6} {s.numerics.duration_s:>6g}  {presets.note(name)}"
         )
     return 0
 
@@ -62,15 +62,38 @@ def _load(source: str, overrides: Sequence[str]) -> CaseSpec:
     from pathlib import Path
 
     from engine import presets
-    from engine.spec import apply_overrides, load_spec
+    from engine.spec import Issue, SpecError, apply_overrides, load_spec
 
     path = Path(source)
-    spec = (
-        load_spec(path)
-        if path.suffix in (".yaml", ".yml", ".json") or path.is_file()
-        else presets.preset(source)
-    )
+    if path.suffix in (".yaml", ".yml", ".json") or path.is_file():
+        spec = load_spec(path)
+    else:
+        try:
+            spec = presets.preset(source)
+        except KeyError as exc:
+            raise SpecError([Issue("case", f"{exc.args[0]} (or a YAML/JSON spec file)", "error")]) from None
     return apply_overrides(spec, list(overrides)) if overrides else spec
+
+
+def _checked(prog: str, source: str, overrides: Sequence[str]) -> tuple[CaseSpec | None, list[str]]:
+    """The spec with its warnings, or None after printing its errors on one line (bad input: exit 2)."""
+    from engine.spec import SpecError, validate
+
+    try:
+        spec = _load(source, overrides)
+        issues = validate(spec)
+    except SpecError as exc:
+        _bad_input(prog, exc.issues)
+        return None, []
+    errors = [i for i in issues if i.severity == "error"]
+    if errors:
+        _bad_input(prog, errors)
+        return None, []
+    return spec, [str(i) for i in issues]
+
+
+def _bad_input(prog: str, issues: Sequence[Issue]) -> None:
+    print(f"{prog}: " + "; ".join(f"{i.field}: {i.message}" for i in issues), file=sys.stderr)
 
 
 def _show(argv: Sequence[str]) -> int:
@@ -78,23 +101,17 @@ def _show(argv: Sequence[str]) -> int:
 
     import yaml
 
-    from engine.spec import SpecError, derive, validate
+    from engine.spec import derive
 
     parser = argparse.ArgumentParser(prog="rubble show", description="The resolved spec with derived values.")
     parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    try:
-        spec = _load(args.case, args.overrides)
-    except (SpecError, KeyError) as exc:
-        print(f"rubble show: {exc}", file=sys.stderr)
+    spec, warnings = _checked("rubble show", args.case, args.overrides)
+    if spec is None:
         return 2
-    out = {
-        "spec": spec.model_dump(mode="json"),
-        "derived": derive(spec).as_dict(),
-        "issues": [str(i) for i in validate(spec)],
-    }
+    out = {"spec": spec.model_dump(mode="json"), "derived": derive(spec).as_dict(), "issues": warnings}
     print(json.dumps(out, indent=2) if args.json else yaml.safe_dump(out, sort_keys=False))
     return 0
 
@@ -109,7 +126,7 @@ def _run(argv: Sequence[str]) -> int:
 
     from engine import native
     from engine.run import RunError, RunProgress, run_case
-    from engine.spec import SpecError, validate
+    from engine.spec import SpecError
 
     parser = argparse.ArgumentParser(prog="rubble run", description="Run a case and print its metrics.")
     parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
@@ -125,13 +142,11 @@ def _run(argv: Sequence[str]) -> int:
         overrides.append(f"numerics.duration_s={args.duration}")
     if args.ranks is not None:
         overrides.append(f"numerics.ranks={args.ranks}")
-    try:
-        spec = _load(args.case, overrides)
-    except (SpecError, KeyError) as exc:
-        print(f"rubble run: {exc}", file=sys.stderr)
+    spec, warnings = _checked("rubble run", args.case, overrides)
+    if spec is None:
         return 2
-    for issue in validate(spec):
-        print(f"rubble run: {issue}", file=sys.stderr)
+    for warning in warnings:
+        print(f"rubble run: {warning}", file=sys.stderr)
     folder = args.out or Path("runs") / spec.name.replace(" ", "_")
 
     def show(p: RunProgress) -> None:
@@ -147,7 +162,11 @@ def _run(argv: Sequence[str]) -> int:
 
     try:
         summary = run_case(spec, folder, on_progress=show, resume=args.resume)
-    except (SpecError, RunError, native.NativeError) as exc:
+    except SpecError as exc:
+        print(file=sys.stderr)
+        _bad_input("rubble run", exc.issues)
+        return 2
+    except (RunError, native.NativeError) as exc:
         print(f"\nrubble run: failed: {exc}", file=sys.stderr)
         return 1
     if not args.quiet:
@@ -156,6 +175,8 @@ def _run(argv: Sequence[str]) -> int:
     print(f"particles  {summary.particles}   bonds {summary.bonds}   ranks {summary.ranks}")
     print(f"steps      {summary.steps} x {summary.dt_s:g} s = {summary.duration_s:g} s simulated")
     print(f"wall time  {summary.wall_s:.1f} s" + ("  (resumed)" if summary.resumed else ""))
+    if summary.note:
+        print(f"note       {summary.note}")
     for k, v in summary.final_metrics.items():
         print(f"  {k:18s} {v:.6g}")
     print(f"results    {summary.results}")
@@ -196,14 +217,15 @@ def _case_body(case: str, overrides: Sequence[str]) -> dict[str, object]:
     import json
     from pathlib import Path
 
-    import yaml
+    from engine.spec import load_spec, read_yaml
 
     path = Path(case)
     body: dict[str, object] = {"overrides": list(overrides)}
-    if path.is_file():
-        body["spec"] = (
-            json.loads(path.read_text()) if path.suffix == ".json" else yaml.safe_load(path.read_text())
-        )
+    if path.is_file() or path.suffix in (".yaml", ".yml", ".json"):
+        # read and checked here (a file that is no spec is refused before anything is sent); sent as
+        # written, the service fills in the defaults
+        load_spec(path)
+        body["spec"] = json.loads(path.read_text()) if path.suffix == ".json" else read_yaml(path.read_text())
     else:
         body["preset"] = case
     return body
@@ -219,12 +241,16 @@ def _show_progress(c: dict[str, object]) -> None:
 
 def _client_call(fn: Callable[[], int]) -> int:
     from engine.client import ApiError
+    from engine.spec import SpecError
 
     try:
         return fn()
+    except SpecError as exc:  # a spec file or a grid value that does not read
+        _bad_input("rubble", exc.issues)
+        return 2
     except ApiError as exc:
         print(f"rubble: {exc}", file=sys.stderr)
-        return 1
+        return 2 if exc.status in (400, 404, 409, 413, 416, 422) else 1
     except OSError as exc:  # httpx.ConnectError is an OSError too
         print(f"rubble: cannot reach the API: {exc}", file=sys.stderr)
         return 1
@@ -351,9 +377,8 @@ def _fetch(argv: Sequence[str]) -> int:
 
 
 def _sweep(argv: Sequence[str]) -> int:
-    import yaml
-
     from engine.client import RubbleClient
+    from engine.spec import read_yaml
 
     parser = _client_parser("rubble sweep", "Submit a parameter grid, or the reference's test matrix.")
     parser.add_argument("case", nargs="?", default="T61", help="the base case: a preset or a spec file")
@@ -364,13 +389,14 @@ def _sweep(argv: Sequence[str]) -> int:
     parser.add_argument("--force", action="store_true")
     parser.add_argument("--wait", action="store_true")
     args = parser.parse_args(argv)
-    grid = {}
-    for item in args.grid:
-        path, _, values = item.partition("=")
-        grid[path.strip()] = [yaml.safe_load(v) for v in values.split(",") if v.strip()]
 
     def go() -> int:
         import time
+
+        grid = {}
+        for item in args.grid:
+            path, _, values = item.partition("=")
+            grid[path.strip()] = [read_yaml(v) for v in values.split(",") if v.strip()]
 
         with RubbleClient(args.url) as c:
             sw = c.sweep(_case_body(args.case, args.overrides), grid, args.matrix, args.name, args.force)
@@ -474,7 +500,17 @@ def main(argv: list[str] | None = None) -> int:
     if command is None:
         print(f"rubble: unknown command {args[0]!r}; try rubble --help", file=sys.stderr)
         return 2
-    return command[0](args[1:])
+    try:
+        code = command[0](args[1:])
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # the reader went away (rubble presets | head): the output was not wanted any more. Point
+        # stdout at nothing so the interpreter's own flush at exit does not fail again.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

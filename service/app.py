@@ -32,7 +32,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from engine import __version__, presets
 from engine.spec import SpecError
-from service import artifacts, cases, frames, schemas, security
+from service import artifacts, cases, frames, problems, schemas, security
 from service.db import ACTIVE, TERMINAL, Case, Database, Sweep, SweepPoint, aware, migrate
 from service.settings import Settings, load_settings
 from worker.celery_app import make_celery
@@ -288,6 +288,7 @@ def create_app(
         await problem_response(request, 413, "Request body too large", detail, errors)(scope, receive, send)
 
     app.add_middleware(security.BodyLimit, max_bytes=settings.max_body_bytes, respond=too_large)
+    app.add_middleware(problems.CatchAll)  # outermost of ours: whatever escapes is still a problem
 
     @app.exception_handler(ProblemError)
     async def _problem_error(request: Request, exc: ProblemError) -> JSONResponse:
@@ -627,6 +628,11 @@ def create_app(
         except artifacts.ArtifactError as exc:
             raise ProblemError(exc.status, "Not found", exc.detail, field="path.name") from None
         return artifacts.serve(request, path)
+
+    # HEAD: the headers a GET would give (size, ETag, range), no body; one operation in the document
+    api.add_api_route(
+        "/cases/{case_id}/artifacts/{name}", get_artifact, methods=["HEAD"], include_in_schema=False
+    )
 
     @api.post(
         "/sweeps",

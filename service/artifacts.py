@@ -75,16 +75,22 @@ def _media_type(path: Path) -> str:
     return guess or "text/plain; charset=utf-8"
 
 
+def _offset(digits: str) -> int:
+    """A byte position from its digits; past 18 digits (beyond any file, and beyond what Python turns
+    into an int without a limit) it is 10**18."""
+    return int(digits) if len(digits) <= 18 else 10**18
+
+
 def _parse_range(header: str, size: int) -> tuple[int, int] | None:
     """(start, end inclusive) of a single ``bytes=`` range; None when it is not one we serve."""
     m = re.fullmatch(r"\s*bytes=(\d*)-(\d*)\s*", header)
     if not m or (not m[1] and not m[2]):
         return None
     if m[1]:
-        start = int(m[1])
-        end = int(m[2]) if m[2] else size - 1
+        start = _offset(m[1])
+        end = _offset(m[2]) if m[2] else size - 1
     else:
-        n = int(m[2])
+        n = _offset(m[2])
         if n == 0:
             raise ArtifactError(416, "empty suffix range")
         start, end = max(0, size - n), size - 1
@@ -142,8 +148,17 @@ def serve(request: Request, path: Path) -> Response:
             start, end = span
             length = end - start + 1
             headers.update({"Content-Range": f"bytes {start}-{end}/{size}", "Content-Length": str(length)})
-            return StreamingResponse(
-                _read(path, start, length), status_code=206, media_type=_media_type(path), headers=headers
-            )
+            return _body(request, path, start, length, 206, headers)
     headers["Content-Length"] = str(size)
-    return StreamingResponse(_read(path, 0, size), media_type=_media_type(path), headers=headers)
+    return _body(request, path, 0, size, 200, headers)
+
+
+def _body(
+    request: Request, path: Path, start: int, length: int, status: int, headers: dict[str, str]
+) -> Response:
+    """The bytes, or for HEAD the same status and headers (Content-Length included) without them."""
+    if request.method == "HEAD":
+        return Response(status_code=status, media_type=_media_type(path), headers=headers)
+    return StreamingResponse(
+        _read(path, start, length), status_code=status, media_type=_media_type(path), headers=headers
+    )

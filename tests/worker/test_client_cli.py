@@ -60,7 +60,7 @@ def test_cli_verbs(stack: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert (tmp_path / cid / "in.case").is_file()
     assert main(["submit", str(spec), *url]) == 0
     assert "existing identical case" in capsys.readouterr().out
-    assert main(["submit", "T61", "--set", "sheet.length_m=-5", *url]) == 1
+    assert main(["submit", "T61", "--set", "sheet.length_m=-5", *url]) == 2  # bad input: exit 2
     assert "sheet.length_m" in capsys.readouterr().err
     assert main(["sweep", str(spec), "--grid", "bonds.sigma_max_pa=6e4,7e4", "--wait", *url]) == 0
     assert "2 cases" in capsys.readouterr().out
