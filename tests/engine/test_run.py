@@ -103,28 +103,78 @@ def _solver_processes(folder: Path) -> list[psutil.Process]:
     return [p for p in psutil.process_iter(["cmdline"]) if deck in " ".join(p.info["cmdline"] or [])]
 
 
+class _FrameHold:
+    """Holds a run at a frame, however fast the host: the frame file is a named pipe.
+
+    The solver opens each frame file for writing when it reaches that frame's step; on a named pipe with
+    no reader the open waits, so the run cannot pass that step. :meth:`let_go` (once the solver is gone)
+    opens the pipe at both ends and removes it, so that nothing that then reads the folder waits on it
+    (after a cancel the run keeps its partial results: it reads every frame file).
+    """
+
+    def __init__(self, folder: Path, step: int) -> None:
+        import os
+
+        (folder / "frames").mkdir(parents=True, exist_ok=True)
+        self.pipe = folder / "frames" / f"particles.{step}.txt"
+        os.mkfifo(self.pipe)
+
+    def let_go(self) -> None:
+        import os
+
+        if not self.pipe.exists():
+            return
+        fd = os.open(self.pipe, os.O_RDWR | os.O_NONBLOCK)  # a reader waiting on it opens, then reads EOF
+        try:
+            self.pipe.unlink()
+        finally:
+            os.close(fd)
+
+
 def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path) -> None:
-    # 8 s simulated with frames every 0.25 s: long enough to be cancelled a third of the way in
+    import threading
+
+    # 8 s simulated, frames every 0.25 s (2,500 steps), a checkpoint after every frame; the run is held
+    # at its frame at 2.5 s (step 25,000) and cancelled once it reported 2.25 s: a cancel mid-run
     spec = tiny_spec(
-        numerics__checkpoint_wall_s=0.2,
+        numerics__checkpoint_wall_s="0.000001",
         numerics__ranks=2,
         numerics__duration_s=8,
         numerics__output_interval_s=0.25,
     )
+    hold = _FrameHold(tmp_path, 25_000)
     seen: list[RunProgress] = []
-    with pytest.raises(RunError):
-        run_case(
-            spec,
-            tmp_path,
-            on_progress=seen.append,
-            should_cancel=lambda: bool(seen) and seen[-1].fraction >= 0.3,
-        )
+    cancelled = threading.Event()
+
+    def should_cancel() -> bool:
+        if seen and seen[-1].step >= 22_500 and (tmp_path / "checkpoint.restart").is_file():
+            cancelled.set()
+        return cancelled.is_set()
+
+    def let_go_when_the_solver_is_gone() -> None:
+        cancelled.wait(120)
+        deadline = time.monotonic() + 30
+        while _solver_processes(tmp_path) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        hold.let_go()
+
+    releaser = threading.Thread(target=let_go_when_the_solver_is_gone, daemon=True)
+    releaser.start()
+    try:
+        with pytest.raises(RunError):
+            run_case(spec, tmp_path, on_progress=seen.append, should_cancel=should_cancel)
+    finally:
+        cancelled.set()
+        releaser.join(60)
+    assert not releaser.is_alive() and not hold.pipe.exists()
+    assert max(p.step for p in seen) == 22_500  # the run never got past the hold
     deadline = time.monotonic() + 10
     while _solver_processes(tmp_path) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _solver_processes(tmp_path) == []
+    # the last checkpoint before the hold (the one at 2.25 s may have been cut short by the cancel)
     step = native.restart_step(tmp_path / "checkpoint.restart")
-    assert 0 < step < 80_000
+    assert step in (20_000, 22_500)
     summary = run_case(spec, tmp_path, resume=True)
     assert summary.resumed
     with h5py.File(summary.results) as h:

@@ -32,16 +32,63 @@ def running(min_fraction: float) -> Any:
     return lambda c: c["status"] == "running" and c["progress"]["fraction"] >= min_fraction
 
 
+HOLD_SOLVER = """#!/bin/sh
+# stands in for a slow start: waits while $RUBBLE_HOLD exists, then runs the real driver
+while [ -e "$RUBBLE_HOLD" ]; do sleep 0.05; done
+exec {real} "$@"
+"""
+
+
+def held_solver(root: Path) -> tuple[Path, Path]:
+    """A driver whose start waits while a file exists: (the driver for RUBBLE_NATIVE, the hold file)."""
+    from engine.native import driver_path
+
+    wrapper = root / "held-solver"
+    wrapper.write_text(HOLD_SOLVER.format(real=driver_path()))
+    wrapper.chmod(wrapper.stat().st_mode | stat.S_IXUSR)
+    return wrapper, root / "hold"
+
+
+def task_ids(st: Any, case_ids: list[str]) -> list[str]:
+    """The task ids (broker message ids) of cases, from the job database."""
+    db = Database(st.settings.db_url)
+    try:
+        with db.session() as s:
+            rows = s.execute(select(Case.id, Case.task_id).where(Case.id.in_(case_ids)))
+            ids = {cid: tid for cid, tid in rows}
+    finally:
+        db.dispose()
+    return [str(ids[cid]) for cid in case_ids]
+
+
 def test_redis_restarted_mid_run_loses_no_case_and_runs_none_twice(
     tmp_path: Path, own_redis: Any, stack_maker: Any
 ) -> None:
-    with stack_maker(tmp_path / "data", own_redis.url, ["r1", "r2"]) as st:
-        busy = [st.submit(tiny(d)) for d in (3.0, 3.2)]
+    # Both workers hold a running case until Redis is back (their solvers' start is held), so that neither
+    # can take a queued message before Redis goes down: the two queued messages are in the broker's queue,
+    # the two running ones delivered and unacknowledged, and the restart loses all four.
+    wrapper, hold = held_solver(tmp_path)
+    hold.touch()
+    with stack_maker(tmp_path / "data", own_redis.url) as st:
+        for name in ("r1", "r2"):
+            st.start_worker(name, RUBBLE_NATIVE=str(wrapper), RUBBLE_HOLD=str(hold))
+        busy = [st.submit(tiny(d)) for d in (1.0, 1.2)]
         for cid in busy:
-            st.wait(cid, running(0.05), 90, "both workers running a case")
+            st.wait(cid, lambda c: c["status"] == "running", 90, "both workers running a case")
+            folder = st.settings.cases_dir / cid
+            wait_for(lambda f=folder: processes_in(f), 20, "its held solver start")
         waiting = [st.submit(tiny(d)) for d in (0.5, 0.6)]
+        busy_tasks, waiting_tasks = task_ids(st, busy), task_ids(st, waiting)
+
+        def in_the_broker() -> bool:
+            queued, delivered = cases.broker_task_ids(st.settings)
+            return set(waiting_tasks) <= queued and set(busy_tasks) <= set(delivered)
+
+        wait_for(in_the_broker, 20, "the two queued messages in the broker's queue")
         assert all(st.case(c)["status"] == "queued" for c in waiting)
-        own_redis.restart(down_s=1.0)  # SIGKILL; no persistence: the two queued messages are gone
+        assert all(st.case(c)["status"] == "running" for c in busy)
+        own_redis.restart(down_s=1.0)  # SIGKILL; no persistence: all four messages are gone
+        hold.unlink()  # the running cases go on
         done = {cid: st.wait_done(cid, 150) for cid in busy + waiting}
         assert [d["status"] for d in done.values()] == ["succeeded"] * 4, done
         # each case claimed once (attempts 1), never resumed: none ran twice, not even one after the other
@@ -51,6 +98,7 @@ def test_redis_restarted_mid_run_loses_no_case_and_runs_none_twice(
         for cid in waiting:
             assert "broker lost its task message; sent again" in (done[cid]["note"] or ""), done[cid]
         for cid in busy:
+            assert "sent again" not in (done[cid]["note"] or ""), done[cid]
             assert done[cid]["final_metrics"]["time_s"] == pytest.approx(
                 done[cid]["spec"]["numerics"]["duration_s"], abs=0.02
             )
@@ -96,25 +144,13 @@ def test_api_killed_and_started_again_loses_nothing_and_progress_goes_on(
         assert st.api.starts == 2
 
 
-HOLD_SOLVER = """#!/bin/sh
-# stands in for a slow start: waits while $RUBBLE_HOLD exists, then runs the real driver
-while [ -e "$RUBBLE_HOLD" ]; do sleep 0.05; done
-exec {real} "$@"
-"""
-
-
 @pytest.fixture(scope="module")
 def held(
     tmp_path_factory: pytest.TempPathFactory, redis_url: str, stack_maker: Any
 ) -> Iterator[tuple[Any, Path]]:
     """One worker whose solver start can be held (a file), renders on, one attempt per case."""
-    from engine.native import driver_path
-
     root = tmp_path_factory.mktemp("held")
-    wrapper = root / "held-solver"
-    wrapper.write_text(HOLD_SOLVER.format(real=driver_path()))
-    wrapper.chmod(wrapper.stat().st_mode | stat.S_IXUSR)
-    hold = root / "hold"
+    wrapper, hold = held_solver(root)
     with stack_maker(root / "data", redis_url, render=True, max_attempts=1) as st:
         st.start_worker("h1", RUBBLE_NATIVE=str(wrapper), RUBBLE_HOLD=str(hold))
         yield st, hold
