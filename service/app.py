@@ -29,6 +29,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BeforeValidator
 from sqlalchemy import func, select, text
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 
 from engine import __version__, presets
 from engine.spec import SpecError
@@ -810,16 +811,19 @@ def _problem_only(doc: dict[str, Any], access: security.Access) -> None:
         }
 
 
+_METHODS = ("DELETE", "GET", "HEAD", "PATCH", "POST", "PUT")
+
+
 def _allowed_methods(app: FastAPI, path: str) -> list[str]:
-    """The methods the OpenAPI document declares for ``path`` (for the Allow header of a 405)."""
-    methods: set[str] = set()
-    for template, ops in app.openapi()["paths"].items():
-        pattern = re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template))
-        if re.fullmatch(pattern, path):
-            methods |= {m.upper() for m in ops}
-    if "GET" in methods:
-        methods.add("HEAD")
-    return sorted(methods)
+    """The methods some route fully matches at ``path`` (for the Allow header of a 405), asked of the
+    router itself: HEAD only where a route serves it (artifacts and previews), so Allow never names a
+    method that answers 405."""
+
+    def served(method: str) -> bool:
+        scope = {"type": "http", "path": path, "method": method, "root_path": "", "headers": []}
+        return any(route.matches(scope)[0] == Match.FULL for route in app.router.routes)
+
+    return [m for m in _METHODS if served(m)]
 
 
 def _utc(t: dt.datetime, field: str) -> dt.datetime:

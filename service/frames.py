@@ -209,3 +209,9 @@ def get_preview(case_id: CaseId, name: str, request: Request) -> Any:
     except artifacts.ArtifactError as exc:
         return _problem(request, exc.status, "Not found", exc.detail, "path.name")
     return artifacts.serve(request, path)
+
+
+# HEAD: the headers a GET would give, no body (as for artifacts)
+router.add_api_route(
+    "/cases/{case_id}/previews/{name}", get_preview, methods=["HEAD"], include_in_schema=False
+)

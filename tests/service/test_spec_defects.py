@@ -157,6 +157,18 @@ def test_artifacts_answer_head_and_ranges_of_any_length(http: httpx.Client, tmp_
             assert got.status_code == 416 and got.headers["content-type"].startswith(PROBLEM)
         else:  # to the end of the file / the whole file as its last bytes
             assert got.status_code == 206 and got.content == (folder / "in.case").read_bytes()
+    (folder / "previews").mkdir()
+    (folder / "previews" / "side.png").write_bytes(b"\x89PNG" + b"0" * 96)
+    head = http.head(f"/cases/{cid}/previews/side.png")
+    assert head.status_code == 200 and head.content == b"" and head.headers["content-length"] == "100"
+    # Allow names HEAD only where HEAD is served: every method it names is answered, none with 405
+    for path in (f"/cases/{cid}", f"/cases/{cid}/artifacts/in.case", "/cases", "/presets"):
+        refused = http.request("TRACE", path)
+        assert refused.status_code == 405
+        for method in refused.headers["allow"].split(", "):
+            if method in ("GET", "HEAD"):
+                assert http.request(method, path).status_code != 405, (method, path)
+    assert "HEAD" not in http.request("TRACE", f"/cases/{cid}").headers["allow"]
 
 
 def test_every_preset_has_a_description(http: httpx.Client) -> None:
