@@ -112,10 +112,15 @@ def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) 
     return spec
 
 
-def estimate(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
-    """Particles, bonds, steps and the wall time from the documented rate; the run's time limit."""
+def estimate(spec: CaseSpec, settings: Settings, valid: bool = True) -> schemas.Estimate:
+    """Particles, bonds, steps and the wall time from the documented rate; the run's time limit.
+
+    ``valid``: whether ``engine.spec.validate`` found no error. Only then is the run's end placed (it
+    builds a piece of the sheet and the cone, which a spec with errors may not allow); otherwise the
+    steps are the spec's duration's."""
     der = derive(spec)
-    steps = run_end(spec).steps  # fewer than the spec's where the cone reaches the far end of the sheet
+    # fewer steps than the spec's where the cone reaches the far end of the sheet
+    steps = run_end(spec).steps if valid else der.steps
     particles, bonds = case_counts(spec)  # closed form: nothing is built, whatever the sheet's size
     rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
     ranks = ranks_for(spec, particles)
@@ -202,7 +207,7 @@ def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.V
         return schemas.ValidationReport(valid=False, errors=[_issue(i) for i in exc.issues], warnings=[])
     with _SPEC_WORK:
         issues = validate(spec)
-        est = estimate(spec, settings)
+        est = estimate(spec, settings, valid=not any(i.severity == "error" for i in issues))
     issues += limit_issues(spec, est, settings)
     errors = [_issue(i) for i in issues if i.severity == "error"]
     return schemas.ValidationReport(
@@ -220,7 +225,7 @@ def checked(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
     """The estimate of a spec that may run; raises SpecError with its errors otherwise."""
     with _SPEC_WORK:
         issues = [i for i in validate(spec) if i.severity == "error"]
-        est = estimate(spec, settings)
+        est = estimate(spec, settings, valid=not issues)
     issues += limit_issues(spec, est, settings)
     if issues:
         raise SpecError(issues)
