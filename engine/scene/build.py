@@ -29,6 +29,7 @@ from scipy.optimize import brentq
 
 from engine import physics
 from engine.scene.cone import cone_mesh, signed_distance_cone, write_stl
+from engine.scene.counts import case_counts
 from engine.scene.datafile import Box, write_granular_data
 from engine.scene.hcp import ROW_SPACING_FACTOR, hcp_sheet
 from engine.spec import CaseSpec, Derived, derive
@@ -334,11 +335,8 @@ def estimated_bonds(scene: Scene) -> int:
 
 
 def sheet_particle_count(spec: CaseSpec) -> int:
-    """Particles the sheet of ``spec`` holds (without building the scene)."""
-    d = derive(spec).diameter_m
-    return int(
-        hcp_sheet(spec.sheet.length_m, spec.sheet.width_m, layers=spec.sheet.layers, diameter_m=d).shape[0]
-    )
+    """Particles the sheet of ``spec`` holds (closed form, engine/scene/counts.py: nothing is built)."""
+    return case_counts(spec)[0]
 
 
 def cone_waterline_circumradius(spec: CaseSpec) -> float:
