@@ -195,6 +195,9 @@ def test_a_case_whose_cone_reaches_the_far_wall_succeeds_with_a_note(stack: Any)
     cid = stack.http.post("/cases", json={"spec": spec}).json()["id"]
     done = wait_until(stack.http, cid, lambda c: c["status"] in ("succeeded", "failed"), 150, "the case")
     assert done["status"] == "succeeded", done
-    assert done["note"].startswith("the cone reached the far end of the sheet at t = 4.566 s"), done["note"]
+    # (the note may also say the message was sent again: on a slow host a worker can take longer
+    # than stale_after_s to claim a case, and the reaper then re-sends it, fenced by the attempt token)
+    assert "the cone reached the far end of the sheet at t = 4.566 s" in done["note"], done["note"]
+    assert done["attempts"] == 1
     assert done["final_metrics"]["time_s"] == pytest.approx(4.5663, abs=1e-3)
     assert done["progress"]["sim_time_s"] == pytest.approx(4.5663, abs=1e-3)
