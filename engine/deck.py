@@ -198,6 +198,9 @@ class BondModel:
     contacts: str = "native"
     """Who computes the Hertz-Mindlin contacts of bonded and once-bonded pairs: 'native' (the
     driver, next to the bonds) or 'liggghts' (the pair style); docs/native.md."""
+    break_test: str = "midstep"
+    """When the break test is taken: 'midstep' (half a step on) or 'step' (the step's state, the
+    reference's); engine/native/src/bond_kernel.h."""
 
 
 def bonds(
@@ -219,7 +222,8 @@ def bonds(
         f" kn {num(model.kn_pa_m)} kt {num(model.kt_pa_m)}"
         f" sigma_max {num(model.sigma_max_pa)} tau_max {num(model.tau_max_pa)}"
         f" lambda {num(model.radius_multiplier)} criterion {word(model.criterion)}"
-        f" damping {num(model.damping)} cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
+        f" damping {num(model.damping)} break_test {word(model.break_test)}"
+        f" cutoff {num(model.cutoff)} form_step {int(model.form_step)}"
         f" max_bonds {int(model.max_bonds)} max_stretch {num(model.max_stretch)}"
         f" ratio_every {int(model.ratio_every)} precision {word(model.precision)}"
         f" contacts {word(model.contacts)} group {word(group)}"
@@ -375,6 +379,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
                 ratio_every=plan.far_field_every if far else 0,
                 precision=spec.numerics.bond_precision,
                 contacts=spec.numerics.bonded_contacts,
+                break_test=spec.numerics.break_test,
                 max_stretch=plan.guard.max_stretch if plan.guard is not None else 0.5,
             ),
             append=plan.resume,

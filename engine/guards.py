@@ -152,6 +152,15 @@ def wall_jam(reason: str, scene: Scene) -> str | None:
     return None
 
 
+def auto_text(derived: Derived) -> str:
+    """What sets 'auto', in words: "0.5 x the bonds_and_contacts bound 0.000259 s" or "the
+    bond_breaks accuracy limit" (engine.spec.derive)."""
+    if derived.dt_auto_by in derived.dt_accuracy_s:
+        return f"the {derived.dt_auto_by} accuracy limit"
+    bound = derived.dt_bounds_s[derived.dt_governing]
+    return f"{AUTO_FRACTION_TEXT} the {derived.dt_governing} bound {bound:.3g} s"
+
+
 def _dt_advice(derived: Derived) -> str:
     """A time step to try after a genuine instability: at most half the one in use ('auto' only where
     it is that much smaller: a marginally smaller step would fail the same way)."""
@@ -159,10 +168,7 @@ def _dt_advice(derived: Derived) -> str:
     bound = derived.dt_bounds_s[derived.dt_governing]
     text = f"; time step {dt:.3g} s"
     if dt > auto * (1 + 1e-9):
-        text += (
-            f" is above 'auto' ({auto:.3g} s, {AUTO_FRACTION_TEXT} the {derived.dt_governing} bound "
-            f"{bound:.3g} s): "
-        )
+        text += f" is above 'auto' ({auto:.3g} s, {auto_text(derived)}): "
         if auto <= dt / 2:
             return text + "try numerics.dt_s = 'auto'"
         return text + f"try numerics.dt_s = {dt / 2:.3g} s (half of it; 'auto' is not much smaller)"

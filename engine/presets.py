@@ -56,6 +56,9 @@ TABLE_2: dict[str, _Row] = {
 }
 
 REFERENCE_DT_S = 1e-5
+REFERENCE_BREAK_TEST = "step"
+"""The reference's protocol: dt = 1e-5 s and a bond's break test on each step's state (new specs take
+'auto' and 'midstep'; docs/timestep.md, "Accuracy")."""
 
 
 def _cone(slope_deg: float) -> dict[str, Any]:
@@ -90,7 +93,11 @@ def preset(name: str) -> CaseSpec:
         },
         "bonds": {"enabled": row.sigma_max_pa is not None, "sigma_max_pa": row.sigma_max_pa or 9e4},
         "cone": _cone(row.slope_deg),
-        "numerics": {"dt_s": REFERENCE_DT_S, "duration_s": row.duration_s},
+        "numerics": {
+            "dt_s": REFERENCE_DT_S,
+            "duration_s": row.duration_s,
+            "break_test": REFERENCE_BREAK_TEST,
+        },
     }
     return parse_spec(data)
 

@@ -209,6 +209,13 @@ BondedContacts = Literal["native", "liggghts"]
 (numerics.bonded_contacts; the driver's ``rubble_bonds contacts``)."""
 BONDED_CONTACTS: tuple[str, ...] = get_args(BondedContacts)
 
+BreakTest = Literal["midstep", "step"]
+"""When a bond's break test is taken (numerics.break_test; the driver's ``rubble_bonds break_test``):
+on the step's own state ('step', the reference's: the bond is removed in the first state past its
+strength) or on the state half a step on ('midstep': removed in the state nearest to it);
+engine/native/src/bond_kernel.h, docs/timestep.md."""
+BREAK_TESTS: tuple[str, ...] = get_args(BreakTest)
+
 FAR_FIELD_MARGIN_LENGTHS = 3.0
 """Default far-field margin in flexural lengths: a floating sheet's deflection decays as e^(-x/l)."""
 
@@ -250,6 +257,13 @@ class Numerics(_Model):
         description="Who computes the contacts of bonded (and once bonded) neighbours: 'native' (the "
         "bond model, next to the bond: the same Hertz-Mindlin forces to round-off, about half the "
         "cost) or 'liggghts' (its pair style, as for all other pairs; docs/native.md).",
+    )
+    break_test: BreakTest = Field(
+        "midstep",
+        description="When a bond's break test is taken: 'midstep' (on the state half a step on: a bond "
+        "is removed in the state nearest to its strength) or 'step' (on the step's state, as the "
+        "reference and its presets: removed in the first state past it). They differ by O(dt); at "
+        "'auto' midstep matched the reference's ensemble best (docs/timestep.md, \"Accuracy\").",
     )
     far_field: FarField = FarField()
 
@@ -341,8 +355,15 @@ class Derived:
     tau_max_pa: float
     dt_s: float
     dt_bounds_s: dict[str, float]
+    """Critical (stability) steps, s, by name (engine.timestep)."""
     dt_governing: str
+    """The smallest critical step's name."""
     dt_auto_s: float
+    dt_accuracy_s: dict[str, float]
+    """Accuracy limits, s, that 'auto' also keeps to (``bond_breaks``: bonded sheets); not critical steps."""
+    dt_auto_by: str
+    """What sets 'auto': an accuracy limit's name, or the governing critical step's (then auto is
+    AUTO_DT_SAFETY of it)."""
     steps: int
     far_field_margin_m: float
 
@@ -409,6 +430,15 @@ def timestep_bounds(spec: CaseSpec) -> dict[str, float]:
     return bounds
 
 
+def accuracy_limits(bounds: dict[str, float]) -> dict[str, float]:
+    """Accuracy limits of the time step, s, for a scene with these critical steps: ``bond_breaks``
+    (bonded sheets: :data:`engine.timestep.BOND_STEPS_PER_PERIOD` steps per period of the fastest
+    mode of the bonds and contacts together)."""
+    if "bonds_and_contacts" not in bounds:
+        return {}
+    return {"bond_breaks": timestep.bond_break_timestep(bounds["bonds_and_contacts"])}
+
+
 def governing_bound(bounds: dict[str, float]) -> str:
     """The name of the smallest bound."""
     return min(bounds, key=lambda k: bounds[k])
@@ -420,7 +450,12 @@ def derive(spec: CaseSpec) -> Derived:
     kn = spec.bonds.kn_pa_m or physics.bond_stiffness_per_area(p.youngs_modulus_pa, d)
     kt = spec.bonds.kt_pa_m or kn
     bounds = timestep_bounds(spec)
-    dt_auto = AUTO_DT_SAFETY * min(bounds.values())
+    accuracy = accuracy_limits(bounds)
+    governing = governing_bound(bounds)
+    dt_auto, auto_by = AUTO_DT_SAFETY * bounds[governing], governing
+    for name, limit in accuracy.items():
+        if limit < dt_auto:
+            dt_auto, auto_by = limit, name
     dt = dt_auto if spec.numerics.dt_s == "auto" else float(spec.numerics.dt_s)
     return Derived(
         diameter_m=d,
@@ -432,8 +467,10 @@ def derive(spec: CaseSpec) -> Derived:
         tau_max_pa=spec.bonds.tau_max_pa or spec.bonds.sigma_max_pa,
         dt_s=dt,
         dt_bounds_s=bounds,
-        dt_governing=governing_bound(bounds),
+        dt_governing=governing,
         dt_auto_s=dt_auto,
+        dt_accuracy_s=accuracy,
+        dt_auto_by=auto_by,
         far_field_margin_m=spec.numerics.far_field.margin_m
         or FAR_FIELD_MARGIN_LENGTHS
         * physics.flexural_length(
@@ -610,6 +647,18 @@ def validate(spec: CaseSpec) -> list[Issue]:
                 "warning",
             )
         )
+    else:
+        for name, limit in der.dt_accuracy_s.items():
+            if der.dt_s > limit * (1 + 1e-9):
+                issues.append(
+                    Issue(
+                        "numerics.dt_s",
+                        f"{der.dt_s:.3g} s is above the {name} accuracy limit {limit:.3g} s: stable, but "
+                        "bonds break up to a step late and the rubble statistics depart from a fine "
+                        f"step's ('auto' gives {der.dt_auto_s:.3g} s; docs/timestep.md)",
+                        "warning",
+                    )
+                )
     if spec.numerics.output_interval_s < der.dt_s or spec.numerics.force_interval_s < der.dt_s:
         issues.append(
             Issue("numerics.output_interval_s", "output intervals must be at least one time step", "error")

@@ -36,7 +36,17 @@ from scipy.sparse.linalg import eigsh
 from engine import physics
 
 AUTO_DT_SAFETY = 0.5
-"""``dt = "auto"`` is this fraction of the smallest critical step (checked by bench/bench_stability.py)."""
+"""``dt = "auto"`` is at most this fraction of the smallest critical step (checked by
+bench/bench_stability.py)."""
+
+BOND_STEPS_PER_PERIOD = 20
+"""``dt = "auto"`` also takes at least this many steps per period of the fastest mode of a bonded
+sheet (:func:`bond_break_timestep`): a stable step is not yet an accurate one. A bond's break test is
+taken once a step, so a bond breaks up to a step after its stress reached the strength; at half the
+critical step (3 steps per period) that shifts the breaks' stresses by 4 % on average (17 % at most)
+on T61's sheet, and a small sheet's ensemble then fails differently from the reference's dt = 1e-5 s
+(7 of 12 runs push no ice under; docs/timestep.md). At 20 steps per period (dt = 4.1e-5 s on T61)
+the ensembles agree (docs/benchmarks/equivalence.md)."""
 
 SPHERE_INERTIA_FACTOR = 0.4
 """Moment of inertia of a solid sphere, in units of m r^2."""
@@ -240,6 +250,13 @@ def hertz_contact_time(
         youngs_modulus_pa, poisson_ratio, youngs_modulus_pa, poisson_ratio
     )
     return 2.868 * (m_eff_kg**2 / (r_eff_m * y_eff**2 * impact_speed_m_s)) ** 0.2
+
+
+def bond_break_timestep(critical_s: float) -> float:
+    """The largest step, s, that takes :data:`BOND_STEPS_PER_PERIOD` steps per period of the mode whose
+    critical step is ``critical_s`` (period = pi x critical step, as omega = 2 / critical step): an
+    accuracy limit for the bond breaks, not a stability one."""
+    return math.pi * critical_s / BOND_STEPS_PER_PERIOD
 
 
 def combined_timestep(*critical_steps_s: float) -> float:

@@ -460,16 +460,24 @@ health(); setInterval(health, 15000);
 window.rubbleReady = true;
 route();
 
-// The time step in use and every stability bound behind it (engine/timestep.py), the governing one marked.
+// The time step in use, every stability bound behind it (engine/timestep.py, the governing one
+// marked) and the accuracy limits auto also keeps to (engine/spec.py accuracy_limits).
 function timestepTable(der) {
   const bounds = Object.entries(der.dt_bounds_s).sort((a, b) => a[1] - b[1]);
+  const limits = Object.entries(der.dt_accuracy_s || {});
   const isAuto = Math.abs(der.dt_s - der.dt_auto_s) <= 1e-12 * der.dt_auto_s;
+  const by = limits.some(([name]) => name === der.dt_auto_by)
+    ? `the ${der.dt_auto_by} accuracy limit` : `a fraction of the ${der.dt_governing} bound`;
+  const row = (name, b, kind, marked) => h("tr", { class: marked ? "governs" : "" },
+    h("td", {}, name + (marked ? (kind === "critical" ? " (governs)" : " (sets auto)") : "")),
+    h("td", {}, kind), h("td", {}, fmt(b)),
+    h("td", { class: der.dt_s > b ? (kind === "critical" ? "err" : "warn") : "" }, fmt(der.dt_s / b, 2)));
   return h("div", { id: "timestep" }, h("h2", {}, "Time step"),
-    h("p", {}, `dt = ${fmt(der.dt_s)} s${isAuto ? " (auto)" : ""}; auto = ${fmt(der.dt_auto_s)} s, ` +
-      `a fraction of the ${der.dt_governing} bound`),
+    h("p", {}, `dt = ${fmt(der.dt_s)} s${isAuto ? " (auto)" : ""}; auto = ${fmt(der.dt_auto_s)} s, ${by}`),
     h("table", { class: "bounds" },
-      h("thead", {}, h("tr", {}, h("th", {}, "bound"), h("th", {}, "critical step, s"), h("th", {}, "dt / bound"))),
-      h("tbody", {}, ...bounds.map(([name, b]) => h("tr", { class: name === der.dt_governing ? "governs" : "" },
-        h("td", {}, name + (name === der.dt_governing ? " (governs)" : "")), h("td", {}, fmt(b)),
-        h("td", { class: der.dt_s > b ? "err" : "" }, fmt(der.dt_s / b, 2)))))));
+      h("thead", {}, h("tr", {}, h("th", {}, "bound"), h("th", {}, "kind"), h("th", {}, "step, s"),
+        h("th", {}, "dt / bound"))),
+      h("tbody", {},
+        ...limits.map(([name, b]) => row(name, b, "accuracy", name === der.dt_auto_by)),
+        ...bounds.map(([name, b]) => row(name, b, "critical", name === der.dt_governing)))));
 }

@@ -51,11 +51,11 @@ def test_every_guard_reads_as_one_line_with_a_time_step_to_try(raw: str, start: 
     assert guards.is_instability(raw)
     text = guards.explain(raw, _derived(2e-3))
     assert text.startswith(start) and "\n" not in text
-    assert "time step 0.002 s is above 'auto' (0.00013 s" in text
-    assert text.endswith("try numerics.dt_s = 'auto'")  # 15x smaller; half of 2e-3 would fail again
+    assert "time step 0.002 s is above 'auto' (4.08e-05 s, the bond_breaks accuracy limit)" in text
+    assert text.endswith("try numerics.dt_s = 'auto'")  # 49x smaller; half of 2e-3 would fail again
     # at or below auto the suggestion is half of it, and a plea for the case
     at_auto = guards.explain(raw, _derived("auto"))
-    assert "try numerics.dt_s = 6.49e-05 s and please report the case" in at_auto
+    assert "try numerics.dt_s = 2.04e-05 s and please report the case" in at_auto
     assert guards.is_instability(text) and guards.is_instability(at_auto)  # what RunError carries
 
 
@@ -133,11 +133,11 @@ def test_a_step_just_above_the_lattice_bound_is_caught(tiny_spec, tmp_path: Path
 
 
 def test_a_step_marginally_above_auto_is_advised_half_of_it_not_auto() -> None:
-    # 'auto' only 8 % below the step that failed would fail the same way: the advice halves the step
-    der = _derived(1.4e-4)
+    # 'auto' only 20 % below the step that failed would fail the same way: the advice halves the step
+    der = _derived(5e-5)
     assert der.dt_auto_s < der.dt_s < 2 * der.dt_auto_s
     raw = "LIGGGHTS: Lost atoms: original 149 current 140"
-    advice = "try numerics.dt_s = 7e-05 s (half of it; 'auto' is not much smaller)"
+    advice = "try numerics.dt_s = 2.5e-05 s (half of it; 'auto' is not much smaller)"
     assert guards.explain(raw, der).endswith(advice)
 
 
@@ -176,7 +176,7 @@ def test_ice_jammed_against_the_far_wall_is_not_called_a_time_step_problem() -> 
     # the same particle early in the run, the cone 20 m from the wall: a time step to try, as before
     early = guards.explain(_fast(5.0, 19.8, 3.0), scene.derived, scene)
     assert early.startswith("numerical instability: particle 75")
-    assert early.endswith("try numerics.dt_s = 6.49e-05 s and please report the case")
+    assert early.endswith("try numerics.dt_s = 2.04e-05 s and please report the case")
 
 
 def test_ice_jammed_against_a_side_wall_beside_the_cone() -> None:

@@ -110,6 +110,13 @@ def test_bonded_contacts_must_be_native_or_liggghts(tmp_path: Path) -> None:
     assert native.failure_reason(result) == "LIGGGHTS: rubble_bonds: contacts must be native or liggghts"
 
 
+def test_break_test_must_be_step_or_midstep(tmp_path: Path) -> None:
+    deck = _tiny_deck(tmp_path, ["rubble_bonds kn 1e9 kt 1e9 sigma_max 1 tau_max 1 break_test later"])
+    result = native.launch(deck, cwd=tmp_path)
+    assert not result.ok
+    assert native.failure_reason(result) == "LIGGGHTS: rubble_bonds: break_test must be step or midstep"
+
+
 def test_native_contacts_need_the_pair_style_first(tmp_path: Path) -> None:
     d = dk.Deck("test")
     dk.header(d)

@@ -232,3 +232,26 @@ def test_checkpoints_do_not_change_the_result(tiny_spec, tmp_path: Path) -> None
     ]
     for c in ("x", "y", "z", "vx", "vy", "vz"):
         np.testing.assert_array_equal(last[0][c], last[1][c])
+
+
+def _break_ratios(folder: Path, sigma_max: float) -> np.ndarray:
+    """max(sigma, tau) / strength of the state each bond was removed in (breaks.txt)."""
+    table = np.genfromtxt(folder / "breaks.txt", names=True, dtype=None, encoding=None)
+    return np.maximum(np.atleast_1d(table["sigma"]), np.atleast_1d(table["tau"])) / sigma_max
+
+
+def test_midstep_break_test_removes_bonds_at_their_strength_not_past_it(tiny_spec, tmp_path: Path) -> None:
+    # At a coarse step (2e-4 s, 1.5x auto) the step test removes every bond in the first state past its
+    # strength, on average half a step's increment late; the midstep test in the state nearest to it:
+    # on either side, and on average much closer (measured: step +4.2 %, midstep -1.6 %; docs/timestep.md)
+    ratios = {}
+    for test in ("step", "midstep"):
+        spec = tiny_spec(numerics__dt_s=2e-4, numerics__duration_s=3, numerics__break_test=test)
+        run_case(spec, tmp_path / test)
+        assert f"break_test {test}" in (tmp_path / test / "in.case").read_text()
+        ratios[test] = _break_ratios(tmp_path / test, spec.bonds.sigma_max_pa)
+        assert ratios[test].size > 20
+    step, mid = ratios["step"], ratios["midstep"]
+    assert step.min() >= 1.0 - 1e-12  # never removed before its strength
+    assert 0.2 < float(np.mean(mid < 1.0)) < 0.8  # nearest: on either side (measured: 65 % below)
+    assert abs(float(np.mean(mid)) - 1.0) < 0.5 * (float(np.mean(step)) - 1.0)

@@ -20,8 +20,8 @@ def _broken_by(h: h5py.File, step: int) -> int:
 
 
 def test_the_last_frame_is_at_the_final_time(tiny_spec, tmp_path: Path) -> None:
-    # auto dt (1.30e-4 s): 3 s are 23128 steps, a frame every 3855 steps, metrics every 77; the
-    # frames used to end at 2.5 s and the metrics at 2.9999 s, missing the breaks at 2.9-3 s
+    # auto dt (4.08e-5 s): 3 s are 73618 steps, a frame every 12270 steps, metrics every 245; the
+    # frames used to end at 2.5 s and the metrics at 2.995 s, missing the breaks after them
     spec = tiny_spec(numerics__dt_s="auto", numerics__duration_s=3)
     summary = run_case(spec, tmp_path)
     plan = plan_for(build_scene(spec))
@@ -44,8 +44,9 @@ def test_the_last_frame_is_at_the_final_time(tiny_spec, tmp_path: Path) -> None:
 
 
 def test_a_resumed_run_has_one_last_frame(tiny_spec, tmp_path: Path) -> None:
-    # frames every 1927 steps: the last regular one is 3 steps before the end (15419); the run stops
-    # on a STOP file after a chunk, and the resumed run writes the last frame once
+    # frames every 6135 steps: the last regular one is at 42945, the end at 49079 (one step short of
+    # another interval); the run stops on a STOP file after a chunk, and the resumed run writes the
+    # last frame once
     spec = tiny_spec(numerics__dt_s="auto", numerics__duration_s=2, numerics__output_interval_s=0.25)
 
     def stop_soon(p: RunProgress) -> None:
@@ -53,14 +54,14 @@ def test_a_resumed_run_has_one_last_frame(tiny_spec, tmp_path: Path) -> None:
 
     first = run_case(spec, tmp_path, on_progress=stop_soon)
     assert first.stopped and first.results is None
-    assert 0 < native.restart_step(tmp_path / "checkpoint.restart") < 15419
+    assert 0 < native.restart_step(tmp_path / "checkpoint.restart") < 49079
     (tmp_path / "STOP").unlink()
     summary = run_case(spec, tmp_path, resume=True)
     assert summary.resumed and not summary.stopped
     with h5py.File(summary.results) as h:
-        assert h["frames/step"][:].tolist() == [*range(0, 15419, 1927), 15419]
+        assert h["frames/step"][:].tolist() == [*range(0, 49079, 6135), 49079]
         m_steps = np.round(h["metrics/time"][:] / summary.dt_s).astype(int)
-        assert m_steps[-1] == 15419 and np.all(np.diff(m_steps) > 0)  # one row a step, the last one too
+        assert m_steps[-1] == 49079 and np.all(np.diff(m_steps) > 0)  # one row a step, the last one too
 
 
 def test_no_extra_frame_when_the_interval_divides_the_run(tiny_spec, tmp_path: Path) -> None:

@@ -102,12 +102,20 @@ def test_auto_is_below_every_bound_of_every_preset(name: str) -> None:
     der = sp.derive(auto)
     assert der.dt_s == der.dt_auto_s
     assert all(der.dt_s < b for b in der.dt_bounds_s.values())
-    assert der.dt_s == pytest.approx(sp.AUTO_DT_SAFETY * der.dt_bounds_s[der.dt_governing])
+    stable = sp.AUTO_DT_SAFETY * der.dt_bounds_s[der.dt_governing]
     expected = {"p_wave", "rayleigh", "hertz_contact", "buoyancy", "drag"}
     if preset.bonds.enabled:
         expected |= {"bond_axial", "bond_lattice", "bonds_and_contacts"}
         # bonds and pinched contacts together are never less strict than the lattice alone
         assert der.dt_bounds_s["bonds_and_contacts"] < der.dt_bounds_s["bond_lattice"]
+        # bonded: the accuracy limit sets auto, 20 steps per period of the fastest mode (below the
+        # stability rule's 0.5 x the critical step: pi / 20 = 0.157 of it)
+        limit = math.pi / 20 * der.dt_bounds_s["bonds_and_contacts"]
+        assert der.dt_accuracy_s == {"bond_breaks": pytest.approx(limit)}
+        assert der.dt_auto_by == "bond_breaks" and der.dt_s == pytest.approx(limit) and der.dt_s < stable
+    else:
+        assert der.dt_accuracy_s == {} and der.dt_auto_by == der.dt_governing
+        assert der.dt_s == pytest.approx(stable)
     assert set(der.dt_bounds_s) == expected
     # the reference's dt = 1e-5 is far below every bound
     assert sp.derive(preset).dt_s < min(der.dt_bounds_s.values())
@@ -131,7 +139,13 @@ def test_a_dt_above_the_critical_step_is_a_warning_that_names_the_bound() -> Non
     warnings = [i for i in sp.validate(spec) if i.field == "numerics.dt_s"]
     assert len(warnings) == 1 and warnings[0].severity == "warning"
     assert "bonds_and_contacts critical step 0.000259 s" in warnings[0].message
-    assert "'auto' gives 0.00013 s" in warnings[0].message
+    assert "'auto' gives 4.08e-05 s" in warnings[0].message
+    # stable but above the accuracy limit: a warning that says so
+    coarse = sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=1.3e-4"])
+    (warning,) = [i for i in sp.validate(coarse) if i.field == "numerics.dt_s"]
+    assert warning.severity == "warning"
+    assert warning.message.startswith("0.00013 s is above the bond_breaks accuracy limit 4.08e-05 s: stable")
+    assert not [i for i in sp.validate(presets.preset("T61")) if i.field == "numerics.dt_s"]
 
 
 def test_combined_step_is_springs_in_parallel_and_reproducible() -> None:

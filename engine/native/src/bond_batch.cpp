@@ -163,6 +163,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   const R smax = static_cast<R>(in.sigma_max * (1.0 - Precision<R>::kGateMargin));
   const R tmax = static_cast<R>(in.tau_max * (1.0 - Precision<R>::kGateMargin));
   const R hdt = static_cast<R>(0.5 * in.dt);
+  [[maybe_unused]] const R la = static_cast<R>(in.lookahead);  // the break test's look-ahead (bond_kernel.h)
   R u0[kNumBatchConst];
   for (int k = 0; k < kNumBatchConst; ++k) u0[k] = static_cast<R>(in.uc[k]);
   int nflagged = 0;
@@ -390,7 +391,9 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
       // The gate to bond_step()'s exact stresses (reference eqs. 2, 3): the 1-norm bound, never
       // below the 2-norms, against the strengths lowered by kGateMargin (smax, tmax), so a bond
       // the batch does not flag cannot break in bond_step() whatever the last bits of its state
-      // (in mixed: of the state, of its rounding to single and of the gate's own sums).
+      // (in mixed: of the state, of its rounding to single and of the gate's own sums). Like
+      // bond_step()'s test it is taken on the state `la` of this step's stiffness increment ahead.
+#define RUBBLE_AHEAD(x_, coef_, e_) FMA(la * (coef_), e_, x_)
 #define RUBBLE_GATE(fn_, f0_, f1_, f2_, mt_, m0_, m1_, m2_)                                          \
   {                                                                                                \
     const R fn_term = kTension ? (fn_) : abs_r(fn_);                                               \
@@ -402,7 +405,10 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   }
       const Mask live = live64[j];
       if constexpr (!kMixed) {
-        RUBBLE_GATE(nfn, nF0, nF1, nF2, nmt, nM0, nM1, nM2)
+        RUBBLE_GATE(RUBBLE_AHEAD(nfn, RUBBLE_C(kCKnAdt), vn), RUBBLE_AHEAD(nF0, RUBBLE_C(kCKtAdt), Vs0),
+                    RUBBLE_AHEAD(nF1, RUBBLE_C(kCKtAdt), Vs1), RUBBLE_AHEAD(nF2, RUBBLE_C(kCKtAdt), Vs2),
+                    RUBBLE_AHEAD(nmt, RUBBLE_C(kCKtJdt), wn), RUBBLE_AHEAD(nM0, RUBBLE_C(kCKnIdt), Ws0),
+                    RUBBLE_AHEAD(nM1, RUBBLE_C(kCKnIdt), Ws1), RUBBLE_AHEAD(nM2, RUBBLE_C(kCKnIdt), Ws2))
         const Mask fl = live & rare;
 #if defined(__AVX2__) && !defined(__AVX512F__)
         // AVX2 build: all bits set where the bond takes its new state, else none; the state is
@@ -434,9 +440,14 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
         // keeps its state, is subtracted from the double state: x - (-c) = x + c, and x - (+0) = x
         // for every x, -0 too. Masking the 32-bit changes costs a third of picking the 64-bit
         // state.
-        RUBBLE_GATE(static_cast<R>(fn_old) - dfn, static_cast<R>(fs0) - dF0, static_cast<R>(fs1) - dF1,
-                    static_cast<R>(fs2) - dF2, static_cast<R>(mt_old) - dmt, static_cast<R>(mb0) - dM0,
-                    static_cast<R>(mb1) - dM1, static_cast<R>(mb2) - dM2)
+        RUBBLE_GATE(RUBBLE_AHEAD(static_cast<R>(fn_old) - dfn, RUBBLE_C(kCKnAdt), vn),
+                    RUBBLE_AHEAD(static_cast<R>(fs0) - dF0, RUBBLE_C(kCKtAdt), Vs0),
+                    RUBBLE_AHEAD(static_cast<R>(fs1) - dF1, RUBBLE_C(kCKtAdt), Vs1),
+                    RUBBLE_AHEAD(static_cast<R>(fs2) - dF2, RUBBLE_C(kCKtAdt), Vs2),
+                    RUBBLE_AHEAD(static_cast<R>(mt_old) - dmt, RUBBLE_C(kCKtJdt), wn),
+                    RUBBLE_AHEAD(static_cast<R>(mb0) - dM0, RUBBLE_C(kCKnIdt), Ws0),
+                    RUBBLE_AHEAD(static_cast<R>(mb1) - dM1, RUBBLE_C(kCKnIdt), Ws1),
+                    RUBBLE_AHEAD(static_cast<R>(mb2) - dM2, RUBBLE_C(kCKnIdt), Ws2))
         const Mask fl = live & rare;
         const Mask keep = -(live & (rare ^ 1));
 #define RUBBLE_KEEP(x) static_cast<double>(__builtin_bit_cast(float, __builtin_bit_cast(Mask, (x)) & keep))
@@ -461,6 +472,7 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
         st[7 * S + b] = nM2;
       }
 #undef RUBBLE_GATE
+#undef RUBBLE_AHEAD
       RUBBLE_LOADS_FROM(nfn, nF0, nF1, nF2, nmt, nM0, nM1, nM2)
     }
 #undef RUBBLE_LOADS_FROM

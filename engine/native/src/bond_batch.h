@@ -67,6 +67,7 @@ struct BatchIn {
   double uc[kNumBatchConst] = {};  // the constants when every bond has the same ones
   double dt = 0.0;
   double sigma_max = 0.0, tau_max = 0.0;
+  double lookahead = 0.0;  // the break test's look-ahead, a fraction of the step (BondParams)
   bool tension_only = false;
   // Mixed precision (bond_batch.cpp): geometry, increments and loads in single precision, the
   // state in double; the loads go to out_f. false: everything in double, the loads to out.

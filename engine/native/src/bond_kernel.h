@@ -17,6 +17,13 @@
 // The bond breaks when sigma >= sigma_max or tau >= tau_max (reference eqs. 2 and 3):
 //   sigma = |Fn|/A + |Mb| R_b / I      (or Fn/A + |Mb| R_b / I, tension-only, Potyondy & Cundall)
 //   tau   = |Fs|/A + |Mt| R_b / J
+// evaluated on the state `lookahead` of this step's stiffness increment ahead (BondParams). With 0
+// (the reference's test) a bond is removed in the first state past its strength, on average half a
+// step's increment past it (at half the critical step on T61's sheet 4 % of the strength on average,
+// 17 % at most); its last load, applied as Verlet applies loads over the half steps either side of
+// the step before, ends its impulse on average where its stress reached the strength. With 0.5 it
+// is removed in the state nearest to its strength, and its impulse ends on average half a step
+// early. Both errors are O(dt); docs/timestep.md has what each changes in a rubbling run.
 //
 // Every quantity is SI. The stored state is the force and moment acting on sphere a (the sphere
 // with the lower atom tag); sphere b receives the opposite force and moment, plus the moment of
@@ -38,6 +45,7 @@ struct BondParams {
   double tau_max = 0.0;     // shear strength, Pa
   bool tension_only = false;  // sigma from signed Fn (P&C) instead of |Fn| (reference)
   double damping = 0.0;     // fraction of critical damping of the relative motion; 0 = off
+  double lookahead = 0.0;   // break test on state + lookahead x this step's increment (0: step, 0.5: midstep)
 };
 
 // Elastic state of one bond, as acting on sphere a.
@@ -238,9 +246,32 @@ inline int bond_step(double* st, const double* xa, const double* xb, const doubl
     }
   }
 
-  // Stresses (reference eqs. 2, 3). Their exact values need two square roots; on most steps a bound
-  // from the 1-norms (never below the 2-norms) already shows the bond is far from breaking, and the
-  // exact values are only computed when asked for (outputs) or when the bound reaches a strength.
+  // The break test (reference eqs. 2, 3) on the state `lookahead` of this step's stiffness increment
+  // ahead (the state itself with 0). The exact stresses need two square roots; on most steps a bound
+  // from the 1-norms (never below the 2-norms) already shows the bond is far from breaking.
+  if (increment) {
+    const double h = p.lookahead * dt;
+    const double tfn = st[0] + h * c.knA * vn, tmt = st[4] + h * c.ktJ * wn;
+    const double tfs[3] = {fs[0] + h * c.ktA * Vs[0], fs[1] + h * c.ktA * Vs[1], fs[2] + h * c.ktA * Vs[2]};
+    const double tmb[3] = {mb[0] + h * c.knI * Ws[0], mb[1] + h * c.knI * Ws[1], mb[2] + h * c.knI * Ws[2]};
+    const double tn_term = (p.tension_only ? tfn : std::fabs(tfn)) * c.inv_area;
+    const double tt_term = std::fabs(tmt) * c.r_over_j;
+    const double fs1 = std::fabs(tfs[0]) + std::fabs(tfs[1]) + std::fabs(tfs[2]);
+    const double mb1 = std::fabs(tmb[0]) + std::fabs(tmb[1]) + std::fabs(tmb[2]);
+    if (tn_term + mb1 * c.r_over_i >= p.sigma_max || fs1 * c.inv_area + tt_term >= p.tau_max) {
+      const double ts = tn_term + std::sqrt(dot(tmb, tmb)) * c.r_over_i;
+      const double tt = std::sqrt(dot(tfs, tfs)) * c.inv_area + tt_term;
+      const bool bs = ts >= p.sigma_max, bt = tt >= p.tau_max;
+      if (bs || bt) {  // reported: the stresses of the state the bond is removed in
+        o.sigma = (p.tension_only ? st[0] : std::fabs(st[0])) * c.inv_area + std::sqrt(dot(mb, mb)) * c.r_over_i;
+        o.tau = std::sqrt(dot(fs, fs)) * c.inv_area + std::fabs(st[4]) * c.r_over_j;
+        o.ratio = o.sigma / p.sigma_max > o.tau / p.tau_max ? o.sigma / p.sigma_max : o.tau / p.tau_max;
+        return bs && bt ? kBrokeBoth : (bs ? kBrokeSigma : kBrokeTau);
+      }
+    }
+  }
+
+  // The stresses of the state, when asked for (outputs) or when the bond is near breaking.
   const double fn_term = p.tension_only ? st[0] : std::fabs(st[0]);
   const double mt_term = std::fabs(st[4]) * c.r_over_j;
   bool exact = want_stress;
@@ -256,10 +287,6 @@ inline int bond_step(double* st, const double* xa, const double* xb, const doubl
     const double rs = o.sigma / p.sigma_max;
     const double rt = o.tau / p.tau_max;
     o.ratio = rs > rt ? rs : rt;
-    if (increment) {
-      const bool bs = o.sigma >= p.sigma_max, bt = o.tau >= p.tau_max;
-      if (bs || bt) return bs && bt ? kBrokeBoth : (bs ? kBrokeSigma : kBrokeTau);
-    }
   } else {
     o.sigma = o.tau = o.ratio = -1.0;  // not computed this step
   }

@@ -123,6 +123,31 @@ int main() {
     check(close(s.fn, q.sigma_max * sec.area, 1e-4), "break force = sigma_max A", s.fn, q.sigma_max * sec.area);
     check(out.force_a[0] == 0.0, "a broken bond carries no force", out.force_a[0], 0.0);
   }
+  // When a bond breaks under a steady pull with a coarse step (each step adds 1.1 % of sigma_max A):
+  // the step test breaks on the first state past the strength (up to a whole increment late), the
+  // midstep test on the state nearest to it (within half an increment either way).
+  for (const double look : {0.0, 0.5}) {
+    BondParams q = p;
+    q.sigma_max = 9e4;
+    q.tau_max = 9e4;
+    q.lookahead = look;
+    const double coarse = 1e-3, inc = q.kn * sec.area * 1e-3 * coarse, fmax = q.sigma_max * sec.area;
+    for (const double start : {0.0, 0.25, 0.5, 0.75}) {  // where the strength falls within a step
+      BondState s;
+      s.fn = start * inc;
+      double xa[3] = {0, 0, 0}, xb[3] = {1, 0, 0}, va[3] = {0, 0, 0}, vb[3] = {1e-3, 0, 0}, w0[3] = {0, 0, 0};
+      BondResult out;
+      for (int k = 0; k < 1000000 && !out.broke; ++k) {
+        Body a{xa, va, w0, r, m}, b{xb, vb, w0, r, m};
+        bond_update(s, a, b, q, coarse, true, out);
+      }
+      const double lo = look > 0 ? fmax - 0.5 * inc : fmax, hi = look > 0 ? fmax + 0.5 * inc : fmax + inc;
+      check(out.broke == kBrokeSigma && s.fn >= lo * (1 - 1e-12) && s.fn < hi * (1 + 1e-12),
+            look > 0 ? "midstep test: breaks within half an increment of the strength"
+                     : "step test: breaks within one increment past the strength",
+            s.fn / fmax, 1.0);
+    }
+  }
   // The vectorized batch agrees with bond_step() to round-off for every bond it does not flag
   // (same inputs each step, 1e-12 of the size of each force, moment and load in double, 2e-6 in
   // mixed precision, where a torque is the difference of a moment and the force's moment), never leaves a bond unflagged that bond_step() would break, and flags the
@@ -131,6 +156,7 @@ int main() {
   // keeps MPI runs identical to serial ones. Every build this binary has and this CPU runs, in
   // both precisions.
   std::printf("bond_batch() runs the %s build here\n", bond_batch_isa());
+  for (const double look : {0.0, 0.5})
   for (const bool mixed : {false, true})
   for (const char* isa : {"baseline", "avx2", "avx512"}) {
     const BatchFn batch = bond_batch_build(isa);
@@ -145,6 +171,7 @@ int main() {
     q.sigma_max = 9e4;
     q.tau_max = 9e4;
     q.damping = 0.05;
+    q.lookahead = look;
     const int na = 300, nb = na - 1;  // two full blocks of the batch (128) and a partial one
     std::vector<double> x(3 * na), v(3 * na), w(3 * na);
     unsigned seed = 12345;
@@ -186,6 +213,7 @@ int main() {
     in.dt = dt;
     in.sigma_max = q.sigma_max;
     in.tau_max = q.tau_max;
+    in.lookahead = q.lookahead;
     long bad = 0, nflagged = 0, broke = 0, order = 0, loads_only = 0, other_load = 0, per_bond = 0;
     double worst = 0.0;
     // |a - b| relative to the size of the group it belongs to (a force, a moment or a load).

@@ -7,6 +7,8 @@
 //
 //   rubble_bonds key value ...       parallel bonds (see parallel_bond.h); keys: kn kt sigma_max
 //                                    tau_max [lambda 1] [criterion abs|tension] [damping 0]
+//                                    [break_test step|midstep] (step: on the step's state;
+//                                    midstep: half a step on, bond_kernel.h)
 //                                    [precision double|mixed]
 //                                    [contacts liggghts|native] (native: the bonded pairs'
 //                                    contacts by the driver, docs/native.md)

@@ -167,6 +167,11 @@ void ParallelBonds::configure(int narg, char** arg) {
       contacts = val;
     } else if (key == "damping") {
       params_.damping = parse_double(lmp_, "damping", val);
+    } else if (key == "break_test") {
+      // step: the test on the step's state (the reference's); midstep: on the state half a step on
+      if (std::string(val) == "step") params_.lookahead = 0.0;
+      else if (std::string(val) == "midstep") params_.lookahead = 0.5;
+      else lmp_->error->all(FLERR, "rubble_bonds: break_test must be step or midstep");
     } else if (key == "cutoff") {
       cutoff_ = parse_double(lmp_, "cutoff", val);
     } else if (key == "form_step") {
@@ -427,6 +432,8 @@ void ParallelBonds::compute(bigint step, double** fext) {
     in.dt = dt;
     in.sigma_max = params_.sigma_max;
     in.tau_max = params_.tau_max;
+  in.lookahead = params_.lookahead;
+    in.lookahead = params_.lookahead;
     in.tension_only = params_.tension_only;
     // fused: the bond batch computes the bonds' contacts (pairs [0, nb_)) from the atom data it
     // gathers anyway; the contact batch the rest.
@@ -601,6 +608,7 @@ void ParallelBonds::batch_loads(const int* sel, int n, bool add_contacts) {
   in.dt = lmp_->update->dt;
   in.sigma_max = params_.sigma_max;
   in.tau_max = params_.tau_max;
+  in.lookahead = params_.lookahead;
   in.tension_only = params_.tension_only;
   in.increment = false;
   bond_batch(in, uniform_, params_.damping > 0.0);
