@@ -1,0 +1,271 @@
+#!/usr/bin/env python3
+"""Statistical equivalence after fracture: ensembles of perturbed runs of one scene, setting against
+reference, with bootstrap confidence intervals and a verdict per statistic.
+
+Reads finished run folders (``results.h5``, ``summary.json``), one group per setting, given as
+``--group LABEL=GLOB`` (the first group is the reference protocol), e.g. folders written by
+``rubble run T61 --set sheet.seed=K ... --out RUNS/LABEL/seed_K``. Per run, from the first cone
+contact (one metrics row before the first non-zero cone force) to the end:
+
+* ``H``: the highest ice rise, max z_max(t) - z_max(0), m;
+* ``D``: the deepest ice push-down, z_min(0) - min z_min(t), m (the sheet's initial top and bottom
+  centres are the floating levels);
+* ``sum_abs_dz``: sum |dz| at the end, m; ``broken_bonds`` at the end; ``fragments`` at the end;
+* ``mean_fx``, ``peak_fx``, ``mean_fz``, ``peak_fz``: the cone force's horizontal and vertical
+  components over the window, N;
+* the regime: a run with D < ``--pushed-under-m`` (0.45 m) pushed no ice under the sheet.
+
+For each setting and statistic: the difference of the ensemble means in % of the reference's mean,
+its 95 % bootstrap confidence interval (``--boot`` resamples of each ensemble), and a verdict against
+``--target`` (5 % of the reference's mean): **within** (the whole interval inside +-target),
+**outside** (the whole interval outside), or **inconclusive** (the interval wider than the band
+allows either). The regime counts are compared by Fisher's exact test (p < 0.05: distinguishable).
+The band needed for a decision also tells how large the ensembles must be: the N at which the
+interval's half-width would be the target, from the measured scatter (``n_needed``).
+
+Writes ``NAME.csv`` (one row per setting and statistic), ``NAME_runs.csv`` (one row per run),
+``NAME.md`` and ``NAME.png`` into ``--out`` (default docs/benchmarks; NAME ``--name``, equivalence).
+
+Usage::
+
+    .venv/bin/python bench/bench_equivalence.py --group "dt = 1e-5=RUNS/ref/seed_*" \\
+        --group "auto=RUNS/auto/seed_*" [--name equivalence] [--out docs/benchmarks]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import json
+import math
+import shlex
+import sys
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from provenance import git_commit, machine  # noqa: E402
+
+Row = dict[str, Any]
+
+STATS = [
+    "H",
+    "D",
+    "sum_abs_dz",
+    "mean_fx",
+    "peak_fx",
+    "mean_fz",
+    "peak_fz",
+    "broken_bonds",
+    "fragments",
+]
+
+
+@dataclass
+class Run:
+    folder: str
+    values: dict[str, float]
+    wall_s: float
+    dt_s: float
+
+
+def read_run(folder: Path) -> Run:
+    import h5py
+
+    summary = json.loads((folder / "summary.json").read_text())
+    with h5py.File(folder / "results.h5", "r") as h:
+        m = h["metrics"]
+        t, fx, fz = m["time"][:], m["force_x"][:], m["force_z"][:]
+        zmax, zmin, dz, broken = m["z_max"][:], m["z_min"][:], m["sum_abs_dz"][:], m["broken_bonds"][:]
+    first = int(np.argmax(np.abs(fx) > 0))
+    w = t >= t[max(first - 1, 0)]
+    values = {
+        "H": float(zmax[w].max() - zmax[0]),
+        "D": float(zmin[0] - zmin[w].min()),
+        "sum_abs_dz": float(dz[-1]),
+        "mean_fx": float(np.mean(np.abs(fx[w]))),
+        "peak_fx": float(np.max(np.abs(fx[w]))),
+        "mean_fz": float(np.mean(fz[w])),
+        "peak_fz": float(np.max(np.abs(fz[w]))),
+        "broken_bonds": float(broken[-1]),
+        "fragments": float(summary["final_metrics"].get("fragments", math.nan)),
+    }
+    return Run(str(folder), values, float(summary["wall_s"]), float(summary["dt_s"]))
+
+
+def boot_diff(
+    ref: np.ndarray, got: np.ndarray, n: int, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """Difference of means in % of the reference mean, and its 95 % bootstrap interval."""
+    base = float(np.mean(ref))
+    if base == 0:
+        return math.nan, math.nan, math.nan
+    r = rng.choice(ref, size=(n, ref.size)).mean(axis=1)
+    g = rng.choice(got, size=(n, got.size)).mean(axis=1)
+    diffs = 100.0 * (g - r) / base
+    lo, hi = np.percentile(diffs, [2.5, 97.5])
+    return 100.0 * (float(np.mean(got)) - base) / base, float(lo), float(hi)
+
+
+def verdict(lo: float, hi: float, target_pct: float) -> str:
+    if -target_pct <= lo and hi <= target_pct:
+        return "within"
+    if lo > target_pct or hi < -target_pct:
+        return "outside"
+    return "inconclusive"
+
+
+def n_needed(ref: np.ndarray, got: np.ndarray, target_pct: float) -> int:
+    """Members per ensemble for a 95 % half-width of the target, from the measured scatter."""
+    base = abs(float(np.mean(ref)))
+    var = float(np.var(ref, ddof=1) + np.var(got, ddof=1))
+    if base == 0 or not math.isfinite(var):
+        return 0
+    return math.ceil(var * (1.96 * 100.0 / (target_pct * base)) ** 2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--group", action="append", required=True, help="LABEL=GLOB of run folders")
+    ap.add_argument("--scene", default="", help="one line on the scene, for the report")
+    ap.add_argument("--pushed-under-m", type=float, default=0.45)
+    ap.add_argument("--target", type=float, default=5.0, help="% of the reference's mean")
+    ap.add_argument("--boot", type=int, default=10_000)
+    ap.add_argument("--name", default="equivalence")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    args = ap.parse_args(argv)
+    from scipy.stats import fisher_exact
+
+    groups: list[tuple[str, list[Run]]] = []
+    for item in args.group:
+        label, _, pattern = item.rpartition("=")
+        folders = sorted(Path(p) for p in glob.glob(pattern) if (Path(p) / "results.h5").is_file())
+        if not folders:
+            print(f"no finished runs match {pattern!r}", file=sys.stderr)
+            return 2
+        groups.append((label, [read_run(f) for f in folders]))
+    rng = np.random.default_rng(1)
+    ref_label, ref_runs = groups[0]
+    rows = []
+    ref_under = sum(r.values["D"] < args.pushed_under_m for r in ref_runs)
+    for label, runs in groups[1:]:
+        under = sum(r.values["D"] < args.pushed_under_m for r in runs)
+        _, p_regime = fisher_exact([[ref_under, len(ref_runs) - ref_under], [under, len(runs) - under]])
+        for stat in STATS:
+            ref = np.array([r.values[stat] for r in ref_runs])
+            got = np.array([r.values[stat] for r in runs])
+            diff, lo, hi = boot_diff(ref, got, args.boot, rng)
+            rows.append(
+                {
+                    "setting": label,
+                    "statistic": stat,
+                    "n": len(runs),
+                    "n_ref": len(ref_runs),
+                    "ref_mean": float(np.mean(ref)),
+                    "mean": float(np.mean(got)),
+                    "diff_pct": diff,
+                    "ci_lo_pct": lo,
+                    "ci_hi_pct": hi,
+                    "verdict": verdict(lo, hi, args.target),
+                    "n_needed": n_needed(ref, got, args.target),
+                    "pushed_none": under,
+                    "pushed_none_ref": ref_under,
+                    "regime_p": float(p_regime),
+                    "wall_s_mean": float(np.mean([r.wall_s for r in runs])),
+                    "wall_s_mean_ref": float(np.mean([r.wall_s for r in ref_runs])),
+                    "dt_s": runs[0].dt_s,
+                }
+            )
+    args.out.mkdir(parents=True, exist_ok=True)
+    with (args.out / f"{args.name}.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    with (args.out / f"{args.name}_runs.csv").open("w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(["setting", "folder", "dt_s", "wall_s", *STATS])
+        for label, runs in groups:
+            for r in runs:
+                out.writerow([label, r.folder, f"{r.dt_s:.6g}", f"{r.wall_s:.2f}"]
+                           + [f"{r.values[s]:.6g}" for s in STATS])  # fmt: skip
+    plot(rows, groups, args)
+    md = report(rows, groups, args, ref_under)
+    (args.out / f"{args.name}.md").write_text(md)
+    print(md)
+    return 0
+
+
+def plot(rows: list[Row], groups: list[tuple[str, list[Run]]], args: argparse.Namespace) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = [label for label, _ in groups[1:]]
+    fig, ax = plt.subplots(figsize=(9, 0.5 + 0.9 * len(STATS)))
+    for i, stat in enumerate(STATS):
+        for j, label in enumerate(settings):
+            row = next(r for r in rows if r["statistic"] == stat and r["setting"] == label)
+            y = i + (j - (len(settings) - 1) / 2) * 0.8 / max(len(settings), 1)
+            lo, hi, mid = float(row["ci_lo_pct"]), float(row["ci_hi_pct"]), float(row["diff_pct"])
+            ax.errorbar(mid, y, xerr=[[mid - lo], [hi - mid]], fmt="o", color=f"C{j}", capsize=3,
+                        label=label if i == 0 else None)  # fmt: skip
+    ax.axvspan(-args.target, args.target, color="green", alpha=0.1, label=f"+-{args.target:g} %")
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_yticks(range(len(STATS)), STATS)
+    ax.invert_yaxis()
+    ax.set_xlabel(f"difference of ensemble means, % of the reference's ({groups[0][0]}), 95 % bootstrap CI")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(True, axis="x", lw=0.3)
+    fig.tight_layout()
+    fig.savefig(args.out / f"{args.name}.png", dpi=110)
+    plt.close(fig)
+
+
+def report(
+    rows: list[Row],
+    groups: list[tuple[str, list[Run]]],
+    args: argparse.Namespace,
+    ref_under: int,
+) -> str:
+    cmd = shlex.join([".venv/bin/python", "bench/bench_equivalence.py", *(sys.argv[1:])])
+    ref_label, ref_runs = groups[0]
+    L = [
+        f"# Statistical equivalence after fracture ({args.name})",
+        "",
+        f"Command: `{cmd}`  ",
+        f"Commit {git_commit()}; {machine()}; made {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}.",
+        "",
+        (args.scene + " ") if args.scene else "",
+        f"Reference: {ref_label}, N = {len(ref_runs)}; {ref_under} of them pushed no ice under "
+        f"(D < {args.pushed_under_m:g} m). Differences of ensemble means in % of the reference's, 95 % "
+        f"bootstrap CI; verdict against +-{args.target:g} %: within, outside, or inconclusive (the "
+        "interval too wide to decide; `N needed`: members per ensemble for a decision at the measured "
+        "scatter).",
+        "",
+        "| setting | N | no push-under (Fisher p) | statistic | difference | 95 % CI | verdict | N needed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        L.append(
+            f"| {row['setting']} | {row['n']} | {row['pushed_none']} / {row['n']} "
+            f"(p = {row['regime_p']:.2g}) | {row['statistic']} | {row['diff_pct']:+.1f} % "
+            f"| [{row['ci_lo_pct']:+.1f}, {row['ci_hi_pct']:+.1f}] | {row['verdict']} | {row['n_needed']} |"
+        )
+    L += ["", "Wall time per run (mean):", ""]
+    for label, runs in groups:
+        L.append(f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)")
+    L += ["", f"![equivalence]({args.name}.png)", ""]
+    return "\n".join(L) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
