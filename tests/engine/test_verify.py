@@ -65,3 +65,22 @@ def test_cli_rejects_unknown_case() -> None:
     )
     assert out.returncode == 2
     assert "unknown verification case" in out.stderr
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_readme_verification_table_is_generated_from_the_saved_json(tmp_path: Path) -> None:
+    """README's table is scripts/verify_table.py's rendering of docs/verify.json, and that JSON is a
+    full, passing `rubble verify --json` (every case, every check)."""
+    saved = json.loads((REPO / "docs" / "verify.json").read_text())
+    assert {c["case"] for c in saved} == set(verify.CASES)
+    assert saved and all(c["passed"] for c in saved)
+    script = [sys.executable, str(REPO / "scripts" / "verify_table.py")]
+    assert subprocess.run([*script, "--check"], capture_output=True, text=True).returncode == 0
+    # the check can fail: a README whose table was edited by hand
+    readme = tmp_path / "README.md"
+    readme.write_text((REPO / "README.md").read_text().replace("4 of 4", "4 of 5"))
+    args = ["--check", "--readme", str(readme), "--json", str(REPO / "docs" / "verify.json")]
+    edited = subprocess.run([*script, *args], capture_output=True, text=True)
+    assert edited.returncode == 1 and "differs" in edited.stdout
