@@ -43,10 +43,11 @@ BOND_STEPS_PER_PERIOD = 20
 """``dt = "auto"`` also takes at least this many steps per period of the fastest mode of a bonded
 sheet (:func:`bond_break_timestep`): a stable step is not yet an accurate one. A bond's break test is
 taken once a step, so a bond breaks up to a step after its stress reached the strength; at half the
-critical step (3 steps per period) that shifts the breaks' stresses by 4 % on average (17 % at most)
+critical step (3 steps per period) a bond is removed 3.9 % past its strength on average (17 % at most)
 on T61's sheet, and a small sheet's ensemble then fails differently from the reference's dt = 1e-5 s
-(7 of 12 runs push no ice under; docs/timestep.md). At 20 steps per period (dt = 4.1e-5 s on T61)
-the ensembles agree (docs/benchmarks/equivalence.md)."""
+(5 of 12 runs push no ice under, none at 1e-5 s; docs/timestep.md). At 20 steps per period
+(dt = 4.07e-5 s on T61), with the midstep test, every statistic's 95 % CI contains the reference's
+(docs/benchmarks/equivalence.md)."""
 
 SPHERE_INERTIA_FACTOR = 0.4
 """Moment of inertia of a solid sphere, in units of m r^2."""
