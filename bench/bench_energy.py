@@ -15,7 +15,8 @@ Velocity Verlet does not conserve it exactly: the error oscillates with an ampli
 dt^2 and should not grow (no drift) while dt is below the stable limit.
 
 For each sheet (1 and 3 layers) the run is repeated at dt = f x auto (``engine.spec.derive`` of the
-same sheet as a case: the smallest critical step x 0.5) over the same simulated time (``--steps``
+same sheet as a case: 0.5 x the smallest critical step or the bond_breaks accuracy limit, whichever is
+smaller) over the same simulated time (``--steps``
 steps of the auto dt), and reports
 
 * ``max dev``: max |E - E0| / E0 over the run, E0 the initial (all kinetic) energy;
@@ -56,7 +57,9 @@ from engine.scene.datafile import box_around, write_granular_data  # noqa: E402
 from engine.scene.hcp import hcp_sheet  # noqa: E402
 from engine.spec import AUTO_DT_SAFETY, derive, parse_spec  # noqa: E402
 
-FACTORS = (0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 1.9, 2.0, 2.1)
+FACTORS = (0.1, 0.25, 0.5, 1.0, 2.0, 3.2, 4.0, 5.0, 6.0, 6.6, 7.0, 7.4)
+"""Multiples of auto: since auto keeps the bond_breaks accuracy limit (0.157 x the bonds and contacts'
+critical step) the lattice's critical step is about 7 x auto; 3.2 is the earlier auto."""
 GAP = 1.02  # centre distance / d: neighbours bonded (cutoff 1.1) but never in contact
 V0_M_S = 1e-3  # rms of the initial velocity components
 INITS = ("noise", "smooth")
@@ -338,8 +341,9 @@ def write_md(rows: list[Row], out: Path, argv: list[str], wall_s: float, steps_a
         "mode including the highest (the worst case); `smooth`, a random mix of long waves (wavelengths of",
         "a quarter of the sheet or more, no spins). Each run covers the same simulated time, "
         f"{steps_auto} steps",
-        f"of the auto dt; dt = f x auto, auto = {AUTO_DT_SAFETY:g} x the smallest critical step of the same",
-        "sheet as a (dry) case (`engine.spec.derive`, here the `bond_lattice` bound).",
+        "of the auto dt; dt = f x auto, auto as `engine.spec.derive` gives it for the same sheet as a",
+        f"(dry) case: {AUTO_DT_SAFETY:g} x the smallest critical step, or the `bond_breaks` accuracy limit",
+        "where that is smaller (it is, for bonded sheets: about 1/7 of the lattice's critical step).",
         "",
         "Measures: `max dev` = max |E - E0| / E0 over the run (velocity Verlet's bounded energy",
         "oscillation, which shrinks as dt^2); `offset` = mean E over the second half / E0 - 1; `drift` = the",
