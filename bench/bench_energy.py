@@ -51,6 +51,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from provenance import git_commit  # noqa: E402
+
 from engine import deck as dk  # noqa: E402
 from engine import native, physics  # noqa: E402
 from engine.scene.datafile import box_around, write_granular_data  # noqa: E402
@@ -403,9 +405,9 @@ def write_md(rows: list[Row], out: Path, argv: list[str], wall_s: float, steps_a
         "",
         "Left: the bounded oscillation against dt (dotted black: dt^2 through the noise start at auto).",
         "Middle: the secular drift (below about 1e-4 it is at the level of the fit's noise: the",
-        "oscillation averaged over the samples). Right: E(t) for the noise start at f = 0.5, 1 and 1.5.",
-        "Dotted verticals: runs that failed. The bonded lattice's own critical step is 2 x auto (the",
-        "`bond_lattice` bound governs these sheets), so f = 2 is where it should first fail.",
+        "oscillation averaged over the samples). Right: E(t) for the noise start at f = 0.5, 1 and 2.",
+        "Dotted verticals: runs that failed. The bonded lattice's own critical step (the `bond_lattice`",
+        "bound) is about 7 x auto, so f = 7 is where these sheets should first fail.",
         "",
     ]
     (out / "energy.md").write_text("\n".join(lines))
@@ -437,7 +439,7 @@ def main() -> int:
                         f"strain/E0={row.bond_share:.2f} {row.status} {row.wall_s:.1f} s",
                         flush=True,
                     )
-                    if init == "noise" and f in (0.5, 1.0, 1.5) and len(trace):
+                    if init == "noise" and f in (0.5, 1.0, 2.0) and len(trace):
                         traces[f"{sheet.name}, f = {f:g}"] = trace
     wall = time.monotonic() - t0
     args.out.mkdir(parents=True, exist_ok=True)
@@ -458,7 +460,7 @@ def main() -> int:
             skip = True
         else:
             shown.append(a)
-    write_md(rows, args.out, shown, wall, args.steps, args.note or "engine commit: see git log")
+    write_md(rows, args.out, shown, wall, args.steps, args.note or f"engine commit {git_commit()}")
     print(f"wall {wall:.0f} s; wrote {args.out}/energy.md, .csv, .png")
     return 0
 
