@@ -422,6 +422,7 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--note", default="", help="a line for the report (e.g. which engine commit ran)")
     args = ap.parse_args()
+    commit = git_commit()  # before the outputs in docs/ are rewritten (they are tracked)
     t0 = time.monotonic()
     rows: list[Row] = []
     traces: dict[str, np.ndarray] = {}
@@ -460,7 +461,7 @@ def main() -> int:
             skip = True
         else:
             shown.append(a)
-    write_md(rows, args.out, shown, wall, args.steps, args.note or f"engine commit {git_commit()}")
+    write_md(rows, args.out, shown, wall, args.steps, args.note or f"engine commit {commit}")
     print(f"wall {wall:.0f} s; wrote {args.out}/energy.md, .csv, .png")
     return 0
 
