@@ -58,7 +58,9 @@ def test_validate_reports_errors_with_paths_and_estimates_cost(client: TestClien
     assert est["particles"] == 149 and est["bonds"] == 398 and est["steps"] == 10_000
     assert est["rate_particle_steps_per_s_per_rank"] == 2.5e6
     assert est["wall_s"] == pytest.approx(5.0 + 149 * 10_000 / 2.5e6)
-    assert [w["field"] for w in rep["warnings"]] == ["sheet.width_m"]  # 3 m strips beside the cone
+    # 3 m strips beside the cone; dt = 1e-4 s is stable but above the bond_breaks accuracy limit
+    assert [w["field"] for w in rep["warnings"]] == ["sheet.width_m", "numerics.dt_s"]
+    assert "bond_breaks accuracy limit" in rep["warnings"][1]["message"]
 
     rep = client.post(f"{API}/cases:validate", json={"preset": "T61"}).json()
     assert rep["valid"] and rep["estimate"]["particles"] == 5672 and rep["estimate"]["steps"] == 10_000_000
