@@ -184,14 +184,18 @@ def explain(reason: str, derived: Derived | None, scene: Scene | None = None) ->
     ``reason`` is what :func:`engine.native.failure_reason` read from the log; ``derived`` the case's
     derived values (for the time step in use and the auto one); ``scene`` (optional) its geometry, to
     tell ice jammed between the cone and a wall (:func:`wall_jam`: the sheet is too short or too narrow
-    for the run, a smaller time step does not help) from a time step that is too large.
+    for the run, a smaller time step does not help) from a time step that is too large. A run above
+    auto is always advised on its time step first.
     """
     for pattern, template in _PATTERNS:
         m = pattern.search(reason)
         if not m:
             continue
         text = template.format(*m.groups())
-        wall = wall_jam(reason, scene) if scene is not None else None
+        # a jam only at or below auto: above it the step is the first suspect (the stability sweep's
+        # narrow sheets put every particle near a wall the cone is close to)
+        at_auto = derived is None or derived.dt_s <= derived.dt_auto_s * (1 + 1e-9)
+        wall = wall_jam(reason, scene) if scene is not None and at_auto else None
         if wall is not None:
             remedy = (
                 "make the sheet longer (sheet.length_m) or the run shorter (numerics.duration_s)"

@@ -170,6 +170,10 @@ def test_ice_jammed_against_the_far_wall_is_not_called_a_time_step_problem() -> 
         "(numerics.duration_s)"
     )
     assert "try numerics.dt_s" not in reason and guards.is_instability(reason)
+    # above auto the step is the first suspect, even there (the stability sweep's narrow sheets)
+    coarse = build_scene(sp.apply_overrides(scene.spec, ["numerics.dt_s=2e-4"]))
+    above = guards.explain(_fast(44.46, 19.8, 3.0), coarse.derived, coarse)
+    assert above.startswith("numerical instability: particle 75") and above.endswith("'auto'")
     # a particle left behind the cone, far from that wall, is not jammed against it
     behind = guards.explain(_fast(44.46, 5.0, 3.0), scene.derived, scene)
     assert behind.startswith("numerical instability: particle 75") and "try numerics.dt_s" in behind
