@@ -16,14 +16,15 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench clean
+.PHONY: help setup test lint run bench bench-full clean
 
 help:
 	@echo "make run    install what is missing, then serve the API + worker ($(RUN_CMD))"
 	@echo "make test   install what is missing, then ruff, mypy and pytest"
 	@echo "make setup  only install (apt packages, .venv, native build)"
 	@echo "make lint   ruff and mypy only"
-	@echo "make bench  benchmarks (see bench/README.md)"
+	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
+	@echo "make bench-full  also convergence (both break tests) and a 20-scene stability sweep (~40 min)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -43,8 +44,23 @@ test: setup
 run: setup
 	$(RUN_CMD)
 
-bench:
-	@echo "benchmarks are not wired into make yet; see bench/README.md"
+# Benchmarks write into docs/ (tracked): run them on a clean tree, so their reports name a commit.
+# The ensembles of docs/benchmarks/equivalence.md take hours: bench/README.md has their commands.
+bench: setup
+	$(BIN)/rubble verify --json > docs/verify.json
+	$(BIN)/python scripts/verify_table.py
+	@echo "bench: rubble verify -> docs/verify.json and README.md's verification table"
+	$(BIN)/python bench/bench_energy.py
+	@echo "bench: energy -> docs/benchmarks/energy.{md,csv,png}"
+
+bench-full: bench
+	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=step \
+	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_step
+	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep \
+	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_midstep
+	@echo "bench: convergence -> docs/benchmarks/convergence_{step,midstep}.{md,csv,png}"
+	$(BIN)/python bench/bench_stability.py --scenes 20 --seed 6 --workers 2 --out build/bench-stability
+	@echo "bench: stability -> build/bench-stability/stability.md (docs/benchmarks/stability.md is the older 60-scene sweep)"
 
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache *.egg-info
