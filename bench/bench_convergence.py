@@ -43,7 +43,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import shlex
@@ -62,6 +61,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from provenance import git_commit, load_average, machine  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 from engine.presets import preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
@@ -312,11 +312,7 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / f"{args.name}.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
     plot(rows, der.dt_auto_s, crit, args.out / f"{args.name}.png")
     cmd = shlex.join([".venv/bin/python", "bench/bench_convergence.py", *(argv or sys.argv[1:])])
     md = report(args, rows, runs, der, crit, ref, cmd, commit, started, load)

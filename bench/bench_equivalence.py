@@ -52,6 +52,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from provenance import git_commit, machine  # noqa: E402
+from tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
 
@@ -184,11 +185,7 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
     args.out.mkdir(parents=True, exist_ok=True)
-    with (args.out / f"{args.name}.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
     with (args.out / f"{args.name}_runs.csv").open("w", newline="") as f:
         out = csv.writer(f)
         out.writerow(["setting", "folder", "dt_s", "wall_s", *STATS])

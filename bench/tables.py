@@ -8,11 +8,20 @@ from pathlib import Path
 from typing import Any
 
 
-def write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fieldnames: Sequence[str] | None = None) -> None:
+def write_csv(
+    path: Path,
+    rows: Sequence[Mapping[str, Any]],
+    fieldnames: Sequence[str] | None = None,
+    float_format: str | None = None,
+) -> None:
     """``rows`` as CSV with a header: the columns ``fieldnames`` (default: the first row's keys).
 
-    A missing value or ``None`` is written as an empty cell.
+    A missing value or ``None`` is written as an empty cell; floats with ``float_format`` (e.g.
+    ``".6g"``) where given.
     """
+    if float_format is not None:
+        fmt = float_format
+        rows = [{k: format(v, fmt) if isinstance(v, float) else v for k, v in r.items()} for r in rows]
     with path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(fieldnames if fieldnames is not None else rows[0]))
         w.writeheader()
