@@ -98,7 +98,6 @@ problem (a cone driven at constant speed crushes what it traps against a rigid w
 _TIME = re.compile(r"\bt = (\S+?) s\b")
 _STEP = re.compile(r"at step (\d+)")
 _WHERE = re.compile(r"at x = \(([^,]+), ([^,]+), ([^)]+)\) m")
-_TAG = re.compile(r"^numerical instability: ")
 
 
 def is_instability(reason: str) -> bool:
@@ -202,7 +201,8 @@ def explain(reason: str, derived: Derived | None, scene: Scene | None = None) ->
                 if wall.startswith("far")
                 else "make the sheet wider (sheet.width_m) or the cone narrower"
             )
-            return f"{JAM_PREFIX}{wall}: {_TAG.sub('', text)}; a smaller time step will not help: {remedy}"
+            finding = text.removeprefix(INSTABILITY_PREFIX)
+            return f"{JAM_PREFIX}{wall}: {finding}; a smaller time step will not help: {remedy}"
         if derived is not None:
             text += _dt_advice(derived)
         return text
