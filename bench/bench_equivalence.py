@@ -26,10 +26,18 @@ interval's half-width would be the target, from the measured scatter (``n_needed
 Writes ``NAME.csv`` (one row per setting and statistic), ``NAME_runs.csv`` (one row per run),
 ``NAME.md`` and ``NAME.png`` into ``--out`` (default docs/benchmarks; NAME ``--name``, equivalence).
 
+With ``--run LABEL::OVERRIDES`` (repeatable; the first is the reference) the script first runs the
+ensembles itself: ``rubble run CASE`` once per seed in ``--seeds`` with the scene's ``--base-set``
+overrides, then the setting's (space-separated PATH=VALUE), into ``--runs DIR/<setting>/seed_K``;
+finished folders are kept, so an interrupted call resumes. ``--jobs`` runs go at once (one rank each).
+
 Usage::
 
     .venv/bin/python bench/bench_equivalence.py --group "dt = 1e-5=RUNS/ref/seed_*" \\
         --group "auto=RUNS/auto/seed_*" [--name equivalence] [--out docs/benchmarks]
+    .venv/bin/python bench/bench_equivalence.py --runs build/equivalence --seeds 1-32 --jobs 2 \\
+        --run "reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step" \\
+        --run "auto::numerics.dt_s=auto"
 """
 
 from __future__ import annotations
@@ -39,8 +47,12 @@ import csv
 import glob
 import json
 import math
+import re
 import shlex
+import shutil
+import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -132,17 +144,118 @@ def n_needed(ref: np.ndarray, got: np.ndarray, target_pct: float) -> int:
     return math.ceil(var * (1.96 * 100.0 / (target_pct * base)) ** 2)
 
 
+DEFAULT_BASE = [
+    "sheet.length_m=30",
+    "sheet.width_m=30",
+    "sheet.gap_to_cone_m=0.5",
+    "sheet.jitter_m=1e-5",
+    "outputs.bond_frames=false",
+]
+"""The small-sheet scene of issue 23: T61 physics on 30 m x 30 m, the seed perturbing the lattice."""
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"1-32"`` or ``"1,4,7-9"`` -> the seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        seeds += list(range(int(lo), int(hi or lo) + 1))
+    return seeds
+
+
+def slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_")
+
+
+def run_ensembles(args: argparse.Namespace) -> list[str]:
+    """Run every ``--run`` setting for every seed (finished folders kept); the ``--group`` items."""
+    rubble = str(Path(sys.executable).with_name("rubble"))
+    jobs: list[list[str]] = []
+    groups: list[str] = []
+    settings = []
+    for item in args.run:
+        label, sep, overrides = item.partition("::")
+        if not sep:
+            raise SystemExit(f"--run {item!r}: expected LABEL::PATH=VALUE ...")
+        folder = args.runs / slug(label)
+        groups.append(f"{label}={folder}/seed_*")
+        settings.append((folder, overrides))
+    # seed by seed, every setting in turn: a run cut short still leaves balanced ensembles
+    for seed in parse_seeds(args.seeds):
+        for folder, overrides in settings:
+            out = folder / f"seed_{seed}"
+            if (out / "results.h5").is_file() and (out / "summary.json").is_file():
+                continue
+            sets = [*args.base_set, f"sheet.seed={seed}", *overrides.split()]
+            cmd = [rubble, "run", args.case, "--duration", str(args.duration), "--np", "1", "--quiet",
+                   "--out", str(out), *(x for kv in sets for x in ("--set", kv))]  # fmt: skip
+            jobs.append(cmd)
+
+    def one(cmd: list[str]) -> None:
+        out = Path(cmd[cmd.index("--out") + 1])
+        if out.exists():  # an interrupted run: start it again from nothing
+            shutil.rmtree(out)
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        status = "ok" if res.returncode == 0 else f"failed ({res.returncode}): {res.stderr.strip()[-300:]}"
+        print(f"equivalence: {out} {status}", flush=True)
+
+    print(f"equivalence: {len(jobs)} runs to do, {args.jobs} at a time", flush=True)
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        list(pool.map(one, jobs))
+    return groups
+
+
+def apply_ladder(rows: list[Row], labels: list[str]) -> None:
+    """A setting "within" on a statistic where a finer step of its ladder is not becomes inconclusive.
+
+    A time-step error that is resolved falls as dt falls; a coarser step that passes where a finer one
+    fails shows the comparison measuring scatter, not the step's error.
+    """
+    for stat in STATS:
+        finer_failed = ""
+        for label in labels:
+            row = next((r for r in rows if r["setting"] == label and r["statistic"] == stat), None)
+            if row is None:
+                continue
+            if row["verdict"] == "within" and finer_failed:
+                row["verdict"] = "inconclusive"
+                row["note"] = f"within, but {finer_failed} is not"
+            elif row["verdict"] != "within" and not finer_failed:
+                finer_failed = label
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--group", action="append", required=True, help="LABEL=GLOB of run folders")
+    ap.add_argument("--group", action="append", default=[], help="LABEL=GLOB of run folders")
+    ap.add_argument("--run", action="append", default=[], help="LABEL::PATH=VALUE ... : run it first")
+    ap.add_argument("--runs", type=Path, default=REPO / "build" / "equivalence", help="run folders")
+    ap.add_argument("--case", default="T61", help="the preset the scene starts from (default T61)")
+    ap.add_argument("--base-set", action="append", default=None, help="the scene's overrides")
+    ap.add_argument("--seeds", default="1-32", help="sheet.seed values, e.g. 1-32")
+    ap.add_argument("--duration", type=float, default=6.0, help="simulated s per run")
+    ap.add_argument("--jobs", type=int, default=2, help="runs at once")
+    ap.add_argument(
+        "--ladder",
+        action="append",
+        default=[],
+        help="LABEL,LABEL,... settings that differ only in dt, finest first: a coarser one that passes "
+        "where a finer one does not is inconclusive, not within",
+    )
     ap.add_argument("--scene", default="", help="one line on the scene, for the report")
     ap.add_argument("--pushed-under-m", type=float, default=0.45)
-    ap.add_argument("--target", type=float, default=5.0, help="% of the reference's mean")
+    ap.add_argument("--target", type=float, default=5.0, help="%% of the reference's mean")
     ap.add_argument("--boot", type=int, default=10_000)
     ap.add_argument("--name", default="equivalence")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     args = ap.parse_args(argv)
     from scipy.stats import fisher_exact
+
+    if args.base_set is None:
+        args.base_set = list(DEFAULT_BASE)
+    if args.run:
+        args.group = [*run_ensembles(args), *args.group]
+    if not args.group:
+        ap.error("give --run or --group")
 
     groups: list[tuple[str, list[Run]]] = []
     for item in args.group:
@@ -175,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
                     "ci_lo_pct": lo,
                     "ci_hi_pct": hi,
                     "verdict": verdict(lo, hi, args.target),
+                    "note": "",
                     "n_needed": n_needed(ref, got, args.target),
                     "pushed_none": under,
                     "pushed_none_ref": ref_under,
@@ -184,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                     "dt_s": runs[0].dt_s,
                 }
             )
+    for ladder in args.ladder:
+        apply_ladder(rows, [x.strip() for x in ladder.split(",")])
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
     with (args.out / f"{args.name}_runs.csv").open("w", newline="") as f:
@@ -255,7 +371,9 @@ def report(
         L.append(
             f"| {row['setting']} | {row['n']} | {row['pushed_none']} / {row['n']} "
             f"(p = {row['regime_p']:.2g}) | {row['statistic']} | {row['diff_pct']:+.1f} % "
-            f"| [{row['ci_lo_pct']:+.1f}, {row['ci_hi_pct']:+.1f}] | {row['verdict']} | {row['n_needed']} |"
+            f"| [{row['ci_lo_pct']:+.1f}, {row['ci_hi_pct']:+.1f}] | {row['verdict']}"
+            + (f" ({row['note']})" if row["note"] else "")
+            + f" | {row['n_needed']} |"
         )
     L += ["", "Wall time per run (mean):", ""]
     for label, runs in groups:
