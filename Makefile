@@ -24,7 +24,7 @@ help:
 	@echo "make setup  only install (apt packages, .venv, native build)"
 	@echo "make lint   ruff and mypy only"
 	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
-	@echo "make bench-full  also convergence (both break tests) and a 20-scene stability sweep (~40 min)"
+	@echo "make bench-full  also convergence (both break tests) and the 500-scene stability sweep (~1 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -59,8 +59,8 @@ bench-full: bench
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep \
 	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_midstep
 	@echo "bench: convergence -> docs/benchmarks/convergence_{step,midstep}.{md,csv,png}"
-	$(BIN)/python bench/bench_stability.py --scenes 20 --seed 6 --workers 2 --out build/bench-stability
-	@echo "bench: stability -> build/bench-stability/stability.md (docs/benchmarks/stability.md is the older 60-scene sweep)"
+	$(BIN)/python bench/bench_stability.py --scenes 500 --seed 23 --workers 2 --out docs/benchmarks
+	@echo "bench: stability -> docs/benchmarks/stability.{md,csv,png} and stability_scenes.csv"
 
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache *.egg-info

@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         "--ladder",
         action="append",
         default=[],
-        help="LABEL,LABEL,... settings that differ only in dt, finest first: a coarser one that passes "
+        help="LABEL|LABEL|... settings that differ only in dt, finest first: a coarser one that passes "
         "where a finer one does not is inconclusive, not within",
     )
     ap.add_argument("--scene", default="", help="one line on the scene, for the report")
@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
                 }
             )
     for ladder in args.ladder:
-        apply_ladder(rows, [x.strip() for x in ladder.split(",")])
+        apply_ladder(rows, [x.strip() for x in ladder.split("|")])
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
     with (args.out / f"{args.name}_runs.csv").open("w", newline="") as f:

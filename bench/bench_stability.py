@@ -1,26 +1,34 @@
 #!/usr/bin/env python3
-"""Stability stress test of ``numerics.dt_s = "auto"`` (issue 6).
+"""Stability stress test of ``numerics.dt_s = "auto"``: a sweep that can fail.
 
-A randomized sweep (fixed ``--seed``) of small floating, bonded sheets (about 100-600 particles) pushed
-by the moving cone, over Young's modulus E, the particle diameter d, the number of layers, the cone's
-speed, the bonds' normal stiffness (a factor of E/d) and strength. For each scene the script runs the
-same case at ``dt = f x auto`` for f on a ladder (1, 1.25, 1.5, ...) until the first run that the
-run-time guards stop as a numerical instability (``engine.run.RunError`` whose reason
-``engine.guards.is_instability`` recognises), then bisects once between the last stable and the first
-unstable factor. The empirical limit is the smallest dt found unstable; the margin is limit / auto.
-Target: "auto" is never unstable and is within 3x of the empirical limit.
+A randomized sweep (fixed ``--seed``) of small bonded sheets pushed by the moving cone, over Young's
+modulus E, the particle diameter d, layers 1-4, the bonds' normal stiffness (a factor of E/d), their
+tensile and shear strengths (drawn apart), the cone's speed and slope, friction and restitution of the
+ice and the cone, the densities of ice and water, and water on or off. One scene in four is a corner:
+every drawn parameter at one end of its range.
 
-Any other failure (a bad deck, a crash, a timeout) is recorded separately: it is a bug, not an
-instability. Independently of the guards, every run that completes is compared with the f = 1 run of
-its scene (broken bonds, the highest particle centre over the run, the peak cone force, the largest
-bond stretch): a run the guards let through although it blew up would show there, and is flagged.
+For each scene:
 
-Writes ``stability.md``, ``stability.csv`` (one row per scene), ``stability.runs.csv`` (one row per
-run) and ``stability.png`` into ``--out`` (default ``docs/benchmarks``).
+1. **Reference**: two runs at 0.25 x auto, the sheet perturbed by two seeds (``sheet.jitter_m``).
+   Their spread is the scene's own ensemble scatter.
+2. **Ladder**: runs at f x auto for f in :data:`LADDER` until the first that fails, then one bisection
+   where the limit is below :data:`BISECT_BELOW`. A run **fails** when a run-time guard stops it as a
+   numerical instability, or when it departs from the reference by more than the scatter allows on
+   broken bonds, the highest particle centre, or the largest kinetic energy (:func:`departure`).
+3. The scene's **margin** is the smallest failing f (inf: none up to the ladder's top or dt = 0.1 s).
+
+Targets: auto passes in every scene, and every margin >= :data:`TARGET_MARGIN`. The sweep's own test
+comes first: one scene at a dt known to be unstable with the guards switched off must be caught (by the
+cross-check, or by the solver losing particles) -- a sweep that cannot flag a bad dt proves nothing.
+
+Writes into ``--out`` (default build/bench-stability): ``stability.csv`` (one row per scene and dt:
+``scene``, ``factor``, ``dt_s``, ``status``, ``margin``, ``auto_status``, ...), ``stability_scenes.csv``
+(one row per scene: parameters, bounds, margin, governing bound), ``stability.md`` and
+``stability.png``. Exit status 0 when every target holds, 1 otherwise.
 
 Usage::
 
-    .venv/bin/python bench/bench_stability.py [--scenes 16] [--seed 6] [--workers 1] [--out docs/benchmarks]
+    .venv/bin/python bench/bench_stability.py [--scenes 500] [--seed 23] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -29,13 +37,15 @@ import argparse
 import csv
 import math
 import multiprocessing as mp
-import os
 import platform
 import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -44,106 +54,167 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import git_commit  # noqa: E402
+from provenance import git_commit, machine  # noqa: E402
 
 from engine import guards, physics  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
-from engine.scene.build import WATER_LEVEL_Z_M, sheet_particle_count  # noqa: E402
-from engine.spec import AUTO_DT_SAFETY, CaseSpec, derive, parse_spec  # noqa: E402
+from engine.scene.counts import case_counts  # noqa: E402
+from engine.spec import CaseSpec, derive, parse_spec  # noqa: E402
 
-LADDER = (1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)
-"""Multiples of the auto dt tried in turn until the first unstable run."""
+LADDER = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0)
+"""Multiples of the auto dt tried in turn until the first run that fails."""
 
-BELOW = (0.75, 0.5, 0.35, 0.25)
-"""Factors below auto, tried in turn only when auto itself is unstable, until one is stable."""
+BISECT_BELOW = 4.0
+"""Bisect once between the last passing and the first failing f where that f is at most this."""
 
-TARGET_MARGIN = 3.0
+REFERENCE_FACTOR = 0.25
+"""The reference runs' dt, in units of auto."""
 
-# Ranges of the randomized sweep (uniform, or log-uniform where marked).
-E_RANGE_PA = (3e8, 5e9)  # log
-D_RANGE_M = (0.3, 1.2)  # log
-LAYERS = (1, 2, 3)
-SPEED_RANGE_M_S = (0.2, 2.0)  # log
-KN_FACTOR_RANGE = (0.3, 3.0)  # log, kn = factor x E / d
-SIGMA_RANGE_PA = (3e4, 1e6)  # log
-PARTICLES_RANGE = (120, 600)
-GAP_TO_CONE_D = 0.05  # gap between the cone and the sheet, in diameters
+SEEDS = (1, 2)
+"""``sheet.seed`` of the two reference runs; the ladder runs use the first."""
+
+JITTER_M = 1e-5
+"""``sheet.jitter_m`` of every run: the perturbation the seeds draw."""
+
+TARGET_MARGIN = 1.5
+"""Every scene's margin (first failing dt / auto) must be at least this."""
+
+MAX_AUTO_STEPS = 8000
+"""A run lasts at most this many auto steps (the reference four times as many): seconds per run."""
+
+SCATTER_K = 3.0
+"""A run departs when it differs from the reference mean by more than SCATTER_K x the two reference
+runs' spread (and more than the metric's floor, :func:`departure`)."""
+
+# The ranges of the sweep: (low, high, "log" or "lin").
+RANGES: dict[str, tuple[float, float, str]] = {
+    "youngs_modulus_pa": (3e8, 1e10, "log"),
+    "diameter_m": (0.3, 1.2, "log"),
+    "kn_factor": (0.3, 3.0, "log"),  # kn = kt = factor x E / d
+    "sigma_max_pa": (3e4, 1e6, "log"),
+    "tau_max_pa": (3e4, 1e6, "log"),
+    "cone_speed_m_s": (0.1, 2.0, "log"),
+    "slope_deg": (30.0, 70.0, "lin"),
+    "friction": (0.0, 0.9, "lin"),
+    "cone_friction": (0.0, 0.9, "lin"),
+    "restitution": (0.01, 0.9, "log"),
+    "cone_restitution": (0.01, 0.9, "log"),
+    "ice_density_kg_m3": (800.0, 950.0, "lin"),
+    "water_density_kg_m3": (1000.0, 1030.0, "lin"),
+}
+LAYERS = (1, 2, 3, 4)
+WATER_ON_FRACTION = 0.75
+CORNER_EVERY = 4
+"""Scene i is a corner of the parameter box when i % CORNER_EVERY == 0."""
+PARTICLES_RANGE = (80, 250)
+GAP_TO_CONE_D = 0.02
 
 
 @dataclass
 class Scene:
-    """One scene of the sweep: the parameters drawn and the case dict built from them."""
+    """One scene of the sweep: what was drawn and the case dict built from it."""
 
     index: int
-    youngs_modulus_pa: float
-    diameter_m: float
+    params: dict[str, float]
     layers: int
-    cone_speed_m_s: float
-    kn_factor: float
-    sigma_max_pa: float
-    particles_target: int
+    water: bool
+    corner: bool
     spec: dict[str, Any] = field(repr=False)
 
     @property
     def name(self) -> str:
-        return f"s{self.index:02d}"
+        return f"s{self.index:03d}"
 
 
-def draw_scenes(n: int, seed: int, duration_s: float) -> list[Scene]:
-    """``n`` scenes drawn with ``seed``; every one a valid spec of ~PARTICLES_RANGE particles."""
+def _draw_params(rng: np.random.Generator, corner: bool) -> dict[str, float]:
+    out = {}
+    for key, (lo, hi, scale) in RANGES.items():
+        if corner:
+            out[key] = hi if rng.random() < 0.5 else lo
+        elif scale == "log":
+            out[key] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+        else:
+            out[key] = float(rng.uniform(lo, hi))
+    return out
+
+
+def scene_spec(index: int, p: dict[str, float], layers: int, water: bool, n_target: int) -> dict[str, Any]:
+    """The case dict of one scene: a short, narrow sheet just off a cone of the drawn slope."""
+    d = p["diameter_m"]
+    e = p["youngs_modulus_pa"]
+    width_d = 8.0
+    length_d = max(5.0, n_target / layers / (1.155 * width_d))
+    thickness = physics.sheet_thickness(d, layers)
+    width = width_d * d
+    cone_d = max(0.6, 0.4 * width)
+    gap = GAP_TO_CONE_D * d
+    spec: dict[str, Any] = {
+        "name": f"stability-s{index:03d}",
+        "sheet": {
+            "length_m": round(length_d * d, 6),
+            "width_m": round(width, 6),
+            "thickness_m": thickness,
+            "layers": layers,
+            "gap_to_cone_m": gap,
+            "jitter_m": JITTER_M,
+        },
+        "particles": {
+            "youngs_modulus_pa": e,
+            "density_kg_m3": p["ice_density_kg_m3"],
+            "friction": p["friction"],
+            "restitution": p["restitution"],
+        },
+        "cone": {
+            "slope_deg": p["slope_deg"],
+            "waterline_diameter_m": round(cone_d, 6),
+            "depth_below_m": round(max(0.5 * cone_d, 1.5 * thickness), 6),
+            "height_above_m": round(cone_d, 6),
+            "upper_slope_deg": None,
+            "upper_start_m": None,
+            "friction": p["cone_friction"],
+            "restitution": p["cone_restitution"],
+        },
+        "water": {"enabled": water, "density_kg_m3": p["water_density_kg_m3"]},
+        "bonds": {
+            "kn_pa_m": p["kn_factor"] * e / d,
+            "kt_pa_m": p["kn_factor"] * e / d,
+            "sigma_max_pa": p["sigma_max_pa"],
+            "tau_max_pa": p["tau_max_pa"],
+        },
+        "motion": {"cone_speed_m_s": p["cone_speed_m_s"]},
+        "numerics": {"dt_s": "auto", "duration_s": 1.0},
+        "outputs": {"bond_frames": False},
+    }
+    # long enough to close the gap and push half a diameter into the ice, at most MAX_AUTO_STEPS
+    auto = reproducible(derive(parse_spec(spec)).dt_auto_s)
+    duration = min((gap + 0.5 * d) / p["cone_speed_m_s"], MAX_AUTO_STEPS * auto)
+    spec["numerics"].update(
+        duration_s=float(f"{duration:.6g}"),
+        output_interval_s=float(f"{duration / 10:.6g}"),  # also the kinetic energy's samples
+        force_interval_s=max(1e-5, float(f"{duration / 50:.6g}")),
+    )
+    return spec
+
+
+def draw_scenes(n: int, seed: int) -> list[Scene]:
+    """``n`` scenes drawn with ``seed``; every one a valid spec."""
     rng = np.random.default_rng(seed)
-
-    def logu(lo: float, hi: float) -> float:
-        return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-
     out = []
     for i in range(n):
-        e = logu(*E_RANGE_PA)
-        d = logu(*D_RANGE_M)
-        layers = int(LAYERS[i % len(LAYERS)])  # every layer count equally often
-        speed = logu(*SPEED_RANGE_M_S)
-        kf = logu(*KN_FACTOR_RANGE)
-        sigma = logu(*SIGMA_RANGE_PA)
+        corner = i % CORNER_EVERY == 0
+        p = _draw_params(rng, corner)
+        layers = int(rng.choice([LAYERS[0], LAYERS[-1]]) if corner else rng.choice(LAYERS))
+        water = bool(rng.random() < WATER_ON_FRACTION)
         n_target = int(rng.integers(*PARTICLES_RANGE))
-        width_d = float(rng.uniform(8.0, 12.0))
-        per_layer = n_target / layers
-        length_d = max(6.0, per_layer / (1.155 * width_d))
-        thickness = physics.sheet_thickness(d, layers)
-        width = width_d * d
-        cone_d = max(0.6, 0.4 * width)
-        gap = GAP_TO_CONE_D * d
-        # long enough for the cone to close the gap and push about half a diameter into the ice
-        duration = min(max(duration_s, (gap + 0.5 * d) / speed), 3.0 * duration_s)
-        spec = {
-            "name": f"stability-s{i:02d}",
-            "sheet": {
-                "length_m": round(length_d * d, 6),
-                "width_m": round(width, 6),
-                "thickness_m": thickness,
-                "layers": layers,
-                "gap_to_cone_m": gap,
-            },
-            "particles": {"youngs_modulus_pa": e},
-            "cone": {
-                "waterline_diameter_m": round(cone_d, 6),
-                "depth_below_m": round(max(0.5 * cone_d, 1.5 * thickness), 6),
-                "height_above_m": round(cone_d, 6),
-                "upper_slope_deg": None,
-                "upper_start_m": None,
-            },
-            "bonds": {"kn_pa_m": kf * e / d, "sigma_max_pa": sigma},
-            "motion": {"cone_speed_m_s": speed},
-            "numerics": {
-                "dt_s": "auto",
-                "duration_s": round(duration, 4),
-                "output_interval_s": round(duration / 2, 6),
-                "force_interval_s": 0.005,
-            },
-            "outputs": {"bond_frames": False},
-        }
+        spec = scene_spec(i, p, layers, water, n_target)
         parse_spec(spec)  # fail early on an invalid draw
-        out.append(Scene(i, e, d, layers, speed, kf, sigma, n_target, spec))
+        out.append(Scene(i, p, layers, water, corner, spec))
     return out
+
+
+def reproducible(dt_s: float) -> float:
+    """``dt_s`` to 12 significant digits (ARPACK's lattice eigenvalue differs in its last bits)."""
+    return float(f"{dt_s:.12g}")
 
 
 # --- one run ---------------------------------------------------------------------------------------
@@ -153,20 +224,22 @@ def draw_scenes(n: int, seed: int, duration_s: float) -> list[Scene]:
 class RunRow:
     scene: str
     factor: float
+    seed: int
     dt_s: float
-    status: str  # "stable", "unstable" or "error"
+    status: str  # "pass", "unstable" (a guard stopped it), "departs" (cross-check), "error"
     reason: str
     wall_s: float
     steps: int
-    broken: int = -1
+    broken: float = math.nan
     z_max_peak_m: float = math.nan
+    ke_peak_j: float = math.nan
     force_peak_n: float = math.nan
-    stretch_peak: float = math.nan
-    first_contact_s: float = math.nan
-    sanity: str = ""
+    guards: bool = True
+    margin: float = math.nan  # the scene's, repeated on each of its rows
+    auto_status: str = ""  # the scene's
 
 
-def _read_table(path: Path) -> np.ndarray:
+def _numeric_rows(path: Path) -> np.ndarray:
     rows = []
     if path.is_file():
         for ln in path.read_text().splitlines():
@@ -176,25 +249,53 @@ def _read_table(path: Path) -> np.ndarray:
     return np.array(rows) if rows else np.zeros((0, 10))
 
 
-def is_instability(reason: str) -> bool:
-    """Whether a RunError's reason is a guard's instability stop.
+def kinetic_energy_peak(log: Path) -> float:
+    """The largest ``ke`` of the thermo lines in a LIGGGHTS log (nan where there are none)."""
+    peak, inside = math.nan, False
+    if not log.is_file():
+        return peak
+    for ln in log.read_text(errors="replace").splitlines():
+        w = ln.split()
+        if w[:3] == ["Step", "Atoms", "KinEng"]:
+            inside = True
+        elif inside and len(w) == 3 and w[0].isdigit():
+            ke = float(w[2])
+            peak = ke if math.isnan(peak) else max(peak, ke)
+        else:
+            inside = False
+    return peak
 
-    ``guards.is_instability`` recognises the raw guard messages; ``run_case`` raises with the text
-    ``guards.explain`` made of them, which starts "numerical instability:" and no longer matches its
-    patterns (so ``guards.is_instability(str(RunError))`` is False for every guard stop). Both count.
-    """
-    return guards.is_instability(reason) or reason.startswith("numerical instability:")
+
+def is_instability(reason: str) -> bool:
+    """A RunError's reason that is a guard's instability stop (raw, or as ``guards.explain`` words it)."""
+    return guards.is_instability(reason) or reason.startswith(guards.INSTABILITY_PREFIX)
+
+
+@contextmanager
+def guards_off() -> Iterator[None]:
+    """The run-time guards out of the way (this process): limits no run reaches, no break monitor."""
+    limits, check = guards.limits_for, guards.BreakMonitor.check
+    guards.limits_for = lambda *a, **k: guards.GuardLimits(1e30, 1e300, every=10**9, max_stretch=1e30)
+    guards.BreakMonitor.check = lambda self: None  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        guards.limits_for = limits
+        guards.BreakMonitor.check = check  # type: ignore[method-assign]
 
 
 def run_one(
-    spec_dict: dict[str, Any], factor: float, dt_auto: float, folder: Path, timeout_s: float
+    spec_dict: dict[str, Any], factor: float, seed: int, dt_auto: float, folder: Path, timeout_s: float
 ) -> RunRow:
-    """Run one scene at ``factor x auto``; the guards' verdict and what the run wrote."""
-    spec_dict = {**spec_dict, "numerics": {**spec_dict["numerics"], "dt_s": factor * dt_auto}}
+    """Run one scene at ``factor`` x auto with ``sheet.seed = seed``; the guards' verdict and the metrics."""
+    spec_dict = {
+        **spec_dict,
+        "sheet": {**spec_dict["sheet"], "seed": seed},
+        "numerics": {**spec_dict["numerics"], "dt_s": reproducible(factor * dt_auto)},
+    }
     spec = parse_spec(spec_dict)
     der = derive(spec)
-    name = spec_dict["name"]
-    status, reason = "stable", ""
+    status, reason = "pass", ""
     t0 = time.monotonic()
     try:
         run_case(spec, folder, timeout_s=timeout_s, collect=False)
@@ -204,41 +305,43 @@ def run_one(
     except Exception as exc:  # noqa: BLE001 - anything else is a bug to report, keep sweeping
         reason = f"{type(exc).__name__}: {exc}".splitlines()[0]
         status = "error"
-    wall = time.monotonic() - t0
-    row = RunRow(name, factor, der.dt_s, status, reason, wall, der.steps)
-    metrics = _read_table(folder / "metrics.0.txt")  # step z_max z_min sum_abs_dz fx fy fz cone_x
-    bonds = _read_table(folder / "bonds.txt")  # step time intact broken ... energy max_ratio max_stretch
+    row = RunRow(spec_dict["name"], factor, seed, der.dt_s, status, reason, time.monotonic() - t0, der.steps)
+    metrics = _numeric_rows(folder / "metrics.0.txt")  # step z_max z_min sum_abs_dz fx fy fz cone_x
+    bonds = _numeric_rows(folder / "bonds.txt")  # step time intact broken ...
     if len(metrics):
-        row.z_max_peak_m = float(metrics[:, 1].max() - WATER_LEVEL_Z_M)
-        force = np.linalg.norm(metrics[:, 4:7], axis=1)
-        row.force_peak_n = float(force.max())
-        touching = np.nonzero(force > 0)[0]
-        if len(touching):
-            row.first_contact_s = float(metrics[touching[0], 0] * der.dt_s)
+        row.z_max_peak_m = float(metrics[:, 1].max())
+        row.force_peak_n = float(np.linalg.norm(metrics[:, 4:7], axis=1).max())
     if len(bonds):
-        row.broken = int(bonds[-1, 3])
-        row.stretch_peak = float(bonds[:, 8].max())
+        row.broken = float(bonds[-1, 3])
+    row.ke_peak_j = kinetic_energy_peak(folder / "log.in.case")
     return row
 
 
-def sanity(row: RunRow, ref: RunRow, diameter_m: float) -> str:
-    """Why a completed run at f > 1 does not look like the f = 1 run of its scene ('' if it does).
+def departure(row: RunRow, refs: list[RunRow], diameter_m: float) -> str:
+    """Why a completed run departs from the reference runs ('' where it does not).
 
-    Heuristic, deliberately loose (fracture is chaotic, so a different dt breaks different bonds):
-    the highest centre more than one diameter above the reference's, more than twice its broken bonds
-    plus 20, a peak cone force more than 5x, a bond stretched 10x more (and > 1e-3).
+    Per metric: |run - mean(ref)| > max(SCATTER_K x spread(ref), floor), the floor standing in for a
+    scatter the two reference runs happen not to show: broken bonds 10 + 25 % of the reference's, the
+    highest particle centre a quarter diameter, the largest kinetic energy 50 % of the reference's.
     """
-    if row.status != "stable" or ref.status != "stable":
-        return ""
     bad = []
-    if row.z_max_peak_m > ref.z_max_peak_m + diameter_m:
-        bad.append(f"z_max {row.z_max_peak_m:.3g} m vs {ref.z_max_peak_m:.3g} m")
-    if row.broken > 2 * ref.broken + 20:
-        bad.append(f"broken {row.broken} vs {ref.broken}")
-    if row.force_peak_n > 5.0 * ref.force_peak_n and row.force_peak_n > 0:
-        bad.append(f"peak force {row.force_peak_n:.3g} N vs {ref.force_peak_n:.3g} N")
-    if row.stretch_peak > max(10.0 * ref.stretch_peak, 1e-3):
-        bad.append(f"stretch {row.stretch_peak:.3g} vs {ref.stretch_peak:.3g}")
+    metrics = (
+        ("broken", "broken bonds", lambda m: 10.0 + 0.25 * abs(m)),
+        ("z_max_peak_m", "z_max peak", lambda m: 0.25 * diameter_m),
+        ("ke_peak_j", "KE peak", lambda m: 0.5 * abs(m)),
+    )
+    for key, label, floor in metrics:
+        ref = np.array([getattr(r, key) for r in refs], dtype=float)
+        x = float(getattr(row, key))
+        if not np.all(np.isfinite(ref)):
+            continue
+        if not math.isfinite(x):
+            bad.append(f"{label} not recorded")
+            continue
+        mean, spread = float(ref.mean()), float(ref.max() - ref.min())
+        tol = max(SCATTER_K * spread, floor(mean))
+        if abs(x - mean) > tol:
+            bad.append(f"{label} {x:.4g} vs {mean:.4g} +- {tol:.3g}")
     return "; ".join(bad)
 
 
@@ -248,226 +351,212 @@ def sanity(row: RunRow, ref: RunRow, diameter_m: float) -> str:
 @dataclass
 class SceneResult:
     scene: str
+    corner: bool
     particles: int
     layers: int
-    diameter_m: float
-    youngs_modulus_pa: float
-    kn_factor: float
-    sigma_max_pa: float
-    cone_speed_m_s: float
+    water: bool
+    params: dict[str, float]
     duration_s: float
     dt_auto_s: float
-    governing: str
+    auto_by: str  # what sets auto: an accuracy limit or the governing critical step
+    governing: str  # the smallest critical step's name
     critical_s: float
-    bond_lattice_s: float
-    hertz_contact_s: float
-    combined_s: float  # bonds and contacts in parallel: 1 / sqrt(1/bond_lattice^2 + 1/hertz_contact^2)
-    limit_factor: float  # smallest factor found unstable (nan: none up to the ladder's top)
-    stable_factor: float  # largest factor found stable below it
-    limit_dt_s: float
-    margin: float
+    bounds_s: dict[str, float]
+    margin: float  # smallest failing f (inf: none found)
+    passing_f: float  # largest passing f below it
     auto_status: str
-    auto_broken: int
+    failure: str  # why the first failing run failed
+    governing_at_failure: str  # the critical step nearest the failing dt, and the ratio
     passed: bool
-    flags: str
-    errors: str
     wall_s: float
     runs: list[RunRow] = field(default_factory=list)
 
 
-def reproducible(dt_s: float) -> float:
-    """``dt_s`` rounded to 12 significant digits.
-
-    The auto dt differs in its last bits from one Python process to the next (the lattice
-    eigenvalue comes from ARPACK, ``eigsh`` without a fixed start vector), and at a marginal dt that
-    is enough to change which bonds break; rounding makes a rerun of the sweep give the same table.
-    """
-    return float(f"{dt_s:.12g}")
+def nearest_bound(limit_dt: float, bounds: dict[str, float]) -> str:
+    """The critical step nearest the failing dt (by ratio), e.g. ``"bonds_and_contacts (x0.98)"``."""
+    if not math.isfinite(limit_dt) or not bounds:
+        return ""
+    name = min(bounds, key=lambda k: abs(math.log(limit_dt / bounds[k])))
+    return f"{name} (x{limit_dt / bounds[name]:.3g})"
 
 
-def combined_bound(bounds: dict[str, float]) -> float:
-    """The bonded lattice and the Hertz contacts act on the same particles in parallel, so their
-    squared frequencies add: 1 / sqrt(1/dt_bond^2 + 1/dt_hertz^2) (a diagnostic, not what auto uses)."""
-    inv = sum(1.0 / bounds[k] ** 2 for k in ("bond_lattice", "hertz_contact") if k in bounds)
-    return 1.0 / math.sqrt(inv)
-
-
-def sweep_scene(scene: Scene, workdir: Path, timeout_s: float, bisect: bool, keep: bool) -> SceneResult:
+def sweep_scene(scene: Scene, workdir: Path, timeout_s: float) -> SceneResult:
     t0 = time.monotonic()
     spec: CaseSpec = parse_spec(scene.spec)
     der = derive(spec)
     auto = reproducible(der.dt_auto_s)
     runs: list[RunRow] = []
 
-    def attempt(f: float) -> RunRow:
-        folder = workdir / f"{scene.name}_f{f:.4g}"
-        row = run_one(scene.spec, f, auto, folder, timeout_s)
-        if not keep:
-            shutil.rmtree(folder, ignore_errors=True)
+    def attempt(f: float, seed: int = SEEDS[0]) -> RunRow:
+        folder = workdir / f"{scene.name}_f{f:.4g}_seed{seed}"
+        row = run_one(scene.spec, f, seed, auto, folder, timeout_s)
+        shutil.rmtree(folder, ignore_errors=True)
         runs.append(row)
-        print(
-            f"  {scene.name} f={f:<6.4g} dt={row.dt_s:.4g} {row.status:<8} {row.wall_s:6.1f} s "
-            f"broken={row.broken} zmax={row.z_max_peak_m:.3g} {row.reason[:110]}",
-            flush=True,
-        )
         return row
 
-    stable_f, unstable_f = math.nan, math.nan
-    for f in LADDER:
-        if f * auto > 0.1:  # the spec's upper limit on dt
-            break
-        row = attempt(f)
-        if row.status == "unstable":
-            unstable_f = f
-            break
-        if row.status == "stable":
-            stable_f = f
-        # an error: neither; try the next factor
-    if unstable_f == 1.0:
-        # "auto" itself went unstable: step down to find where the scene is stable
-        for f in BELOW:
-            row = attempt(f)
-            if row.status == "stable":
-                stable_f = f
+    refs = [attempt(REFERENCE_FACTOR, s) for s in SEEDS]
+    failure = ""
+    margin, passing = math.inf, math.nan
+    if any(r.status != "pass" for r in refs):
+        bad = next(r for r in refs if r.status != "pass")
+        failure = f"the reference at {REFERENCE_FACTOR:g} x auto failed: {bad.reason}"
+        margin = REFERENCE_FACTOR
+    else:
+
+        def judge(row: RunRow) -> bool:
+            if row.status == "pass":
+                why = departure(row, refs, der.diameter_m)
+                if why:
+                    row.status, row.reason = "departs", why
+            return row.status == "pass"
+
+        first_fail: RunRow | None = None
+        for f in LADDER:
+            if f * auto > 0.1:  # the spec's upper limit on dt
                 break
-            if row.status == "unstable":
-                unstable_f = f
-    if bisect and math.isfinite(unstable_f) and math.isfinite(stable_f):
-        mid = 0.5 * (stable_f + unstable_f)
-        row = attempt(mid)
-        if row.status == "unstable":
-            unstable_f = mid
-        elif row.status == "stable":
-            stable_f = mid
-    # the reference of the cross-check: the auto run, or the smallest stable dt if auto was unstable
-    ref = next((r for r in runs if r.factor == 1.0), runs[0])
-    if ref.status != "stable":
-        ref = min((r for r in runs if r.status == "stable"), key=lambda r: r.factor, default=ref)
+            row = attempt(f)
+            if judge(row):
+                passing = f
+            else:
+                first_fail = row
+                margin = f
+                break
+        if first_fail is not None and margin <= BISECT_BELOW and math.isfinite(passing):
+            mid = 0.5 * (passing + margin)
+            row = attempt(mid)
+            if judge(row):
+                passing = mid
+            else:
+                first_fail, margin = row, mid
+        if first_fail is not None:
+            failure = f"{first_fail.status}: {first_fail.reason}"
+    auto_run = next((r for r in runs if r.factor == 1.0), None)
+    auto_status = auto_run.status if auto_run else "not run"
     for r in runs:
-        if r is not ref:
-            r.sanity = sanity(r, ref, der.diameter_m)
-    limit_dt = unstable_f * auto if math.isfinite(unstable_f) else math.nan
-    margin = unstable_f if math.isfinite(unstable_f) else math.inf
-    flags = "; ".join(f"f={r.factor:.4g}: {r.sanity}" for r in runs if r.sanity)
-    errors = "; ".join(f"f={r.factor:.4g}: {r.reason}" for r in runs if r.status == "error")
-    auto_run = next((r for r in runs if r.factor == 1.0), runs[0])
-    passed = auto_run.status == "stable" and margin <= TARGET_MARGIN
-    bounds = der.dt_bounds_s
+        r.margin, r.auto_status = margin, auto_status
+    limit_dt = margin * auto if math.isfinite(margin) else math.nan
     return SceneResult(
         scene=scene.name,
-        particles=sheet_particle_count(spec),
+        corner=scene.corner,
+        particles=case_counts(spec)[0],
         layers=scene.layers,
-        diameter_m=der.diameter_m,
-        youngs_modulus_pa=scene.youngs_modulus_pa,
-        kn_factor=scene.kn_factor,
-        sigma_max_pa=scene.sigma_max_pa,
-        cone_speed_m_s=scene.cone_speed_m_s,
+        water=scene.water,
+        params=scene.params,
         duration_s=spec.numerics.duration_s,
         dt_auto_s=auto,
+        auto_by=der.dt_auto_by,
         governing=der.dt_governing,
-        critical_s=bounds[der.dt_governing],
-        bond_lattice_s=bounds.get("bond_lattice", math.nan),
-        hertz_contact_s=bounds["hertz_contact"],
-        combined_s=combined_bound(bounds),
-        limit_factor=unstable_f,
-        stable_factor=stable_f,
-        limit_dt_s=limit_dt,
+        critical_s=der.dt_bounds_s[der.dt_governing],
+        bounds_s=dict(der.dt_bounds_s),
         margin=margin,
-        auto_status=auto_run.status,
-        auto_broken=auto_run.broken,
-        passed=passed,
-        flags=flags,
-        errors=errors,
+        passing_f=passing,
+        auto_status=auto_status,
+        failure=failure,
+        governing_at_failure=nearest_bound(limit_dt, der.dt_bounds_s),
+        passed=auto_status == "pass" and margin >= TARGET_MARGIN,
         wall_s=time.monotonic() - t0,
         runs=runs,
     )
 
 
-def _worker(args: tuple[Scene, str, float, bool, bool]) -> SceneResult:
-    scene, workdir, timeout_s, bisect, keep = args
-    return sweep_scene(scene, Path(workdir), timeout_s, bisect, keep)
+def _worker(args: tuple[Scene, str, float]) -> SceneResult:
+    scene, workdir, timeout_s = args
+    res = sweep_scene(scene, Path(workdir), timeout_s)
+    print(
+        f"{res.scene}: auto={res.dt_auto_s:.3g} ({res.auto_by}) margin={res.margin:.3g} "
+        f"auto={res.auto_status} {res.wall_s:.0f} s {res.failure[:100]}",
+        flush=True,
+    )
+    return res
+
+
+# --- the sweep's own test --------------------------------------------------------------------------
+
+
+@dataclass
+class SelfTest:
+    scene: str
+    factor: float
+    dt_s: float
+    guarded: RunRow
+    unguarded: RunRow
+
+    @property
+    def caught(self) -> bool:
+        """Both runs failed: the guarded one as an instability, the unguarded one in any way."""
+        return self.guarded.status == "unstable" and self.unguarded.status != "pass"
+
+
+def self_test(scene: Scene, workdir: Path, timeout_s: float) -> SelfTest:
+    """Run ``scene`` at 1.5 x its governing critical step, with the guards and without: both must fail.
+
+    With the guards, a guard must stop it and the sweep must read that stop as an instability (the
+    sweep once counted every guard stop as "other error" because the guards' reworded reasons no
+    longer matched). Without them, the cross-check against the scene's reference must flag the run,
+    or the solver fail on its own. A sweep that passes such a run would pass anything.
+    """
+    spec = parse_spec(scene.spec)
+    der = derive(spec)
+    auto = reproducible(der.dt_auto_s)
+    refs = [
+        run_one(scene.spec, REFERENCE_FACTOR, s, auto, workdir / f"selftest_ref{s}", timeout_s) for s in SEEDS
+    ]
+    factor = float(f"{1.5 * der.dt_bounds_s[der.dt_governing] / auto:.4g}")
+    guarded = run_one(scene.spec, factor, SEEDS[0], auto, workdir / "selftest_guarded", timeout_s)
+    with guards_off():
+        unguarded = run_one(scene.spec, factor, SEEDS[0], auto, workdir / "selftest_unguarded", timeout_s)
+    unguarded.guards = False
+    for row in (guarded, unguarded):
+        if row.status == "pass":
+            why = departure(row, refs, der.diameter_m)
+            if why:
+                row.status, row.reason = "departs", why
+    return SelfTest(scene.name, factor, guarded.dt_s, guarded, unguarded)
 
 
 # --- report ----------------------------------------------------------------------------------------
 
+RUN_COLUMNS = list(RunRow.__dataclass_fields__)
 SCENE_COLUMNS = [
     "scene",
+    "corner",
     "particles",
     "layers",
-    "diameter_m",
-    "youngs_modulus_pa",
-    "kn_factor",
-    "sigma_max_pa",
-    "cone_speed_m_s",
+    "water",
+    *RANGES,
     "duration_s",
     "dt_auto_s",
+    "auto_by",
     "governing",
     "critical_s",
-    "bond_lattice_s",
-    "hertz_contact_s",
-    "combined_s",
-    "stable_factor",
-    "limit_factor",
-    "limit_dt_s",
     "margin",
+    "passing_f",
     "auto_status",
-    "auto_broken",
+    "governing_at_failure",
     "passed",
-    "flags",
-    "errors",
+    "failure",
     "wall_s",
 ]
 
 
-def write_csv(results: list[SceneResult], out: Path) -> None:
+def _fmt(v: Any) -> Any:
+    return f"{v:.6g}" if isinstance(v, float) else v
+
+
+def write_csvs(results: list[SceneResult], out: Path) -> None:
     with (out / "stability.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(SCENE_COLUMNS)
-        for r in results:
-            d = asdict(r)
-            w.writerow([_fmt_csv(d[c]) for c in SCENE_COLUMNS])
-    run_cols = list(RunRow.__dataclass_fields__)
-    with (out / "stability.runs.csv").open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(run_cols)
+        w.writerow(RUN_COLUMNS)
         for r in results:
             for run in r.runs:
                 d = asdict(run)
-                w.writerow([_fmt_csv(d[c]) for c in run_cols])
-
-
-def read_csv(out: Path) -> list[SceneResult]:
-    """The results back from ``stability.csv`` and ``stability.runs.csv`` (for --replot)."""
-
-    def conv(cls: type, row: dict[str, str]) -> Any:
-        kw: dict[str, Any] = {}
-        for name, f in cls.__dataclass_fields__.items():
-            if name not in row:
-                continue
-            v, t = row[name], str(f.type)
-            if t == "float":
-                kw[name] = float(v)
-            elif t == "int":
-                kw[name] = int(v)
-            elif t == "bool":
-                kw[name] = v == "True"
-            else:
-                kw[name] = v
-        return cls(**kw)
-
-    with (out / "stability.runs.csv").open() as f:
-        runs = [conv(RunRow, row) for row in csv.DictReader(f)]
-    with (out / "stability.csv").open() as f:
-        results = [conv(SceneResult, row) for row in csv.DictReader(f)]
-    for r in results:
-        r.runs = [run for run in runs if run.scene == f"stability-{r.scene}"]
-    return results
-
-
-def _fmt_csv(v: Any) -> Any:
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return v
+                w.writerow([_fmt(d[c]) for c in RUN_COLUMNS])
+    with (out / "stability_scenes.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(SCENE_COLUMNS)
+        for r in results:
+            d = {**asdict(r), **r.params}
+            w.writerow([_fmt(d[c]) for c in SCENE_COLUMNS])
 
 
 def plot(results: list[SceneResult], out: Path) -> None:
@@ -477,284 +566,237 @@ def plot(results: list[SceneResult], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(17, 5))
-    colors = {1: "tab:blue", 2: "tab:orange", 3: "tab:green"}
-    for r in results:
-        for run in r.runs:
-            marker = {"stable": "o", "unstable": "x", "error": "s"}[run.status]
-            face = colors[r.layers] if run.status != "stable" or not run.sanity else "red"
-            ax1.scatter(
-                int(r.scene[1:]),
-                run.factor,
-                marker=marker,
-                c=face if marker == "x" else "none",
-                edgecolors=face if marker != "x" else None,
-                s=40,
-            )
-    ax1.axhline(1.0, color="k", lw=0.8)
-    ax1.axhline(TARGET_MARGIN, color="r", lw=0.8, ls="--", label=f"target: limit <= {TARGET_MARGIN:g} x auto")
-    ax1.axhline(
-        1.0 / AUTO_DT_SAFETY, color="grey", lw=0.8, ls=":", label="governing critical bound (auto / 0.5)"
-    )
-    ax1.set_xlabel("scene index")
-    ax1.set_ylabel("dt / auto dt")
-    ax1.set_title("runs: o stable, x unstable (guard stopped), square other error")
-    for layers, c in colors.items():
-        ax1.scatter([], [], marker="o", edgecolors=c, c="none", label=f"{layers} layer(s)")
-    ax1.legend(fontsize=8, loc="upper left")
-    ax1.set_yscale("log")
-    ax1.set_yticks([0.25, 0.5, 0.75, 1, 1.5, 2, 3, 4, 6, 8])
-    ax1.get_yaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
-    ax1.get_yaxis().set_minor_formatter(matplotlib.ticker.NullFormatter())
+    finite = np.array([r.margin for r in results if math.isfinite(r.margin)])
+    top = max(LADDER) * 1.3
+    shown = np.array([r.margin if math.isfinite(r.margin) else top for r in results])
+    bins = np.geomspace(0.2, top * 1.1, 30)
+    for layers in LAYERS:
+        sel = [r.layers == layers for r in results]
+        ax1.hist(shown[sel], bins=bins, histtype="step", lw=1.5, label=f"{layers} layer(s)")
+    ax1.axvline(TARGET_MARGIN, color="r", ls="--", label=f"target >= {TARGET_MARGIN:g}")
+    ax1.axvline(1.0, color="k", lw=0.8, label="auto")
+    ax1.set_xscale("log")
+    ax1.set_xlabel(f"margin = first failing dt / auto (none up to the top: drawn at {top:g})")
+    ax1.set_ylabel("scenes")
+    ax1.set_title(f"margins of {len(results)} scenes ({len(finite)} with a failure found)")
+    ax1.legend(fontsize=8)
 
+    marks = {"unstable": "x", "departs": "o", "error": "s"}
     for r in results:
-        if not math.isfinite(r.limit_dt_s):
+        if not math.isfinite(r.margin):
             continue
-        ax2.scatter(
-            r.critical_s,
-            r.limit_dt_s,
-            c=colors[r.layers],
-            marker="o" if r.governing == "bond_lattice" else "^",
-        )
-    lims = [min(r.dt_auto_s for r in results) * 0.7, max(r.dt_auto_s for r in results) * 8]
-    x = np.array(lims)
-    ax2.plot(x, x, "k-", lw=0.8, label="limit = governing bound")
-    ax2.plot(x, AUTO_SAFETY * x, "k:", lw=0.8, label="auto = 0.5 x bound")
-    ax2.plot(x, TARGET_MARGIN * AUTO_SAFETY * x, "r--", lw=0.8, label="3 x auto")
-    ax2.scatter([], [], c="k", marker="o", label="bond_lattice governs")
-    ax2.scatter([], [], c="k", marker="^", label="hertz_contact governs")
+        status = r.failure.split(":", 1)[0]
+        ax2.scatter(r.critical_s, r.margin * r.dt_auto_s, marker=marks.get(status, "+"), c=f"C{r.layers - 1}")
+    crit = np.array([r.critical_s for r in results])
+    x = np.array([crit.min() * 0.7, crit.max() * 1.4])
+    ax2.plot(x, x, "k-", lw=0.8, label="failing dt = governing critical step")
     ax2.set_xscale("log")
     ax2.set_yscale("log")
-    ax2.set_xlabel("governing critical bound, s")
-    ax2.set_ylabel("empirical limit (first unstable dt), s")
-    ax2.set_title("empirical limit vs predicted bound")
+    ax2.set_xlabel("governing critical step, s")
+    ax2.set_ylabel("first failing dt, s")
+    ax2.set_title("x: a guard stopped it; o: departed from the 0.25 x auto reference")
     ax2.legend(fontsize=8)
 
-    for r in results:
-        x = r.combined_s / r.critical_s
-        if math.isfinite(r.limit_factor):
-            lo = r.stable_factor * AUTO_SAFETY if math.isfinite(r.stable_factor) else 0.0
-            hi = r.limit_factor * AUTO_SAFETY
-            ax3.plot([x, x], [lo, hi], c=colors[r.layers], lw=2, alpha=0.6)
-            ax3.scatter(x, hi, c=colors[r.layers], marker="x")
-    ax3.plot([0.6, 1.05], [0.6, 1.05], "k-", lw=0.8, label="limit = combined bound")
-    ax3.axhline(AUTO_SAFETY, color="k", ls=":", lw=0.8, label="auto")
-    ax3.set_xlabel("combined bound / governing bound  (1/sqrt(1/bond^2 + 1/hertz^2))")
-    ax3.set_ylabel("dt / governing bound: last stable (bar) to first unstable (x)")
-    ax3.set_title("bonds and contacts in parallel")
-    ax3.legend(fontsize=8)
+    keys = ["youngs_modulus_pa", "diameter_m", "cone_speed_m_s", "restitution"]
+    for j, key in enumerate(keys):
+        xs = [r.params[key] for r in results]
+        lo, hi, scale = RANGES[key]
+        u = [(math.log(v / lo) / math.log(hi / lo)) if scale == "log" else (v - lo) / (hi - lo) for v in xs]
+        ax3.scatter(np.array(u) + 1.2 * j, shown, s=6, alpha=0.6, c=f"C{j}", label=key)
+    ax3.axhline(TARGET_MARGIN, color="r", ls="--")
+    ax3.set_yscale("log")
+    ax3.set_xticks([0.5 + 1.2 * j for j in range(len(keys))], [k.split("_")[0] for k in keys])
+    ax3.set_xlabel("parameter, low to high within its range")
+    ax3.set_ylabel("margin")
+    ax3.set_title("margin against four of the drawn parameters")
     fig.tight_layout()
-    fig.savefig(out / "stability.png", dpi=120)
+    fig.savefig(out / "stability.png", dpi=110)
     plt.close(fig)
 
 
-AUTO_SAFETY = AUTO_DT_SAFETY
+def write_md(
+    results: list[SceneResult], test: SelfTest | None, out: Path, argv: list[str], wall_s: float, workers: int
+) -> str:
+    n = len(results)
+    auto_ok = sum(r.auto_status == "pass" for r in results)
+    above = sum(r.margin >= TARGET_MARGIN for r in results)
+    passed = sum(r.passed for r in results)
+    margins = np.array([r.margin for r in results])
+    finite = margins[np.isfinite(margins)]
+    runs = [run for r in results for run in r.runs]
+    by_status = {s: sum(run.status == s for run in runs) for s in ("pass", "unstable", "departs", "error")}
+    q = np.percentile(margins, [0, 5, 25, 50], method="lower") if n else np.full(4, np.nan)
+    cmd = " ".join([".venv/bin/python bench/bench_stability.py", *argv])
+    L = [
+        '# Stability stress test of dt = "auto"',
+        "",
+        f"Command: `{cmd}`  ",
+        f"Commit {git_commit()}; {machine()}; made {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; "
+        f"{n} scenes, {len(runs)} runs, {wall_s / 60:.1f} min wall with {workers} worker(s), Python "
+        f"{platform.python_version()}.",
+        "",
+        f"**Result: {passed}/{n} scenes pass** (auto passes and margin >= {TARGET_MARGIN:g}). Auto passes in "
+        f"{auto_ok}/{n}; margin >= {TARGET_MARGIN:g} in {above}/{n}. Margins: smallest {q[0]:.3g}, 5th "
+        f"percentile {q[1]:.3g}, quartile {q[2]:.3g}, median {q[3]:.3g}; {n - len(finite)} scenes never "
+        f"failed up to f = {max(LADDER):g} (or dt = 0.1 s). Runs: {by_status['pass']} passed, "
+        f"{by_status['unstable']} stopped by a guard, {by_status['departs']} departed from the reference, "
+        f"{by_status['error']} failed otherwise.",
+        "",
+    ]
+    if test is not None:
+        g, u = test.guarded, test.unguarded
+        L += [
+            "## The sweep's own test",
+            "",
+            f"Scene {test.scene} at dt = {test.dt_s:.3g} s ({test.factor:.3g} x auto, 1.5 x its governing "
+            f"critical step), a dt known to be unstable: **{'caught' if test.caught else 'NOT caught'}**. "
+            f"With the guards: {g.status} ({g.reason[:200]}). With the guards switched off: {u.status} "
+            f"({u.reason[:200] or 'completed and matched the reference'}).",
+            "",
+        ]
+    L += [
+        "## Method",
+        "",
+        f"{n} scenes drawn with a fixed seed; one in {CORNER_EVERY} is a corner of the box (every",
+        "parameter at one end of its range, layers 1 or 4). Ranges (log-uniform where marked):",
+        "",
+        "| parameter | low | high | scale |",
+        "|---|---|---|---|",
+        *(f"| {k} | {lo:g} | {hi:g} | {s} |" for k, (lo, hi, s) in RANGES.items()),
+        f"| layers | {LAYERS[0]} | {LAYERS[-1]} | uniform |",
+        f"| water | off | on | on in {WATER_ON_FRACTION:.0%} |",
+        "",
+        f"Each sheet is 8 d wide and holds {PARTICLES_RANGE[0]}-{PARTICLES_RANGE[1]} particles, its front",
+        f"{GAP_TO_CONE_D:g} d from the cone; kn = kt = factor x E/d. A run lasts until the cone has",
+        f"pushed half a diameter into the ice or {MAX_AUTO_STEPS} auto steps, whichever is shorter.",
+        f"Reference: two runs at {REFERENCE_FACTOR:g} x auto, sheet seeds {SEEDS[0]} and {SEEDS[1]}",
+        f"(jitter {JITTER_M:g} m). Ladder: f = "
+        + ", ".join(f"{f:g}" for f in LADDER)
+        + f" x auto, stopping at the first failure, then one bisection where it is at most {BISECT_BELOW:g}.",
+        "A run fails when a guard stops it as a numerical instability, or when its broken bonds, highest",
+        "particle centre or largest kinetic energy differ from the reference mean by more than",
+        f"{SCATTER_K:g} x the reference runs' spread and more than a floor (10 bonds + 25 %, d/4, 50 %).",
+        "",
+        "## Margins",
+        "",
+        "| margin | scenes |",
+        "|---|---|",
+    ]
+    edges = [0, 1.0, TARGET_MARGIN, 2, 3, 4, 6, 8, 12, 16, math.inf]
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        k = int(np.sum((margins >= lo) & (margins < hi)))
+        L.append(f"| [{lo:g}, {hi:g}) | {k} |")
+    L.append(f"| none found | {int(np.sum(~np.isfinite(margins)))} |")
+    gov: dict[str, int] = {}
+    for r in results:
+        if r.governing_at_failure:
+            name = r.governing_at_failure.split(" ")[0]
+            gov[name] = gov.get(name, 0) + 1
+    L += [
+        "",
+        "![stability](stability.png)",
+        "",
+        "## What failed, and the bound that governed",
+        "",
+        "The critical step nearest each scene's first failing dt (by ratio): "
+        + ", ".join(f"{k} {v}" for k, v in sorted(gov.items(), key=lambda kv: -kv[1]))
+        + ".",
+        "",
+        "The scenes with the smallest margins:",
+        "",
+        "| scene | corner | layers | water | d m | E GPa | v m/s | auto s | auto set by | margin "
+        "| nearest bound | why |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(results, key=lambda r: r.margin)[:15]:
+        p = r.params
+        L.append(
+            f"| {r.scene} | {'yes' if r.corner else ''} | {r.layers} | {'on' if r.water else 'off'} | "
+            f"{p['diameter_m']:.3g} | {p['youngs_modulus_pa'] / 1e9:.3g} | {p['cone_speed_m_s']:.2f} | "
+            f"{r.dt_auto_s:.3g} | {r.auto_by} | {r.margin:.3g} | {r.governing_at_failure} | "
+            f"{r.failure[:160].replace('|', '/')} |"
+        )
+    bad = [r for r in results if not r.passed]
+    L += ["", "## Scenes that miss a target", ""]
+    L += [f"- {r.scene}: auto {r.auto_status}, margin {r.margin:.3g}; {r.failure[:300]}" for r in bad] or [
+        "None."
+    ]
+    errs = [(r, run) for r in results for run in r.runs if run.status == "error"]
+    L += ["", "## Runs that failed for another reason", ""]
+    L += [f"- {r.scene} f = {run.factor:.4g}: {run.reason[:300]}" for r, run in errs] or ["None."]
+    L += [
+        "",
+        "Every run: `stability.csv` (one row per scene and dt); every scene's parameters, bounds and",
+        "margin: `stability_scenes.csv`.",
+        "",
+    ]
+    text = "\n".join(L)
+    (out / "stability.md").write_text(text)
+    return text
 
 
 def _shown_args(argv: list[str]) -> list[str]:
-    """The command line for the report, without --out and --note (where it ran, not what)."""
+    """The command line for the report without --out (where it ran, not what)."""
     out, skip = [], False
     for a in argv:
         if skip:
             skip = False
-        elif a in ("--out", "--note"):
+        elif a == "--out":
             skip = True
-        elif not a.startswith(("--out=", "--note=")):
+        elif not a.startswith("--out="):
             out.append(a)
     return out
 
 
-def _engine_note() -> str:
-    """Which engine ran: the repository's commit and whether engine/ had local changes."""
-    commit = git_commit("engine")
-    if commit == "unknown":
-        return "engine commit unknown (not a git checkout)"
-    changed = " with local changes in engine/" if commit.endswith("-dirty") else ""
-    return f"engine at commit {commit.removesuffix('-dirty')}{changed}"
-
-
-def write_md(
-    results: list[SceneResult], out: Path, argv: list[str], wall_s: float, workers: int, note: str
-) -> None:
-    n = len(results)
-    auto_ok = sum(r.auto_status == "stable" for r in results)
-    within = sum(r.margin <= TARGET_MARGIN for r in results)
-    passed = sum(r.passed for r in results)
-    margins = [r.margin for r in results if math.isfinite(r.margin)]
-    runs = [run for r in results for run in r.runs]
-    n_err = sum(run.status == "error" for run in runs)
-    n_flag = sum(bool(run.sanity) for run in runs)
-    lines = [
-        '# Stability stress test of dt = "auto"',
-        "",
-        "Issue 6: a randomized sweep of small bonded sheets against the moving cone, each run at",
-        "dt = f x auto on a ladder of f until the run-time guards first stop it as an instability, then one",
-        'bisection. Target: "auto" never unstable and within 3x of the empirical limit.',
-        "",
-        f"**Result: {passed}/{n} scenes pass.** Auto stable in {auto_ok}/{n}; empirical limit within "
-        f"{TARGET_MARGIN:g}x of auto in {within}/{n}"
-        + (
-            f"; margins {min(margins):.3g}-{max(margins):.3g} (median {np.median(margins):.3g})"
-            if margins
-            else ""
-        )
-        + f". {len(runs)} runs, {n_err} failed for a reason other than an instability, {n_flag} completed "
-        "runs flagged by the physical cross-check.",
-        "",
-        "## How to run",
-        "",
-        "```",
-        " ".join([".venv/bin/python bench/bench_stability.py", *argv]),
-        "```",
-        "",
-        f"This table: {n} scenes, {len(runs)} runs, {wall_s / 60:.1f} min wall with {workers} worker(s) on "
-        f"{platform.machine()} ({os.cpu_count()} cores shared with other work), {platform.python_version()}; "
-        f"`AUTO_DT_SAFETY` = {AUTO_SAFETY:g}; {note}.",
-        "",
-        "## Scenes",
-        "",
-        "Each scene is a floating HCP sheet (water, buoyancy, drag and gravity on, as in a real case) of",
-        "about 120-600 particles in 1, 2 or 3 layers, its front "
-        f"{GAP_TO_CONE_D:g} d from a 52 deg cone moving at the",
-        "drawn speed; E (log-uniform 0.3-5 GPa), d (0.3-1.2 m), kn = (0.3-3) E/d (kt = kn),",
-        "sigma_max = tau_max (3e4-1e6 Pa), cone speed (0.2-2 m/s). A run lasts `duration` (at least",
-        "long enough for the cone to push half a diameter into the ice). Ladder of f: "
-        + ", ".join(f"{f:g}" for f in LADDER)
-        + ", then one",
-        "bisection between the last stable and the first unstable f; where auto itself is unstable, f = "
-        + ", ".join(f"{f:g}" for f in BELOW),
-        "in turn until one is stable. The sheets are short (6-20 d), so the far-end wall is close behind",
-        "them: the cone soon compresses the ice against it, a harsher load than in a long sheet.",
-        "",
-        "Columns: `auto` the auto dt; `governs` the smallest critical bound (auto = 0.5 x it); `stable f`",
-        "the largest f that ran through; `limit f` the smallest f the guards stopped (the empirical",
-        "limit is limit f x auto, so the margin is limit f); `pass`: auto stable and margin <= 3;",
-        "`comb f`: the bond_lattice and hertz_contact bounds combined as springs in parallel,",
-        "1/sqrt(1/dt_bond^2 + 1/dt_hertz^2), in units of auto (a diagnostic, not what auto uses).",
-        "",
-        "| scene | N | layers | d m | E GPa | kn/(E/d) | sigma kPa | v m/s | auto s | governs "
-        "| comb f | stable f | limit f | limit dt s | margin | auto broken | pass |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in results:
-        lines.append(
-            f"| {r.scene} | {r.particles} | {r.layers} | {r.diameter_m:.3g} | "
-            f"{r.youngs_modulus_pa / 1e9:.3g} | "
-            f"{r.kn_factor:.2f} | {r.sigma_max_pa / 1e3:.3g} | {r.cone_speed_m_s:.2f} | {r.dt_auto_s:.3g} | "
-            f"{r.governing} | {r.combined_s / r.dt_auto_s:.3g} | {r.stable_factor:.3g} | "
-            f"{r.limit_factor:.3g} | {r.limit_dt_s:.3g} | "
-            f"{r.margin:.3g} | {r.auto_broken} | {'yes' if r.passed else '**no**'} |"
-        )
-    lines += [
-        "",
-        "![stability](stability.png)",
-        "",
-        "Left: every run (o ran through, x stopped by a guard as unstable, square another failure; red o:",
-        "a run that completed but fails the cross-check). Right: the empirical limit against the governing",
-        "bound.",
-        "",
-        "## Why the runs stopped",
-        "",
-        "The guard's reason of each scene's first unstable run (engine.guards):",
-        "",
-    ]
-    for r in results:
-        first = next(
-            (run for run in r.runs if run.status == "unstable" and run.factor == r.limit_factor), None
-        )
-        if first is not None:
-            lines.append(f"- {r.scene} (f = {first.factor:.4g}): {first.reason}")
-        else:
-            lines.append(f"- {r.scene}: no unstable run up to f = {max(run.factor for run in r.runs):.4g}")
-    lines += [
-        "",
-        "## Cross-check of the runs called stable",
-        "",
-        "Independently of the guards, every completed run is compared with its scene's f = 1 run (or, where",
-        "that was unstable, the smallest stable f): flagged when its highest particle centre over the run",
-        "is more than one diameter above the reference's, it broke more than 2x + 20 the bonds, its peak",
-        "cone force is over 5x, or its largest bond stretch is over 10x (and above 1e-3). Fracture is",
-        "chaotic, so moderate differences are expected.",
-        "",
-    ]
-    flagged = [(r, run) for r in results for run in r.runs if run.sanity]
-    if flagged:
-        for r, run in flagged:
-            lines.append(f"- {r.scene} f = {run.factor:.4g}: {run.sanity}")
-    else:
-        lines.append("No completed run was flagged.")
-    lines += ["", "## Other failures", ""]
-    errs = [(r, run) for r in results for run in r.runs if run.status == "error"]
-    if errs:
-        for r, run in errs:
-            lines.append(f"- {r.scene} f = {run.factor:.4g}: {run.reason}")
-    else:
-        lines.append("None: every run either completed or was stopped by a guard as an instability.")
-    lines += [
-        "",
-        "Per-scene data: `stability.csv`; every run (status, reason, wall time, broken bonds, peak z_max,",
-        "peak cone force, peak bond stretch): `stability.runs.csv`.",
-        "",
-    ]
-    (out / "stability.md").write_text("\n".join(lines))
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenes", type=int, default=20, help="number of random scenes (default 20)")
-    ap.add_argument("--seed", type=int, default=6, help="seed of the draw (default 6)")
-    ap.add_argument("--duration", type=float, default=0.8, help="simulated s per run, at least (default 0.8)")
-    ap.add_argument("--workers", type=int, default=1, help="scenes run in parallel (default 1)")
-    ap.add_argument("--timeout", type=float, default=900.0, help="wall s per run before it is ended")
-    ap.add_argument("--no-bisect", action="store_true", help="skip the bisection after the ladder")
-    ap.add_argument("--only", nargs="*", default=None, help="run only these scenes (e.g. s03 s07)")
-    ap.add_argument("--keep", type=Path, default=None, help="keep the run folders here")
+    ap.add_argument("--scenes", type=int, default=500, help="number of random scenes (default 500)")
+    ap.add_argument("--seed", type=int, default=23, help="seed of the draw (default 23)")
+    ap.add_argument("--workers", type=int, default=2, help="scenes run in parallel (default 2)")
+    ap.add_argument("--timeout", type=float, default=600.0, help="wall s per run before it is ended")
+    ap.add_argument("--only", nargs="*", default=None, help="run only these scenes (e.g. s003 s017)")
+    ap.add_argument("--no-self-test", action="store_true", help="skip the sweep's own test")
     ap.add_argument("--list", action="store_true", help="print the scenes and their auto dt, run nothing")
-    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
-    ap.add_argument("--note", default="", help="a line for the report (e.g. which engine commit ran)")
-    ap.add_argument("--replot", action="store_true", help="redraw stability.png from the CSVs in --out")
+    ap.add_argument("--out", type=Path, default=REPO / "build" / "bench-stability")
     args = ap.parse_args()
-    if args.replot:
-        plot(read_csv(args.out), args.out)
-        return 0
 
-    scenes = draw_scenes(args.scenes, args.seed, args.duration)
+    scenes = draw_scenes(args.scenes, args.seed)
     if args.only:
         scenes = [s for s in scenes if s.name in args.only]
-    for s in scenes:
-        spec = parse_spec(s.spec)
-        der = derive(spec)
-        print(
-            f"{s.name}: N={sheet_particle_count(spec)} layers={s.layers} d={der.diameter_m:.3g} "
-            f"E={s.youngs_modulus_pa:.3g} kn={s.kn_factor:.2f}E/d sigma={s.sigma_max_pa:.3g} "
-            f"v={s.cone_speed_m_s:.2f} T={spec.numerics.duration_s:g} auto={der.dt_auto_s:.4g} "
-            f"({der.dt_governing}) steps={der.steps}",
-            flush=True,
-        )
     if args.list:
+        for s in scenes:
+            der = derive(parse_spec(s.spec))
+            print(
+                f"{s.name}: layers={s.layers} water={s.water} corner={s.corner} "
+                f"d={s.params['diameter_m']:.3g} "
+                f"T={s.spec['numerics']['duration_s']:g} auto={der.dt_auto_s:.4g} ({der.dt_auto_by}) "
+                f"steps={der.steps}"
+            )
         return 0
     t0 = time.monotonic()
+    args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="rubble-stability-") as tmp:
-        workdir = args.keep or Path(tmp)
-        workdir.mkdir(parents=True, exist_ok=True)
-        jobs = [(s, str(workdir), args.timeout, not args.no_bisect, args.keep is not None) for s in scenes]
+        test = None if args.no_self_test else self_test(scenes[0], Path(tmp), args.timeout)
+        if test is not None:
+            print(
+                f"self-test: {'caught' if test.caught else 'NOT CAUGHT'}: guarded {test.guarded.status}, "
+                f"unguarded {test.unguarded.status} ({test.unguarded.reason[:120]})",
+                flush=True,
+            )
+        jobs = [(s, tmp, args.timeout) for s in scenes]
         if args.workers > 1:
             with mp.get_context("spawn").Pool(args.workers) as pool:
                 results = pool.map(_worker, jobs, chunksize=1)
         else:
             results = [_worker(j) for j in jobs]
     wall = time.monotonic() - t0
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(results, args.out)
+    write_csvs(results, args.out)
     plot(results, args.out)
-    argv = _shown_args(sys.argv[1:])
-    write_md(results, args.out, argv, wall, args.workers, args.note or _engine_note())
-    for r in results:
-        print(
-            f"{r.scene}: auto={r.dt_auto_s:.4g} ({r.governing}) stable f={r.stable_factor:.3g} "
-            f"limit f={r.limit_factor:.3g} margin={r.margin:.3g} pass={r.passed} {r.wall_s:.0f} s"
-        )
-    print(f"wall {wall:.0f} s; wrote {args.out}/stability.md, .csv, _runs.csv, .png")
-    return 0 if all(r.passed for r in results) else 1
+    text = write_md(results, test, args.out, _shown_args(sys.argv[1:]), wall, args.workers)
+    print(text.split("## Method")[0])
+    print(f"wrote {args.out}/stability.md, stability.csv, stability_scenes.csv, stability.png")
+    ok = all(r.passed for r in results) and (test is None or test.caught)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
