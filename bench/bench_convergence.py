@@ -31,6 +31,10 @@ The theory beside it: velocity Verlet integrates a mode of angular frequency ome
 1/sqrt(1 - (omega dt / 2)^2) - 1, which for the lattice's fastest mode (omega = 2 / dt_crit) is the
 column ``verlet_amplitude``.
 
+``--variant LABEL::PATH=VALUE ...`` (repeatable) adds a run at ``--variant-dt`` (default auto) with
+those overrides on top of the scene (a speed option: mixed precision, the lattice gap, the far field),
+its errors taken against the same reference; its rows carry the label in ``dt``.
+
 Writes ``convergence.csv`` (one row per dt and metric), ``convergence.md`` and ``convergence.png``
 into ``--out`` (default docs/benchmarks). Runs go under ``--work`` (/tmp/rubble-bench-convergence);
 ``--reuse`` keeps finished runs of the same spec.
@@ -98,10 +102,12 @@ def base_spec(args: argparse.Namespace) -> CaseSpec:
     )
 
 
-def run_one(dt: str, base: CaseSpec, work: Path, reuse: bool) -> dict[str, Any]:
-    """Run (or reuse) the case at one dt; returns where its results are and what it cost."""
-    spec = apply_overrides(base, [f"numerics.dt_s={dt}"])
-    folder = work / f"dt_{dt}"
+def run_one(
+    dt: str, base: CaseSpec, work: Path, reuse: bool, extra: tuple[str, ...] = (), label: str = ""
+) -> dict[str, Any]:
+    """Run (or reuse) the case at one dt (with ``extra`` overrides); where its results are, what it cost."""
+    spec = apply_overrides(base, [f"numerics.dt_s={dt}", *extra])
+    folder = work / (f"variant_{label}" if label else f"dt_{dt}")
     record = folder / "bench_record.json"
     if reuse and record.is_file() and json.loads(record.read_text())["spec"] == canonical_json(spec):
         return dict(json.loads(record.read_text()))
@@ -275,7 +281,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--name", default="convergence", help="output file stem")
     ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--variant", action="append", default=[], help="LABEL::PATH=VALUE ... at --variant-dt")
+    ap.add_argument("--variant-dt", default="auto")
     args = ap.parse_args(argv)
+    variants = {}
+    for item in args.variant:
+        label, sep, sets = item.partition("::")
+        if not sep or not label:
+            ap.error(f"--variant {item!r}: expected LABEL::PATH=VALUE ...")
+        variants[label] = tuple(sets.split())
     started = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     commit, load = git_commit(), load_average()
     base = base_spec(args)
@@ -287,13 +301,17 @@ def main(argv: list[str] | None = None) -> int:
         order = sorted(todo, key=lambda v: der.dt_auto_s if v == "auto" else float(v))
         runs = dict(zip(order, pool.map(run_one, order, [base] * len(order), [args.work] * len(order),
                                         [args.reuse] * len(order)), strict=True))  # fmt: skip
+        labels = list(variants)
+        runs |= dict(zip(labels, pool.map(run_one, [args.variant_dt] * len(labels), [base] * len(labels),
+                                          [args.work] * len(labels), [args.reuse] * len(labels),
+                                          [variants[k] for k in labels], labels), strict=True))  # fmt: skip
     ref_run = runs[args.ref_dt]
     if ref_run["status"] != "ok":
         print(f"the reference run failed: {ref_run.get('message')}", file=sys.stderr)
         return 1
     ref = observe(ref_run["results"])
     rows: list[dict[str, Any]] = []
-    for dt in args.dts:
+    for dt in [*args.dts, *variants]:
         r = runs[dt]
         errs = {}
         if r["status"] == "ok":
@@ -302,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(
                 {
                     "dt": dt,
+                    "variant": " ".join(variants.get(dt, ())),
                     "dt_s": r["dt_s"],
                     "dt_over_critical": r["dt_s"] / crit,
                     "metric": metric,
@@ -313,9 +332,9 @@ def main(argv: list[str] | None = None) -> int:
             )
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
-    plot(rows, der.dt_auto_s, crit, args.out / f"{args.name}.png")
+    plot([r for r in rows if not r["variant"]], der.dt_auto_s, crit, args.out / f"{args.name}.png")
     cmd = shlex.join([".venv/bin/python", "bench/bench_convergence.py", *(argv or sys.argv[1:])])
-    md = report(args, rows, runs, der, crit, ref, cmd, commit, started, load)
+    md = report(args, rows, runs, der, crit, ref, cmd, commit, started, load, list(variants))
     (args.out / f"{args.name}.md").write_text(md)
     print(md)
     return 0
@@ -332,6 +351,7 @@ def report(
     commit: str,
     started: str,
     load: str,
+    variants: list[str],
 ) -> str:
     t_c = contact_time(ref)
     L = [
@@ -362,10 +382,26 @@ def report(
             f"| {label} | {first['dt_over_critical']:.3f} | " + " | ".join(cells)
             + f" | {first['verlet_amplitude']:.2e} | {first['wall_s']:.1f} |"
         )  # fmt: skip
+    if variants:
+        L += ["", f"Speed options at dt = {args.variant_dt}, against the same reference:", ""]
+        L += [
+            "| option | overrides | " + " | ".join(METRICS) + " | wall, s |",
+            "|---" * (len(METRICS) + 3) + "|",
+        ]
+        for label in variants:
+            sel = {r["metric"]: r for r in rows if r["dt"] == label}
+            first = sel[METRICS[0]]
+            cells = [
+                f"{sel[m]['error']:.2e}" if math.isfinite(sel[m]["error"]) else first["status"]
+                for m in METRICS
+            ]
+            L.append(
+                f"| {label} | `{first['variant']}` | " + " | ".join(cells) + f" | {first['wall_s']:.1f} |"
+            )
     L += ["", "Observed order and where each error passes 1 %, 5 % and 10 %:", ""]
     L += ["| metric | order p | 1 % at dt | 5 % at dt | 10 % at dt |", "|---|---|---|---|---|"]
     for metric in METRICS:
-        pts = [(r["dt_s"], r["error"]) for r in rows if r["metric"] == metric]
+        pts = [(r["dt_s"], r["error"]) for r in rows if r["metric"] == metric and not r["variant"]]
         dts, errs = [p[0] for p in pts], [p[1] for p in pts]
         p = order_of(dts, errs)
         L.append(f"| {metric} | {p:.2f} | " if p is not None else f"| {metric} | – | ")
