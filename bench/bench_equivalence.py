@@ -250,6 +250,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     from scipy.stats import fisher_exact
 
+    # read before anything is written: the outputs are tracked files, and writing them dirties the tree
+    args.commit, args.started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+
     if args.base_set is None:
         args.base_set = list(DEFAULT_BASE)
     if args.run:
@@ -355,7 +358,7 @@ def report(
         f"# Statistical equivalence after fracture ({args.name})",
         "",
         f"Command: `{cmd}`  ",
-        f"Commit {git_commit()}; {machine()}; made {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}.",
+        f"Commit {args.commit}; {machine()}; analysed {args.started}.",
         "",
         (args.scene + " ") if args.scene else "",
         f"Reference: {ref_label}, N = {len(ref_runs)}; {ref_under} of them pushed no ice under "

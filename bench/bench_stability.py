@@ -46,6 +46,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -112,18 +113,23 @@ GAP_TO_CONE_D = 0.02
 
 @dataclass
 class Scene:
-    """One scene of the sweep: what was drawn and the case dict built from it."""
+    """One scene of the sweep: what was drawn; its case dict is built where it runs (a worker)."""
 
     index: int
     params: dict[str, float]
     layers: int
     water: bool
     corner: bool
-    spec: dict[str, Any] = field(repr=False)
+    n_target: int
 
     @property
     def name(self) -> str:
         return f"s{self.index:03d}"
+
+    @cached_property
+    def spec(self) -> dict[str, Any]:
+        """The case dict (its duration needs the auto dt: a lattice eigenvalue, ~0.3 s a scene)."""
+        return scene_spec(self.index, self.params, self.layers, self.water, self.n_target)
 
 
 def _draw_params(rng: np.random.Generator, corner: bool) -> dict[str, float]:
@@ -197,7 +203,7 @@ def scene_spec(index: int, p: dict[str, float], layers: int, water: bool, n_targ
 
 
 def draw_scenes(n: int, seed: int) -> list[Scene]:
-    """``n`` scenes drawn with ``seed``; every one a valid spec."""
+    """``n`` scenes drawn with ``seed`` (``Scene.spec`` validates each where it is built)."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
@@ -206,9 +212,7 @@ def draw_scenes(n: int, seed: int) -> list[Scene]:
         layers = int(rng.choice([LAYERS[0], LAYERS[-1]]) if corner else rng.choice(LAYERS))
         water = bool(rng.random() < WATER_ON_FRACTION)
         n_target = int(rng.integers(*PARTICLES_RANGE))
-        spec = scene_spec(i, p, layers, water, n_target)
-        parse_spec(spec)  # fail early on an invalid draw
-        out.append(Scene(i, p, layers, water, corner, spec))
+        out.append(Scene(i, p, layers, water, corner, n_target))
     return out
 
 
@@ -615,7 +619,14 @@ def plot(results: list[SceneResult], out: Path) -> None:
 
 
 def write_md(
-    results: list[SceneResult], test: SelfTest | None, out: Path, argv: list[str], wall_s: float, workers: int
+    results: list[SceneResult],
+    test: SelfTest | None,
+    out: Path,
+    argv: list[str],
+    wall_s: float,
+    workers: int,
+    commit: str,
+    started: str,
 ) -> str:
     n = len(results)
     auto_ok = sum(r.auto_status == "pass" for r in results)
@@ -631,7 +642,7 @@ def write_md(
         '# Stability stress test of dt = "auto"',
         "",
         f"Command: `{cmd}`  ",
-        f"Commit {git_commit()}; {machine()}; made {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; "
+        f"Commit {commit}; {machine()}; started {started}; "
         f"{n} scenes, {len(runs)} runs, {wall_s / 60:.1f} min wall with {workers} worker(s), Python "
         f"{platform.python_version()}.",
         "",
@@ -774,6 +785,8 @@ def main() -> int:
             )
         return 0
     t0 = time.monotonic()
+    # read before anything is written: the outputs are tracked files, and writing them dirties the tree
+    commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="rubble-stability-") as tmp:
         test = None if args.no_self_test else self_test(scenes[0], Path(tmp), args.timeout)
@@ -792,7 +805,7 @@ def main() -> int:
     wall = time.monotonic() - t0
     write_csvs(results, args.out)
     plot(results, args.out)
-    text = write_md(results, test, args.out, _shown_args(sys.argv[1:]), wall, args.workers)
+    text = write_md(results, test, args.out, _shown_args(sys.argv[1:]), wall, args.workers, commit, started)
     print(text.split("## Method")[0])
     print(f"wrote {args.out}/stability.md, stability.csv, stability_scenes.csv, stability.png")
     ok = all(r.passed for r in results) and (test is None or test.caught)

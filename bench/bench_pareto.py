@@ -1,0 +1,286 @@
+#!/usr/bin/env python3
+"""Error against cost, one point per setting: the Pareto picture of the time step and the speed options.
+
+Reads what the accuracy benchmarks wrote (nothing is run here):
+
+* ``convergence_step.csv``, ``convergence_midstep.csv`` (bench_convergence.py): the dt ladder's
+  **deterministic** error, before fracture turns chaotic, of each break test;
+* ``convergence_options.csv`` (bench_convergence.py ``--variant``): the speed options at auto
+  (mixed precision, the lattice gap, the far field) against the same reference;
+* ``equivalence.csv`` (bench_equivalence.py): the **statistical** error after fracture, ensemble
+  against the reference protocol's ensemble.
+
+The deterministic error of a run is the largest of the metrics that the ladder resolves
+(:data:`DETERMINISTIC`); the statistical error of a setting is the largest |difference of ensemble
+means| over the nine statistics, with the far end of its 95 % interval. Cost is the wall time of one
+run on one rank relative to the reference protocol's (dt = 1e-5 s, step test) in the same benchmark
+run (its runs were made side by side, so the ratio holds where the machine drifts).
+
+Writes ``pareto.md`` and ``pareto.png`` into ``--out`` (default docs/benchmarks); with ``--readme``
+also the one line per setting in README.md between ``<!-- settings:start -->`` and
+``<!-- settings:end -->``; ``--check`` exits 1 where README's lines are not these (the test).
+
+Usage::
+
+    .venv/bin/python bench/bench_pareto.py [--readme | --check]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+BENCH = REPO / "docs" / "benchmarks"
+START, END = "<!-- settings:start -->", "<!-- settings:end -->"
+
+DETERMINISTIC = ("peak_ratio_pre", "t_first_break", "t_breaks_K", "break_state_bias")
+"""Metrics that fall as dt falls (docs/benchmarks/convergence.md): the largest bond stress ratio before
+the first breaks, the first break's and the first K breaks' times, and how far past its strength a bond
+is removed. The force and deflection errors are left out: they measure chaotic drift, not the step."""
+
+REFERENCE_DT_S = 1e-5
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+@dataclass
+class Deterministic:
+    label: str
+    dt_s: float
+    error: float  # the largest of DETERMINISTIC, relative
+    worst: str  # which metric
+    cost: float  # wall time / the reference protocol's run in the same benchmark
+
+
+def deterministic(path: Path, family: str) -> list[Deterministic]:
+    """One point per dt (or option) of a convergence CSV; cost relative to its dt = 1e-5 s run."""
+    rows = _rows(path)
+    if not rows:
+        return []
+    keys = list(dict.fromkeys(r["dt"] for r in rows))
+    ref_wall = next(
+        (
+            float(r["wall_s"])
+            for r in rows
+            if math.isclose(float(r["dt_s"]), REFERENCE_DT_S) and not r.get("variant")
+        ),
+        math.nan,
+    )
+    out = []
+    for key in keys:
+        mine = {r["metric"]: r for r in rows if r["dt"] == key}
+        errs = {m: abs(float(mine[m]["error"])) for m in DETERMINISTIC if m in mine}
+        worst = max(errs, key=lambda m: errs[m])
+        first = next(iter(mine.values()))
+        label = key if first.get("variant") else f"{family}, dt = {float(first['dt_s']):.3g} s"
+        if key == "auto" and not first.get("variant"):
+            label = f"{family}, auto ({float(first['dt_s']):.3g} s)"
+        out.append(
+            Deterministic(label, float(first["dt_s"]), errs[worst], worst, float(first["wall_s"]) / ref_wall)
+        )
+    return out
+
+
+COUNTS = ("broken_bonds", "fragments")
+"""Statistics that are counts of a cascade: their scatter is the largest (docs/benchmarks/equivalence.md
+gives the N a decision would need), so the lines report them apart from the heights and forces."""
+
+
+@dataclass
+class Statistical:
+    label: str
+    dt_s: float
+    n: int
+    n_ref: int
+    worst: str  # the height or force statistic with the largest |difference|
+    diff_pct: float
+    ci_lo_pct: float
+    ci_hi_pct: float
+    far_pct: float  # the largest |CI end| over those statistics
+    counts: str  # the bond counts' differences, as text
+    speedup: float  # reference's mean wall per run / this setting's
+    regime: str  # "a / N (p = ...)"
+    verdicts: dict[str, int]
+
+
+def statistical(path: Path) -> list[Statistical]:
+    rows = _rows(path)
+    out = []
+    for label in dict.fromkeys(r["setting"] for r in rows):
+        mine = [r for r in rows if r["setting"] == label]
+        shapes = [r for r in mine if r["statistic"] not in COUNTS]
+        worst = max(shapes, key=lambda r: abs(float(r["diff_pct"])))
+        far = max(max(abs(float(r["ci_lo_pct"])), abs(float(r["ci_hi_pct"]))) for r in shapes)
+        counts = "; ".join(
+            f"{r['statistic'].replace('_', ' ')} {float(r['diff_pct']):+.0f} % "
+            f"[{float(r['ci_lo_pct']):+.0f}, {float(r['ci_hi_pct']):+.0f}]"
+            for r in mine
+            if r["statistic"] in COUNTS
+        )
+        verdicts: dict[str, int] = {}
+        for r in mine:
+            verdicts[r["verdict"]] = verdicts.get(r["verdict"], 0) + 1
+        p = float(worst["regime_p"])
+        out.append(
+            Statistical(
+                label=label,
+                dt_s=float(worst["dt_s"]),
+                n=int(worst["n"]),
+                n_ref=int(worst["n_ref"]),
+                worst=worst["statistic"],
+                diff_pct=float(worst["diff_pct"]),
+                ci_lo_pct=float(worst["ci_lo_pct"]),
+                ci_hi_pct=float(worst["ci_hi_pct"]),
+                far_pct=far,
+                counts=counts,
+                speedup=float(worst["wall_s_mean_ref"]) / float(worst["wall_s_mean"]),
+                regime=f"no push-under in {worst['pushed_none']} of {worst['n']} runs "
+                f"(reference {worst['pushed_none_ref']}; p = {p:.2g})",
+                verdicts=verdicts,
+            )
+        )
+    return out
+
+
+def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
+    """One sentence per setting, for README and pareto.md."""
+    out = []
+    for s in stat:
+        v = ", ".join(f"{n} {k}" for k, n in sorted(s.verdicts.items()))
+        out.append(
+            f"- **{s.label}** ({s.dt_s:.3g} s): largest height or force difference from the reference "
+            f"protocol {s.diff_pct:+.1f} % ({s.worst}, 95 % CI {s.ci_lo_pct:+.1f} to {s.ci_hi_pct:+.1f} %) "
+            f"on a 30 m sheet, N = {s.n} vs {s.n_ref}; {s.counts}; "
+            f"{s.regime}; verdicts at 5 %: {v}; **{s.speedup:.1f}x faster**."
+        )
+    for d in det:
+        out.append(
+            f"- **{d.label}** at auto: deterministic error {100 * d.error:.2g} % ({d.worst}), "
+            f"{d.cost:.2f}x the reference protocol's run time; no ensemble after fracture yet."
+        )
+    return out
+
+
+def plot(det: dict[str, list[Deterministic]], stat: list[Statistical], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5))
+    for j, (family, pts) in enumerate(det.items()):
+        ladder = sorted((p for p in pts if p.label.startswith(family + ",")), key=lambda p: p.dt_s)
+        others = [p for p in pts if not p.label.startswith(family + ",")]
+        if ladder:
+            ax1.loglog([p.cost for p in ladder], [p.error for p in ladder], "o-", c=f"C{j}",
+                       label=f"dt ladder, {family} test")  # fmt: skip
+            for p in ladder:
+                ax1.annotate(
+                    f"{p.dt_s:.2g}", (p.cost, p.error), fontsize=7, xytext=(3, 3), textcoords="offset points"
+                )
+        for k, p in enumerate(others):
+            ax1.loglog(p.cost, p.error, "s", c=f"C{k + 3}", ms=8, label=p.label)
+    ax1.axhline(0.01, color="grey", lw=0.5, ls=":")
+    ax1.set_xlabel("wall time per run / the reference protocol's (dt = 1e-5 s)")
+    ax1.set_ylabel("deterministic error (largest of " + ", ".join(DETERMINISTIC) + ")")
+    ax1.set_title("before fracture turns chaotic (convergence*.csv)")
+    ax1.legend(fontsize=7)
+    ax1.grid(True, which="both", lw=0.3)
+    for k, s in enumerate(stat):
+        cost = 1.0 / s.speedup
+        ax2.errorbar(cost, abs(s.diff_pct), yerr=[[0], [s.far_pct - abs(s.diff_pct)]], fmt="o", c=f"C{k}",
+                     capsize=3, label=f"{s.label} (N = {s.n})")  # fmt: skip
+    ax2.axhline(5.0, color="green", lw=0.8, ls="--", label="5 % target")
+    ax2.set_xscale("log")
+    ax2.set_xlabel("wall time per run / the reference protocol's (dt = 1e-5 s)")
+    ax2.set_ylabel("heights and forces: largest |difference|, % (bar: to the farthest 95 % CI end)")
+    ax2.set_title("after fracture, ensemble against ensemble (equivalence.csv)")
+    ax2.legend(fontsize=7)
+    ax2.grid(True, which="both", lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--bench", type=Path, default=BENCH, help="where the CSVs are")
+    ap.add_argument("--out", type=Path, default=BENCH)
+    ap.add_argument("--readme", action="store_true", help="rewrite README's lines per setting")
+    ap.add_argument("--check", action="store_true", help="exit 1 if README's lines are not these")
+    args = ap.parse_args(argv)
+    det = {
+        "step": deterministic(args.bench / "convergence_step.csv", "step"),
+        "midstep": deterministic(args.bench / "convergence_midstep.csv", "midstep")
+        + deterministic(args.bench / "convergence_options.csv", "midstep"),
+    }
+    stat = statistical(args.bench / "equivalence.csv")
+    options = [p for p in det["midstep"] if not p.label.startswith("midstep,")]
+    text = lines(options, stat)
+    block = (
+        f"{START}\n"
+        + "\n".join(text)
+        + f"\n\nGenerated by `bench/bench_pareto.py` from docs/benchmarks.\n{END}"
+    )
+    readme = REPO / "README.md"
+    if args.check:
+        got = readme.read_text()
+        if block not in got:
+            print(
+                "README's lines per setting are not bench_pareto.py's: run it with --readme", file=sys.stderr
+            )
+            return 1
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot(det, stat, args.out / "pareto.png")
+    md = [
+        "# Error against cost, per setting",
+        "",
+        "Generated by `.venv/bin/python bench/bench_pareto.py` from the CSVs of",
+        "[convergence.md](convergence.md) (deterministic error, before fracture turns chaotic: the largest "
+        "of " + ", ".join(f"`{m}`" for m in DETERMINISTIC) + ") and [equivalence.md](equivalence.md) "
+        "(statistical error after fracture; heights and forces apart from the bond counts). Cost: wall "
+        "time of one run on one rank relative to the reference protocol's (dt = 1e-5 s, step test) in the "
+        "same benchmark run. The commits, commands and machines are in those reports.",
+        "",
+        "![pareto](pareto.png)",
+        "",
+        "## One line per setting",
+        "",
+        *text,
+        "",
+        "## Deterministic error per run",
+        "",
+        "| setting | dt, s | error | largest in | cost |",
+        "|---|---|---|---|---|",
+        *(
+            f"| {p.label} | {p.dt_s:.3g} | {100 * p.error:.2g} % | {p.worst} | {p.cost:.3g} |"
+            for pts in det.values()
+            for p in pts
+        ),
+        "",
+    ]
+    (args.out / "pareto.md").write_text("\n".join(md))
+    if args.readme:
+        got = readme.read_text()
+        if START not in got or END not in got:
+            print(f"README.md has no {START} ... {END} block", file=sys.stderr)
+            return 2
+        head, rest = got.split(START, 1)
+        readme.write_text(head + block + rest.split(END, 1)[1])
+    print("\n".join(text))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

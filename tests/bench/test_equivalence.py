@@ -1,0 +1,43 @@
+"""bench_equivalence's verdicts: a comparison too small to decide says so (issue 23)."""
+
+from __future__ import annotations
+
+import bench_equivalence as eq
+import numpy as np
+
+
+def _row(setting: str, verdict: str) -> dict[str, object]:
+    return {"setting": setting, "statistic": "H", "verdict": verdict, "note": ""}
+
+
+def test_verdicts_within_outside_inconclusive() -> None:
+    assert eq.verdict(-3.0, 4.0, 5.0) == "within"
+    assert eq.verdict(6.0, 9.0, 5.0) == "outside"
+    assert eq.verdict(-9.0, 4.0, 5.0) == "inconclusive"
+
+
+def test_a_coarser_dt_that_passes_where_a_finer_fails_is_inconclusive() -> None:
+    rows = [_row("fine", "inconclusive"), _row("mid", "within"), _row("coarse", "within")]
+    eq.apply_ladder(rows, ["fine", "mid", "coarse"])  # type: ignore[arg-type]
+    assert [r["verdict"] for r in rows] == ["inconclusive", "inconclusive", "inconclusive"]
+    assert rows[1]["note"] == "within, but fine is not"
+
+
+def test_a_ladder_that_passes_from_the_finest_on_keeps_its_verdicts() -> None:
+    rows = [_row("fine", "within"), _row("coarse", "within")]
+    eq.apply_ladder(rows, ["fine", "coarse"])  # type: ignore[arg-type]
+    assert [r["verdict"] for r in rows] == ["within", "within"]
+
+
+def test_bootstrap_interval_covers_a_known_difference() -> None:
+    rng = np.random.default_rng(0)
+    ref = rng.normal(100.0, 5.0, 200)
+    got = rng.normal(110.0, 5.0, 200)
+    diff, lo, hi = eq.boot_diff(ref, got, 2000, np.random.default_rng(1))
+    assert lo < 10.0 < hi and abs(diff - 10.0) < 2.0
+    assert eq.n_needed(ref, got, 5.0) < 200
+
+
+def test_seeds_and_labels() -> None:
+    assert eq.parse_seeds("1-3,7,9-10") == [1, 2, 3, 7, 9, 10]
+    assert eq.slug("auto, midstep (the default)") == "auto_midstep_the_default"
