@@ -16,7 +16,9 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench bench-full clean
+.PHONY: help setup test lint run bench bench-full bench-equivalence clean
+
+EQ_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-32 (the same seeds in every setting), outputs.bond_frames = false; runs two at a time on one host.
 
 help:
 	@echo "make run    install what is missing, then serve the API + worker ($(RUN_CMD))"
@@ -24,7 +26,8 @@ help:
 	@echo "make setup  only install (apt packages, .venv, native build)"
 	@echo "make lint   ruff and mypy only"
 	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
-	@echo "make bench-full  also convergence (both break tests) and the 500-scene stability sweep (~1 h)"
+	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
+	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md (~1 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -45,22 +48,44 @@ run: setup
 	$(RUN_CMD)
 
 # Benchmarks write into docs/ (tracked): run them on a clean tree, so their reports name a commit.
-# The ensembles of docs/benchmarks/equivalence.md take hours: bench/README.md has their commands.
+# The ensembles of docs/benchmarks/equivalence.md: 5 settings x 32 seeds, about an hour on 2 cores
+# (finished runs in build/equivalence are kept: an interrupted call resumes).
 bench: setup
 	$(BIN)/rubble verify --json > docs/verify.json
 	$(BIN)/python scripts/verify_table.py
 	@echo "bench: rubble verify -> docs/verify.json and README.md's verification table"
 	$(BIN)/python bench/bench_energy.py
 	@echo "bench: energy -> docs/benchmarks/energy.{md,csv,png}"
+	$(BIN)/python bench/bench_pareto.py --readme
+	@echo "bench: error against cost -> docs/benchmarks/pareto.{md,png} and README.md's line per setting"
+
+bench-equivalence: setup
+	$(BIN)/python bench/bench_equivalence.py --seeds 1-32 --jobs 2 \
+	    --run "reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step" \
+	    --run "auto, midstep (the default)::numerics.dt_s=auto numerics.break_test=midstep" \
+	    --run "auto, step (the presets)::numerics.dt_s=auto numerics.break_test=step" \
+	    --run "1.30e-4 (auto before), step::numerics.dt_s=1.30e-4 numerics.break_test=step" \
+	    --run "1.30e-4, midstep::numerics.dt_s=1.30e-4 numerics.break_test=midstep" \
+	    --ladder "reference: dt = 1e-5, step|auto, step (the presets)|1.30e-4 (auto before), step" \
+	    --ladder "auto, midstep (the default)|1.30e-4, midstep" \
+	    --scene "$(EQ_SCENE)"
+	@echo "bench: equivalence -> docs/benchmarks/equivalence.{md,csv,png}"
 
 bench-full: bench
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=step \
 	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_step
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep \
 	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_midstep
-	@echo "bench: convergence -> docs/benchmarks/convergence_{step,midstep}.{md,csv,png}"
-	$(BIN)/python bench/bench_stability.py --scenes 500 --seed 23 --workers 2 --out docs/benchmarks
+	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep --dts 1e-5 auto --jobs 1 \
+	    --variant "mixed precision::numerics.bond_precision=mixed" \
+	    --variant "lattice gap 1e-6 d::numerics.lattice_gap_d=1e-6" \
+	    --variant "far field, margin 10 m::numerics.far_field.enabled=true numerics.far_field.margin_m=10" \
+	    --name convergence_options
+	@echo "bench: convergence -> docs/benchmarks/convergence_{step,midstep,options}.{md,csv,png}"
+	-$(BIN)/python bench/bench_stability.py --scenes 500 --seed 23 --workers 2 --out docs/benchmarks
 	@echo "bench: stability -> docs/benchmarks/stability.{md,csv,png} and stability_scenes.csv"
+	$(BIN)/python bench/bench_stability_confirm.py --sweep docs/benchmarks --seeds 6 --workers 2
+	@echo "bench: the scenes below target, with ensembles -> docs/benchmarks/stability_confirm.{md,csv}"
 
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache *.egg-info

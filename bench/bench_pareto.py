@@ -12,9 +12,10 @@ Reads what the accuracy benchmarks wrote (nothing is run here):
 
 The deterministic error of a run is the largest of the metrics that the ladder resolves
 (:data:`DETERMINISTIC`); the statistical error of a setting is the largest |difference of ensemble
-means| over the nine statistics, with the far end of its 95 % interval. Cost is the wall time of one
-run on one rank relative to the reference protocol's (dt = 1e-5 s, step test) in the same benchmark
-run (its runs were made side by side, so the ratio holds where the machine drifts).
+means| over the heights and forces (the bond counts apart), with the far end of its 95 % interval.
+Cost is the wall time of one run on one rank relative to the dt = 1e-5 s run of the same benchmark:
+the equivalence ensembles ran interleaved, seed by seed, so their ratio is a side-by-side one; the
+convergence runs ran one after another on a loaded host, so theirs is rough.
 
 Writes ``pareto.md`` and ``pareto.png`` into ``--out`` (default docs/benchmarks); with ``--readme``
 also the one line per setting in README.md between ``<!-- settings:start -->`` and
@@ -38,10 +39,13 @@ REPO = Path(__file__).resolve().parents[1]
 BENCH = REPO / "docs" / "benchmarks"
 START, END = "<!-- settings:start -->", "<!-- settings:end -->"
 
-DETERMINISTIC = ("peak_ratio_pre", "t_first_break", "t_breaks_K", "break_state_bias")
-"""Metrics that fall as dt falls (docs/benchmarks/convergence.md): the largest bond stress ratio before
-the first breaks, the first break's and the first K breaks' times, and how far past its strength a bond
-is removed. The force and deflection errors are left out: they measure chaotic drift, not the step."""
+DETERMINISTIC = ("t_first_break", "t_breaks_K", "break_state_bias")
+"""The metrics of docs/benchmarks/convergence.md that fall as dt falls: the first break's and the first
+K breaks' times, and how far past its strength a bond is removed. The force, deflection and peak-ratio
+errors over the 0.5 s after contact are left out of the error: that window already holds dozens of
+breaks, after which runs at different dt follow different cascades (chaotic drift, and for the peak
+ratio also the frames' sampling of it), so they do not fall with dt. The deflection is reported beside
+the options, where it shows what an option changes (the far field holds the sheet)."""
 
 REFERENCE_DT_S = 1e-5
 
@@ -60,6 +64,7 @@ class Deterministic:
     error: float  # the largest of DETERMINISTIC, relative
     worst: str  # which metric
     cost: float  # wall time / the reference protocol's run in the same benchmark
+    deflection: float  # deflection_pre: the sheet's deflection over the 0.5 s after contact
 
 
 def deterministic(path: Path, family: str) -> list[Deterministic]:
@@ -85,9 +90,9 @@ def deterministic(path: Path, family: str) -> list[Deterministic]:
         label = key if first.get("variant") else f"{family}, dt = {float(first['dt_s']):.3g} s"
         if key == "auto" and not first.get("variant"):
             label = f"{family}, auto ({float(first['dt_s']):.3g} s)"
-        out.append(
-            Deterministic(label, float(first["dt_s"]), errs[worst], worst, float(first["wall_s"]) / ref_wall)
-        )
+        cost = float(first["wall_s"]) / ref_wall
+        deflection = float(mine["deflection_pre"]["error"]) if "deflection_pre" in mine else math.nan
+        out.append(Deterministic(label, float(first["dt_s"]), errs[worst], worst, cost, deflection))
     return out
 
 
@@ -163,10 +168,18 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
             f"on a 30 m sheet, N = {s.n} vs {s.n_ref}; {s.counts}; "
             f"{s.regime}; verdicts at 5 %: {v}; **{s.speedup:.1f}x faster**."
         )
+    base = next((d for d in det if d.label.startswith("midstep, auto")), None)
     for d in det:
+        if d is base:
+            continue
+        against = (
+            f" (auto without it: {100 * base.error:.2g} %, {100 * base.deflection:.2g} %)" if base else ""
+        )
         out.append(
-            f"- **{d.label}** at auto: deterministic error {100 * d.error:.2g} % ({d.worst}), "
-            f"{d.cost:.2f}x the reference protocol's run time; no ensemble after fracture yet."
+            f"- **{d.label}** at auto: error before fracture turns chaotic {100 * d.error:.2g} % "
+            f"({d.worst}), "
+            f"sheet deflection over 0.5 s after contact {100 * d.deflection:.2g} %{against}; "
+            f"{d.cost:.2f}x the run time at 1e-5 s (rough); no ensemble after fracture yet."
         )
     return out
 
@@ -191,7 +204,7 @@ def plot(det: dict[str, list[Deterministic]], stat: list[Statistical], path: Pat
         for k, p in enumerate(others):
             ax1.loglog(p.cost, p.error, "s", c=f"C{k + 3}", ms=8, label=p.label)
     ax1.axhline(0.01, color="grey", lw=0.5, ls=":")
-    ax1.set_xlabel("wall time per run / the reference protocol's (dt = 1e-5 s)")
+    ax1.set_xlabel("wall time per run / the dt = 1e-5 s run's (sequential runs: rough)")
     ax1.set_ylabel("deterministic error (largest of " + ", ".join(DETERMINISTIC) + ")")
     ax1.set_title("before fracture turns chaotic (convergence*.csv)")
     ax1.legend(fontsize=7)
@@ -202,7 +215,7 @@ def plot(det: dict[str, list[Deterministic]], stat: list[Statistical], path: Pat
                      capsize=3, label=f"{s.label} (N = {s.n})")  # fmt: skip
     ax2.axhline(5.0, color="green", lw=0.8, ls="--", label="5 % target")
     ax2.set_xscale("log")
-    ax2.set_xlabel("wall time per run / the reference protocol's (dt = 1e-5 s)")
+    ax2.set_xlabel("wall time per run / the reference protocol's (dt = 1e-5 s, step; side by side)")
     ax2.set_ylabel("heights and forces: largest |difference|, % (bar: to the farthest 95 % CI end)")
     ax2.set_title("after fracture, ensemble against ensemble (equivalence.csv)")
     ax2.legend(fontsize=7)
@@ -222,10 +235,15 @@ def main(argv: list[str] | None = None) -> int:
     det = {
         "step": deterministic(args.bench / "convergence_step.csv", "step"),
         "midstep": deterministic(args.bench / "convergence_midstep.csv", "midstep")
-        + deterministic(args.bench / "convergence_options.csv", "midstep"),
+        + [
+            p
+            for p in deterministic(args.bench / "convergence_options.csv", "midstep")
+            if not p.label.startswith("midstep,")
+        ],
     }
     stat = statistical(args.bench / "equivalence.csv")
-    options = [p for p in det["midstep"] if not p.label.startswith("midstep,")]
+    options = deterministic(args.bench / "convergence_options.csv", "midstep")
+    options = [p for p in options if not p.label.startswith("midstep, dt")]
     text = lines(options, stat)
     block = (
         f"{START}\n"
@@ -250,8 +268,9 @@ def main(argv: list[str] | None = None) -> int:
         "[convergence.md](convergence.md) (deterministic error, before fracture turns chaotic: the largest "
         "of " + ", ".join(f"`{m}`" for m in DETERMINISTIC) + ") and [equivalence.md](equivalence.md) "
         "(statistical error after fracture; heights and forces apart from the bond counts). Cost: wall "
-        "time of one run on one rank relative to the reference protocol's (dt = 1e-5 s, step test) in the "
-        "same benchmark run. The commits, commands and machines are in those reports.",
+        "time of one run on one rank relative to the dt = 1e-5 s run of the same benchmark (side by side "
+        "in the ensembles; one after another, so rough, in the convergence runs). The commits, commands "
+        "and machines are in those reports.",
         "",
         "![pareto](pareto.png)",
         "",
@@ -261,10 +280,11 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "## Deterministic error per run",
         "",
-        "| setting | dt, s | error | largest in | cost |",
-        "|---|---|---|---|---|",
+        "| setting | dt, s | error | largest in | deflection_pre | cost |",
+        "|---|---|---|---|---|---|",
         *(
-            f"| {p.label} | {p.dt_s:.3g} | {100 * p.error:.2g} % | {p.worst} | {p.cost:.3g} |"
+            f"| {p.label} | {p.dt_s:.3g} | {100 * p.error:.2g} % | {p.worst} | {100 * p.deflection:.2g} % "
+            f"| {p.cost:.3g} |"
             for pts in det.values()
             for p in pts
         ),
