@@ -42,6 +42,7 @@ import bench_stability as sweep  # noqa: E402
 from provenance import git_commit, machine  # noqa: E402
 from tables import write_csv  # noqa: E402
 
+from engine import guards  # noqa: E402
 from engine.spec import derive, parse_spec  # noqa: E402
 
 SE_K = 3.0
@@ -115,13 +116,28 @@ def main() -> int:
     for name, f, _, r in done:
         runs.setdefault((f"s{name.rsplit('-s', 1)[1]}", f), []).append(r)
     rows, lines = [], []
-    confirmed_below = 0
+    confirmed_below = jammed = 0
     for row in below:
         name = row["scene"]
         scene = scenes[name]
         d = scene.params["diameter_m"]
         auto, factors = plan[name]
         ref = runs[(name, sweep.REFERENCE_FACTOR)]
+        stuck = [r for r in ref if r.status != "pass"]
+        if stuck:
+            # the reference itself did not run through: a wall jam is the scene's physics (the guard
+            # says a smaller step will not help), anything else a failure at 0.25 x auto
+            jam = all(r.reason.startswith(guards.JAM_PREFIX) for r in stuck)
+            jammed += jam
+            confirmed_below += not jam
+            verdict = "jammed at 0.25 x auto (physical)" if jam else "the reference failed"
+            lines.append(
+                f"| {row['scene']} | {row['layers']} | {row['water']} | {float(row['margin']):.3g} | "
+                f"{'–' if jam else sweep.REFERENCE_FACTOR} | "
+                f"{'no (' + verdict + ')' if jam else '**yes**'} | "
+                f"{len(stuck)} of {len(ref)} reference runs: {stuck[0].reason[:220]} |"
+            )
+            continue
         margin = math.inf
         cells = []
         for f in factors:
@@ -163,7 +179,14 @@ def main() -> int:
         "",
         f"**{confirmed_below} of the {len(below)} scenes the sweep did not pass are confirmed below the "
         f"target margin {sweep.TARGET_MARGIN:g}** with {args.seeds}-run ensembles (method: this script's "
-        "docstring; every ensemble against the reference ensemble at 0.25 x auto).",
+        "docstring; every ensemble against the reference ensemble at 0.25 x auto)"
+        + (
+            f"; in {jammed} the reference runs themselves end with the ice jammed against a wall, the "
+            "scene's physics rather than its time step"
+            if jammed
+            else ""
+        )
+        + ".",
         "",
         "| scene | layers | water | sweep's margin | confirmed margin | below target | per f |",
         "|---|---|---|---|---|---|---|",
