@@ -163,7 +163,7 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
     for s in stat:
         v = ", ".join(f"{n} {k}" for k, n in sorted(s.verdicts.items()))
         out.append(
-            f"- **{s.label}** ({s.dt_s:.3g} s): largest height or force difference from the reference "
+            f"  - **{s.label}** ({s.dt_s:.3g} s): largest height or force difference from the reference "
             f"protocol {s.diff_pct:+.1f} % ({s.worst}, 95 % CI {s.ci_lo_pct:+.1f} to {s.ci_hi_pct:+.1f} %) "
             f"on a 30 m sheet, N = {s.n} vs {s.n_ref}; {s.counts}; "
             f"{s.regime}; verdicts at 5 %: {v}; **{s.speedup:.1f}x faster**."
@@ -173,10 +173,10 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
         if d is base:
             continue
         against = (
-            f" (auto without it: {100 * base.error:.2g} %, {100 * base.deflection:.2g} %)" if base else ""
+            f" (auto without it: {100 * base.error:.2g} % and {100 * base.deflection:.2g} %)" if base else ""
         )
         out.append(
-            f"- **{d.label}** at auto: error before fracture turns chaotic {100 * d.error:.2g} % "
+            f"  - **{d.label}** at auto: error before fracture turns chaotic {100 * d.error:.2g} % "
             f"({d.worst}), "
             f"sheet deflection over 0.5 s after contact {100 * d.deflection:.2g} %{against}; "
             f"{d.cost:.2f}x the run time at 1e-5 s (rough); no ensemble after fracture yet."
