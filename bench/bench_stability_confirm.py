@@ -127,7 +127,7 @@ def main() -> int:
         if stuck:
             # the reference itself did not run through: a wall jam is the scene's physics (the guard
             # says a smaller step will not help), anything else a failure at 0.25 x auto
-            jam = all(r.reason.startswith(guards.JAM_PREFIX) for r in stuck)
+            jam = all(r.reason.startswith((guards.JAM_PREFIX, guards.FALL_PREFIX)) for r in stuck)
             jammed += jam
             confirmed_below += not jam
             verdict = "jammed at 0.25 x auto (physical)" if jam else "the reference failed"

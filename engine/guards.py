@@ -90,6 +90,9 @@ INSTABILITY_PREFIX = "numerical instability: "
 JAM_PREFIX = "ice jammed between the cone and the "
 """How :func:`explain` starts the reason of a guard stop caused by ice jammed against a wall."""
 
+FALL_PREFIX = "ice fell below the cone with the water off: "
+"""How :func:`explain` starts the reason of a guard stop of a sheet that nothing holds up."""
+
 JAM_DISTANCE_D = 5.0
 """Particle diameters: a cone within this of a wall, and a particle within this of the same wall (or
 nearer to it than the cone's axis), make a guard stop a jam of ice between them, not a time step
@@ -103,7 +106,7 @@ _WHERE = re.compile(r"at x = \(([^,]+), ([^,]+), ([^)]+)\) m")
 def is_instability(reason: str) -> bool:
     """Whether a failure reason is one of the guards' (an unstable run, not a bad deck or a crash):
     a raw guard message from the log, or the one-line reason :func:`explain` made of it."""
-    return reason.startswith((INSTABILITY_PREFIX, JAM_PREFIX)) or any(
+    return reason.startswith((INSTABILITY_PREFIX, JAM_PREFIX, FALL_PREFIX)) or any(
         pattern.search(reason) for pattern, _ in _PATTERNS
     )
 
@@ -120,6 +123,18 @@ def _when_and_where(reason: str, dt_s: float) -> tuple[float | None, tuple[float
             t = int(m.group(1)) * dt_s
     w = _WHERE.search(reason)
     return t, ((float(w.group(1)), float(w.group(2))) if w else None)
+
+
+def fell_below_cone(reason: str, scene: Scene) -> bool:
+    """Whether a guard stop names a particle below the cone's bottom in a scene without water.
+
+    Without buoyancy the sheet falls from the start (1.2 s takes it 7 m down); past the cone's bottom
+    it leaves the box or outruns the speed limit at any time step, which is the scene, not the step.
+    """
+    if scene.spec.water.enabled:
+        return False
+    w = _WHERE.search(reason)
+    return w is not None and float(w.group(3)) < scene.water_level_z_m - scene.spec.cone.depth_below_m
 
 
 def wall_jam(reason: str, scene: Scene) -> str | None:
@@ -194,6 +209,12 @@ def explain(reason: str, derived: Derived | None, scene: Scene | None = None) ->
         # a jam only at or below auto: above it the step is the first suspect (the stability sweep's
         # narrow sheets put every particle near a wall the cone is close to)
         at_auto = derived is None or derived.dt_s <= derived.dt_auto_s * (1 + 1e-9)
+        if scene is not None and at_auto and fell_below_cone(reason, scene):
+            finding = text.removeprefix(INSTABILITY_PREFIX)
+            return (
+                f"{FALL_PREFIX}{finding}; nothing holds the sheet up (water.enabled = false) and a smaller "
+                "time step will not help: turn the water on or end the run sooner (numerics.duration_s)"
+            )
         wall = wall_jam(reason, scene) if scene is not None and at_auto else None
         if wall is not None:
             remedy = (

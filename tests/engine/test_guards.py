@@ -193,3 +193,30 @@ def test_ice_jammed_against_a_side_wall_beside_the_cone() -> None:
     assert reason.endswith("make the sheet wider (sheet.width_m) or the cone narrower")
     far_behind = guards.explain(_fast(10.0, axis_x + 15.0, 9.2), scene.derived, scene)
     assert far_behind.startswith("numerical instability: ")  # not beside the cone
+
+
+def test_a_sheet_without_water_falling_below_the_cone_is_not_called_a_time_step_problem() -> None:
+    spec = sp.apply_overrides(_wall_scene().spec, ["water.enabled=false"])
+    scene = build_scene(spec)
+    raw = (
+        "LIGGGHTS: rubble guard: particle 1 left the domain at step 27810, t = 1.01588 s, at x = "
+        "(0.6772, -4.157, 94.68) m; time step 4e-05 s"
+    )
+    reason = guards.explain(raw, scene.derived, scene)
+    assert reason.startswith(guards.FALL_PREFIX + "particle 1 left the domain"), reason
+    assert "turn the water on" in reason and "try numerics.dt_s" not in reason
+    assert guards.is_instability(reason) and "\n" not in reason
+    # with the water on, or a particle still above the cone's bottom, the step is still the suspect
+    wet = guards.explain(raw, _wall_scene().derived, _wall_scene())
+    assert not wet.startswith(guards.FALL_PREFIX)
+    above = guards.explain(raw.replace("94.68", "99.5"), scene.derived, scene)
+    assert not above.startswith(guards.FALL_PREFIX)
+
+
+def test_a_real_run_without_water_says_the_sheet_fell(tmp_path: Path) -> None:
+    from engine.examples import tiny_case
+
+    spec = sp.parse_spec(tiny_case(duration_s=2.0, dt_s="auto") | {"water": {"enabled": False}})
+    with pytest.raises(RunError) as exc:
+        run_case(spec, tmp_path / "run", collect=False)
+    assert str(exc.value).startswith(guards.FALL_PREFIX), str(exc.value)
