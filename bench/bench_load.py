@@ -8,7 +8,7 @@ What it does, all on 127.0.0.1 with real processes (no worker: nothing runs, the
 
 1. a private redis-server on a free port, a temporary data dir and SQLite job database (or --db URL);
 2. ``--stored`` finished cases inserted directly through the DB layer (service.db), in one transaction;
-3. the API as a subprocess (``python -m engine.cli serve``, i.e. ``rubble serve``), its reaper on;
+3. the API as a subprocess (``python -m cli serve``, i.e. ``rubble serve``), its reaper on;
 4. ``--submissions`` POST /cases at once from ``--concurrency`` client threads: ``--distinct`` specs of
    the tiny case (different durations), each sent submissions/distinct times, in a shuffled order;
 5. checks: every request answered 202 or 200; per spec exactly one 202 and every other answer the same
@@ -150,7 +150,7 @@ class Api:
         full = {**os.environ, **env, "RUBBLE_HOST": "127.0.0.1", "RUBBLE_PORT": str(self.port)}
         self._log = log.open("ab")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "engine.cli", "serve"],
+            [sys.executable, "-m", "cli", "serve"],
             cwd=REPO,
             env=full,
             stdout=self._log,

@@ -10,7 +10,8 @@ float in water (gravity, buoyancy and drag). The engine writes the rubble statis
 Subpackages and modules:
     engine.native  C++ bond model compiled as a LIGGGHTS extension (CMake).
     engine.scene   ice-sheet packing and cone geometry.
-    engine.cli     the ``rubble`` command-line entry point.
+
+The ``rubble`` command line lives above it, in ``cli`` (engine imports nothing above it).
 """
 
 from importlib.metadata import PackageNotFoundError, version

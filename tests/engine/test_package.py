@@ -1,5 +1,6 @@
 """Smoke tests: the engine package imports, reports its version, and the shared fixtures work."""
 
+import ast
 import os
 import re
 from pathlib import Path
@@ -21,3 +22,20 @@ def test_mpi_env_is_set(mpi_env: dict[str, str]) -> None:
 def test_tmp_run_dir_is_empty_dir(tmp_run_dir: Path) -> None:
     assert tmp_run_dir.is_dir()
     assert not any(tmp_run_dir.iterdir())
+
+
+def test_engine_imports_nothing_above_it() -> None:
+    """The engine is the bottom layer: no module of it imports service, worker or cli (even lazily)."""
+    above = {"service", "worker", "cli"}
+    found = []
+    for path in Path(engine.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom) and node.level == 0
+                else []
+            )
+            found += [f"{path.name}: {n}" for n in names if n.split(".")[0] in above]
+    assert found == []

@@ -47,7 +47,7 @@ def test_check_arithmetic() -> None:
 
 def test_cli_json_and_exit_code(tmp_path: Path) -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "verify", "strength", "--json", "--keep", str(tmp_path)],
+        [sys.executable, "-m", "cli", "verify", "strength", "--json", "--keep", str(tmp_path)],
         capture_output=True,
         text=True,
         check=False,
@@ -60,9 +60,7 @@ def test_cli_json_and_exit_code(tmp_path: Path) -> None:
 
 
 def test_cli_rejects_unknown_case() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "verify", "nope"], capture_output=True, text=True
-    )
+    out = subprocess.run([sys.executable, "-m", "cli", "verify", "nope"], capture_output=True, text=True)
     assert out.returncode == 2
     assert "unknown verification case" in out.stderr
 

@@ -77,7 +77,7 @@ class RedisProcess:
 
 
 class ApiProcess:
-    """`python -m engine.cli serve` (the `rubble serve` command) as a subprocess in its own session."""
+    """`python -m cli serve` (the `rubble serve` command) as a subprocess in its own session."""
 
     def __init__(self, env: dict[str, str], port: int, log_path: Path) -> None:
         self.env = {**os.environ, **env, "RUBBLE_HOST": "127.0.0.1", "RUBBLE_PORT": str(port)}
@@ -90,7 +90,7 @@ class ApiProcess:
     def start(self, timeout_s: float = 60) -> None:
         log = self.log_path.open("ab")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "engine.cli", "serve"],
+            [sys.executable, "-m", "cli", "serve"],
             cwd=testing.REPO,
             env=self.env,
             stdout=log,

@@ -4,7 +4,7 @@ CLI answer with a field error or accept a case that can run, never a 500 or a tr
 Values drawn: finite extremes, +-inf and NaN (as raw JSON tokens), subnormals, the fields' own limits
 and their neighbours, booleans, strings, and digit strings too long for Python's int. Each goes through
 ``POST /cases:validate`` and ``POST /cases`` of the real API (uvicorn, SQLite, a private Redis) and
-``rubble show`` (``engine.cli.main`` in this process); an accepted case's scene and deck are then built
+``rubble show`` (``cli.main.main`` in this process); an accepted case's scene and deck are then built
 as its worker would (sheets up to 20,000 particles: larger ones cost seconds each). Bounded: every
 field with every class of value (a deterministic pass, which is what caught an infinite sigma_max that
 random draws missed) and 100 derandomized random draws; about half a minute.
@@ -29,7 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from engine import cli
+from cli import main as cli
 from engine.run import prepare
 from engine.spec import CaseSpec, parse_spec
 from service import testing

@@ -1,4 +1,4 @@
-"""engine.client and the CLI verbs (submit, status, wait, fetch, sweep, serve, worker) on real services."""
+"""cli.client and the CLI verbs (submit, status, wait, fetch, sweep, serve, worker) on real services."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ import h5py
 import psutil
 import pytest
 
-from engine.cli import main
-from engine.client import ApiError, RubbleClient
+from cli.client import ApiError, RubbleClient
+from cli.main import main
 from service import testing
 from service.testing import tiny, wait_for
 
@@ -73,7 +73,7 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
     env = {**os.environ, "RUBBLE_DATA_DIR": str(tmp_path / "data"), "RUBBLE_REDIS_URL": redis_url}
     env["RUBBLE_QUEUE"] = "rubble-test-serve"
     bad = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "serve"],
+        [sys.executable, "-m", "cli", "serve"],
         env={**env, "RUBBLE_DATABASE_URL": "mysql://nope"},
         capture_output=True,
         text=True,
@@ -81,7 +81,7 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
     )
     assert bad.returncode == 2 and "invalid settings" in bad.stderr and "mysql://nope" in bad.stderr
     bad = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "worker"],
+        [sys.executable, "-m", "cli", "worker"],
         env={**env, "RUBBLE_MAX_ATTEMPTS": "0"},
         capture_output=True,
         text=True,
@@ -91,7 +91,7 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
 
     port = testing.free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "engine.cli", "serve", "--port", str(port), "--worker"],
+        [sys.executable, "-m", "cli", "serve", "--port", str(port), "--worker"],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

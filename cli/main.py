@@ -183,7 +183,7 @@ def _run(argv: Sequence[str]) -> int:
     return 0
 
 
-# --- the service (thin: each verb calls engine.client, service.serve or worker.main) ---------------
+# --- the service (thin: each verb calls cli.client, service.serve or worker.main) ---------------
 
 
 def _serve(argv: Sequence[str]) -> int:
@@ -240,7 +240,7 @@ def _show_progress(c: dict[str, object]) -> None:
 
 
 def _client_call(fn: Callable[[], int]) -> int:
-    from engine.client import ApiError
+    from cli.client import ApiError
     from engine.spec import SpecError
 
     try:
@@ -262,7 +262,7 @@ def _client_call(fn: Callable[[], int]) -> int:
 
 
 def _submit(argv: Sequence[str]) -> int:
-    from engine.client import RubbleClient
+    from cli.client import RubbleClient
 
     parser = _client_parser("rubble submit", "Submit a case to the service.")
     parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
@@ -292,7 +292,7 @@ def _submit(argv: Sequence[str]) -> int:
 def _status(argv: Sequence[str]) -> int:
     import json
 
-    from engine.client import RubbleClient
+    from cli.client import RubbleClient
 
     parser = _client_parser("rubble status", "A case's state, or the newest cases.")
     parser.add_argument("case_id", nargs="?")
@@ -327,7 +327,7 @@ def _status(argv: Sequence[str]) -> int:
 
 
 def _wait(argv: Sequence[str]) -> int:
-    from engine.client import RubbleClient
+    from cli.client import RubbleClient
 
     parser = _client_parser("rubble wait", "Follow a case to its end with a progress bar.")
     parser.add_argument("case_id")
@@ -347,7 +347,7 @@ def _wait(argv: Sequence[str]) -> int:
 def _fetch(argv: Sequence[str]) -> int:
     from pathlib import Path
 
-    from engine.client import RubbleClient
+    from cli.client import RubbleClient
 
     parser = _client_parser(
         "rubble fetch", "Download a case's files (default results.h5) or its metrics CSV."
@@ -377,7 +377,7 @@ def _fetch(argv: Sequence[str]) -> int:
 
 
 def _sweep(argv: Sequence[str]) -> int:
-    from engine.client import RubbleClient
+    from cli.client import RubbleClient
     from engine.spec import read_yaml
 
     parser = _client_parser("rubble sweep", "Submit a parameter grid, or the reference's test matrix.")
