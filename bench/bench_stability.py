@@ -42,7 +42,7 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
@@ -321,20 +321,25 @@ def run_one(
     return row
 
 
+CROSS_CHECK: tuple[tuple[str, str, Callable[[float, float], float]], ...] = (
+    ("broken", "broken bonds", lambda mean, d: 10.0 + 0.25 * abs(mean)),
+    ("z_max_peak_m", "z_max peak", lambda mean, d: 0.25 * d),
+    ("ke_peak_j", "KE peak", lambda mean, d: 0.5 * abs(mean)),
+)
+"""The metrics a run is compared on (RunRow field, label) and each one's floor (of the reference mean
+and the diameter d, m): a difference below it never counts, standing in for a scatter the reference
+runs happen not to show (bench_stability_confirm.py uses the same)."""
+
+
 def departure(row: RunRow, refs: list[RunRow], diameter_m: float) -> str:
     """Why a completed run departs from the reference runs ('' where it does not).
 
-    Per metric: |run - mean(ref)| > max(SCATTER_K x spread(ref), floor), the floor standing in for a
-    scatter the two reference runs happen not to show: broken bonds 10 + 25 % of the reference's, the
-    highest particle centre a quarter diameter, the largest kinetic energy 50 % of the reference's.
+    Per metric of :data:`CROSS_CHECK`: |run - mean(ref)| > max(SCATTER_K x spread(ref), floor): broken
+    bonds 10 + 25 % of the reference's, the highest particle centre a quarter diameter, the largest
+    kinetic energy 50 % of the reference's.
     """
     bad = []
-    metrics = (
-        ("broken", "broken bonds", lambda m: 10.0 + 0.25 * abs(m)),
-        ("z_max_peak_m", "z_max peak", lambda m: 0.25 * diameter_m),
-        ("ke_peak_j", "KE peak", lambda m: 0.5 * abs(m)),
-    )
-    for key, label, floor in metrics:
+    for key, label, floor in CROSS_CHECK:
         ref = np.array([getattr(r, key) for r in refs], dtype=float)
         x = float(getattr(row, key))
         if not np.all(np.isfinite(ref)):
@@ -343,7 +348,7 @@ def departure(row: RunRow, refs: list[RunRow], diameter_m: float) -> str:
             bad.append(f"{label} not recorded")
             continue
         mean, spread = float(ref.mean()), float(ref.max() - ref.min())
-        tol = max(SCATTER_K * spread, floor(mean))
+        tol = max(SCATTER_K * spread, floor(mean, diameter_m))
         if abs(x - mean) > tol:
             bad.append(f"{label} {x:.4g} vs {mean:.4g} +- {tol:.3g}")
     return "; ".join(bad)

@@ -48,11 +48,7 @@ from engine.spec import derive, parse_spec  # noqa: E402
 SE_K = 3.0
 """A difference of ensemble means counts when above this many standard errors (and the floor)."""
 
-METRICS = (
-    ("broken", "broken bonds", lambda mean, d: 10.0 + 0.25 * abs(mean)),
-    ("z_max_peak_m", "z_max peak", lambda mean, d: 0.25 * d),
-    ("ke_peak_j", "KE peak", lambda mean, d: 0.5 * abs(mean)),
-)
+METRICS = sweep.CROSS_CHECK
 
 
 def _run(job: tuple[dict[str, Any], float, int, float, str, float]) -> tuple[str, float, int, sweep.RunRow]:
