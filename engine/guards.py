@@ -121,8 +121,14 @@ def _when_and_where(reason: str, dt_s: float) -> tuple[float | None, tuple[float
         m = _STEP.search(reason)
         if m:
             t = int(m.group(1)) * dt_s
+    where = _position(reason)
+    return t, (where[:2] if where else None)
+
+
+def _position(reason: str) -> tuple[float, float, float] | None:
+    """The position (x, y, z), m, in the deck's frame that a guard message names (None if none)."""
     w = _WHERE.search(reason)
-    return t, ((float(w.group(1)), float(w.group(2))) if w else None)
+    return (float(w.group(1)), float(w.group(2)), float(w.group(3))) if w else None
 
 
 def fell_below_cone(reason: str, scene: Scene) -> bool:
@@ -133,8 +139,8 @@ def fell_below_cone(reason: str, scene: Scene) -> bool:
     """
     if scene.spec.water.enabled:
         return False
-    w = _WHERE.search(reason)
-    return w is not None and float(w.group(3)) < scene.water_level_z_m - scene.spec.cone.depth_below_m
+    where = _position(reason)
+    return where is not None and where[2] < scene.water_level_z_m - scene.spec.cone.depth_below_m
 
 
 def wall_jam(reason: str, scene: Scene) -> str | None:
