@@ -39,15 +39,17 @@ AUTO_DT_SAFETY = 0.5
 """``dt = "auto"`` is at most this fraction of the smallest critical step (checked by
 bench/bench_stability.py)."""
 
-BOND_STEPS_PER_PERIOD = 20
+BOND_STEPS_PER_PERIOD = 32
 """``dt = "auto"`` also takes at least this many steps per period of the fastest mode of a bonded
 sheet (:func:`bond_break_timestep`): a stable step is not yet an accurate one. A bond's break test is
 taken once a step, so a bond breaks up to a step after its stress reached the strength; at half the
-critical step (3 steps per period) a bond is removed 3.9 % past its strength on average (17 % at most)
-on T61's sheet, and a small sheet's ensemble then fails differently from the reference's dt = 1e-5 s
-(5 of 12 runs push no ice under, none at 1e-5 s; docs/timestep.md). At 20 steps per period
-(dt = 4.07e-5 s on T61), with the midstep test, every statistic's 95 % CI contains the reference's
-(docs/benchmarks/equivalence.md)."""
+critical step (3 steps per period) a small T61 sheet's ensemble fails differently from the
+reference's dt = 1e-5 s (docs/timestep.md). 20 steps per period passed the 32-run equivalence on
+T61, but one scene of the 500-scene stability sweep (s085, a weak 3-layer sheet hit at 1.19 m/s)
+breaks 25-50 % more bonds from 1.06 x that step on, with every step from 0.125 to 0.9 x it alike: a
+margin of 1.06 where the sweep asks 1.5. At 32 (dt = 2.55e-5 s on T61) that scene's departure lies
+at 1.7 x auto (docs/benchmarks/stability_confirm.md)."""
+
 
 SPHERE_INERTIA_FACTOR = 0.4
 """Moment of inertia of a solid sphere, in units of m r^2."""

@@ -51,11 +51,11 @@ def test_every_guard_reads_as_one_line_with_a_time_step_to_try(raw: str, start: 
     assert guards.is_instability(raw)
     text = guards.explain(raw, _derived(2e-3))
     assert text.startswith(start) and "\n" not in text
-    assert "time step 0.002 s is above 'auto' (4.08e-05 s, the bond_breaks accuracy limit)" in text
-    assert text.endswith("try numerics.dt_s = 'auto'")  # 49x smaller; half of 2e-3 would fail again
+    assert "time step 0.002 s is above 'auto' (2.55e-05 s, the bond_breaks accuracy limit)" in text
+    assert text.endswith("try numerics.dt_s = 'auto'")  # 79x smaller; half of 2e-3 would fail again
     # at or below auto the suggestion is half of it, and a plea for the case
     at_auto = guards.explain(raw, _derived("auto"))
-    assert "try numerics.dt_s = 2.04e-05 s and please report the case" in at_auto
+    assert "try numerics.dt_s = 1.27e-05 s and please report the case" in at_auto
     assert guards.is_instability(text) and guards.is_instability(at_auto)  # what RunError carries
 
 
@@ -180,7 +180,7 @@ def test_ice_jammed_against_the_far_wall_is_not_called_a_time_step_problem() -> 
     # the same particle early in the run, the cone 20 m from the wall: a time step to try, as before
     early = guards.explain(_fast(5.0, 19.8, 3.0), scene.derived, scene)
     assert early.startswith("numerical instability: particle 75")
-    assert early.endswith("try numerics.dt_s = 2.04e-05 s and please report the case")
+    assert early.endswith("try numerics.dt_s = 1.27e-05 s and please report the case")
 
 
 def test_ice_jammed_against_a_side_wall_beside_the_cone() -> None:

@@ -13,6 +13,10 @@ from engine import spec as sp
 from engine.run import RunProgress, plan_for, run_case
 from engine.scene.build import FAR_WALL_MARGIN_D, build_scene, run_end, write_scene
 
+ISSUE_22_DT_S = 4.07508e-5
+"""The tiny case's auto dt when issue 22 was found (before auto took 32 steps per bond period): a
+fixed step, so the step counts below stay those of the cases in the issue."""
+
 
 def _broken_by(h: h5py.File, step: int) -> int:
     broken = h["bonds/broken_step"][:]
@@ -20,9 +24,9 @@ def _broken_by(h: h5py.File, step: int) -> int:
 
 
 def test_the_last_frame_is_at_the_final_time(tiny_spec, tmp_path: Path) -> None:
-    # auto dt (4.08e-5 s): 3 s are 73618 steps, a frame every 12270 steps, metrics every 245; the
-    # frames used to end at 2.5 s and the metrics at 2.995 s, missing the breaks after them
-    spec = tiny_spec(numerics__dt_s="auto", numerics__duration_s=3)
+    # dt 4.07508e-5 s (the auto of issue 22): 3 s are 73618 steps, a frame every 12270 steps, metrics
+    # every 245; the frames used to end at 2.5 s and the metrics at 2.995 s, missing the breaks after them
+    spec = tiny_spec(numerics__dt_s=ISSUE_22_DT_S, numerics__duration_s=3)
     summary = run_case(spec, tmp_path)
     plan = plan_for(build_scene(spec))
     assert plan.final_frame and plan.final_metrics  # the case is the one of the issue
@@ -47,7 +51,7 @@ def test_a_resumed_run_has_one_last_frame(tiny_spec, tmp_path: Path) -> None:
     # frames every 6135 steps: the last regular one is at 42945, the end at 49079 (one step short of
     # another interval); the run stops on a STOP file after a chunk, and the resumed run writes the
     # last frame once
-    spec = tiny_spec(numerics__dt_s="auto", numerics__duration_s=2, numerics__output_interval_s=0.25)
+    spec = tiny_spec(numerics__dt_s=ISSUE_22_DT_S, numerics__duration_s=2, numerics__output_interval_s=0.25)
 
     def stop_soon(p: RunProgress) -> None:
         (tmp_path / "STOP").touch()

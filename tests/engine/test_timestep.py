@@ -108,9 +108,10 @@ def test_auto_is_below_every_bound_of_every_preset(name: str) -> None:
         expected |= {"bond_axial", "bond_lattice", "bonds_and_contacts"}
         # bonds and pinched contacts together are never less strict than the lattice alone
         assert der.dt_bounds_s["bonds_and_contacts"] < der.dt_bounds_s["bond_lattice"]
-        # bonded: the accuracy limit sets auto, 20 steps per period of the fastest mode (below the
-        # stability rule's 0.5 x the critical step: pi / 20 = 0.157 of it)
-        limit = math.pi / 20 * der.dt_bounds_s["bonds_and_contacts"]
+        # bonded: the accuracy limit sets auto, 32 steps per period of the fastest mode (below the
+        # stability rule's 0.5 x the critical step: pi / 32 = 0.098 of it)
+        assert timestep.BOND_STEPS_PER_PERIOD == 32
+        limit = math.pi / 32 * der.dt_bounds_s["bonds_and_contacts"]
         assert der.dt_accuracy_s == {"bond_breaks": pytest.approx(limit)}
         assert der.dt_auto_by == "bond_breaks" and der.dt_s == pytest.approx(limit) and der.dt_s < stable
     else:
@@ -139,12 +140,12 @@ def test_a_dt_above_the_critical_step_is_a_warning_that_names_the_bound() -> Non
     warnings = [i for i in sp.validate(spec) if i.field == "numerics.dt_s"]
     assert len(warnings) == 1 and warnings[0].severity == "warning"
     assert "bonds_and_contacts critical step 0.000259 s" in warnings[0].message
-    assert "'auto' gives 4.08e-05 s" in warnings[0].message
+    assert "'auto' gives 2.55e-05 s" in warnings[0].message
     # stable but above the accuracy limit: a warning that says so
     coarse = sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=1.3e-4"])
     (warning,) = [i for i in sp.validate(coarse) if i.field == "numerics.dt_s"]
     assert warning.severity == "warning"
-    assert warning.message.startswith("0.00013 s is above the bond_breaks accuracy limit 4.08e-05 s: stable")
+    assert warning.message.startswith("0.00013 s is above the bond_breaks accuracy limit 2.55e-05 s: stable")
     assert not [i for i in sp.validate(presets.preset("T61")) if i.field == "numerics.dt_s"]
 
 

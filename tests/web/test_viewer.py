@@ -71,7 +71,7 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     # the time step and its bounds: the tiny case's dt 1e-4 s against bonds and contacts' 2.59e-4 s
     steps = page.text_content("#timestep")
     assert steps is not None and "bonds_and_contacts (governs)" in steps and "2.59e-4" in steps
-    assert "bond_breaks (sets auto)" in steps and "4.08e-5" in steps  # the accuracy limit auto keeps to
+    assert "bond_breaks (sets auto)" in steps and "2.55e-5" in steps  # the accuracy limit auto keeps to
     shot(page, stack, "submit")
     page.click("#submit")
     page.wait_for_url("**#/case/*")
