@@ -27,7 +27,7 @@ help:
 	@echo "make lint   ruff and mypy only"
 	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
 	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
-	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md (~1 h)"
+	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md (~1.5 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -48,7 +48,7 @@ run: setup
 	$(RUN_CMD)
 
 # Benchmarks write into docs/ (tracked): run them on a clean tree, so their reports name a commit.
-# The ensembles of docs/benchmarks/equivalence.md: 5 settings x 32 seeds, about an hour on 2 cores
+# The ensembles of docs/benchmarks/equivalence.md: 6 settings x 32 seeds, about 1.5 h on 2 cores
 # (finished runs in build/equivalence are kept: an interrupted call resumes).
 bench: setup
 	$(BIN)/rubble verify --json > docs/verify.json
@@ -64,10 +64,11 @@ bench-equivalence: setup
 	    --run "reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step" \
 	    --run "auto, midstep (the default)::numerics.dt_s=auto numerics.break_test=midstep" \
 	    --run "auto, step (the presets)::numerics.dt_s=auto numerics.break_test=step" \
+	    --run "4.07e-5 (20 steps per period), midstep::numerics.dt_s=4.0751e-5 numerics.break_test=midstep" \
+	    --run "4.07e-5 (20 steps per period), step::numerics.dt_s=4.0751e-5 numerics.break_test=step" \
 	    --run "1.30e-4 (auto before), step::numerics.dt_s=1.30e-4 numerics.break_test=step" \
-	    --run "1.30e-4, midstep::numerics.dt_s=1.30e-4 numerics.break_test=midstep" \
-	    --ladder "reference: dt = 1e-5, step|auto, step (the presets)|1.30e-4 (auto before), step" \
-	    --ladder "auto, midstep (the default)|1.30e-4, midstep" \
+	    --ladder "reference: dt = 1e-5, step|auto, step (the presets)|4.07e-5 (20 steps per period), step|1.30e-4 (auto before), step" \
+	    --ladder "auto, midstep (the default)|4.07e-5 (20 steps per period), midstep" \
 	    --scene "$(EQ_SCENE)"
 	@echo "bench: equivalence -> docs/benchmarks/equivalence.{md,csv,png}"
 

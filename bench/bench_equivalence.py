@@ -4,7 +4,9 @@ reference, with bootstrap confidence intervals and a verdict per statistic.
 
 Reads finished run folders (``results.h5``, ``summary.json``), one group per setting, given as
 ``--group LABEL=GLOB`` (the first group is the reference protocol), e.g. folders written by
-``rubble run T61 --set sheet.seed=K ... --out RUNS/LABEL/seed_K``. Per run, from the first cone
+``rubble run T61 --set sheet.seed=K ... --out RUNS/LABEL/seed_K``; or a setting's rows of an earlier
+analysis's ``NAME_runs.csv``, as ``--group LABEL=CSV#SETTING`` (runs whose folders are gone: the
+report names the file they came from). Per run, from the first cone
 contact (one metrics row before the first non-zero cone force) to the end:
 
 * ``H``: the highest ice rise, max z_max(t) - z_max(0), m;
@@ -26,9 +28,10 @@ interval's half-width would be the target, from the measured scatter (``n_needed
 Writes ``NAME.csv`` (one row per setting and statistic), ``NAME_runs.csv`` (one row per run),
 ``NAME.md`` and ``NAME.png`` into ``--out`` (default docs/benchmarks; NAME ``--name``, equivalence).
 
-With ``--run LABEL::OVERRIDES`` (repeatable; the first is the reference) the script first runs the
-ensembles itself: ``rubble run CASE`` once per seed in ``--seeds`` with the scene's ``--base-set``
-overrides, then the setting's (space-separated PATH=VALUE), into ``--runs DIR/<setting>/seed_K``;
+With ``--run LABEL::OVERRIDES`` (repeatable; the first is the reference unless a ``--group`` is given,
+which then comes first) the script first runs the ensembles itself: ``rubble run CASE`` once per seed
+in ``--seeds`` with the scene's ``--base-set`` overrides, then the setting's (space-separated
+PATH=VALUE), into ``--runs DIR/<setting>/seed_K``;
 finished folders are kept, so an interrupted call resumes. ``--jobs`` runs go at once (one rank each).
 
 Usage::
@@ -111,6 +114,26 @@ def read_run(folder: Path) -> Run:
         "fragments": float(summary["final_metrics"].get("fragments", math.nan)),
     }
     return Run(str(folder), values, float(summary["wall_s"]), float(summary["dt_s"]))
+
+
+def read_stored(csv_path: Path, setting: str) -> list[Run]:
+    """The runs of ``setting`` in an earlier analysis's ``NAME_runs.csv`` (one row per run)."""
+    with csv_path.open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["setting"] == setting]
+    return [
+        Run(r["folder"], {s: float(r[s]) for s in STATS}, float(r["wall_s"]), float(r["dt_s"])) for r in rows
+    ]
+
+
+def read_group(source: str) -> tuple[list[Run], str]:
+    """A group's runs from ``GLOB`` (finished folders) or ``CSV#SETTING`` (stored rows), and where they
+    came from when stored ('' for folders)."""
+    if ".csv#" in source:
+        path, _, setting = source.partition(".csv#")
+        path += ".csv"
+        return read_stored(Path(path), setting), f"{Path(path).name}, setting {setting!r}"
+    folders = sorted(Path(p) for p in glob.glob(source) if (Path(p) / "results.h5").is_file())
+    return [read_run(f) for f in folders], ""
 
 
 def boot_diff(
@@ -256,18 +279,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.base_set is None:
         args.base_set = list(DEFAULT_BASE)
     if args.run:
-        args.group = [*run_ensembles(args), *args.group]
+        args.group = [*args.group, *run_ensembles(args)]
     if not args.group:
         ap.error("give --run or --group")
 
     groups: list[tuple[str, list[Run]]] = []
+    args.stored = {}
     for item in args.group:
-        label, _, pattern = item.rpartition("=")
-        folders = sorted(Path(p) for p in glob.glob(pattern) if (Path(p) / "results.h5").is_file())
-        if not folders:
-            print(f"no finished runs match {pattern!r}", file=sys.stderr)
+        # LABEL=GLOB, or LABEL=CSV#SETTING (a label and a setting may hold "=" themselves)
+        head, hash_, setting = item.partition(".csv#")
+        label, _, source = head.rpartition("=")
+        source += f".csv#{setting}" if hash_ else ""
+        runs, stored = read_group(source)
+        if not runs:
+            print(f"no finished runs match {source!r}", file=sys.stderr)
             return 2
-        groups.append((label, [read_run(f) for f in folders]))
+        groups.append((label, runs))
+        if stored:
+            args.stored[label] = stored
     rng = np.random.default_rng(1)
     ref_label, ref_runs = groups[0]
     rows = []
@@ -380,7 +409,11 @@ def report(
         )
     L += ["", "Wall time per run (mean):", ""]
     for label, runs in groups:
-        L.append(f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)")
+        stored = args.stored.get(label)
+        L.append(
+            f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)"
+            + (f"; runs of an earlier analysis, read from {stored}" if stored else "")
+        )
     L += ["", f"![equivalence]({args.name}.png)", ""]
     return "\n".join(L) + "\n"
 

@@ -41,3 +41,25 @@ def test_bootstrap_interval_covers_a_known_difference() -> None:
 def test_seeds_and_labels() -> None:
     assert eq.parse_seeds("1-3,7,9-10") == [1, 2, 3, 7, 9, 10]
     assert eq.slug("auto, midstep (the default)") == "auto_midstep_the_default"
+
+
+def test_stored_runs_of_an_earlier_analysis_are_a_group(tmp_path) -> None:
+    # the reference's runs kept only as rows of an earlier NAME_runs.csv, against a setting 10 % higher
+    stored = tmp_path / "earlier_runs.csv"
+    header = "setting,folder,dt_s,wall_s," + ",".join(eq.STATS)
+    lines = [header]
+    for label, scale in (("ref: dt = 1e-5", 1.0), ("coarse", 1.1)):
+        for k in range(12):
+            vals = ",".join(f"{scale * (100.0 + k % 3):g}" for _ in eq.STATS)
+            lines.append(f'"{label}",/gone/{label}/seed_{k},1e-05,{10 + k},{vals}')
+    stored.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    ref, coarse = f"reference: dt = 1e-5={stored}#ref: dt = 1e-5", f"coarse={stored}#coarse"
+    groups = ["--group", ref, "--group", coarse]
+    rc = eq.main([*groups, "--boot", "500", "--out", str(out), "--name", "eq"])
+    assert rc == 0
+    rows = list(__import__("csv").DictReader((out / "eq.csv").open()))
+    assert {r["setting"] for r in rows} == {"coarse"} and len(rows) == len(eq.STATS)
+    assert all(abs(float(r["diff_pct"]) - 10.0) < 0.01 and r["verdict"] == "outside" for r in rows)
+    assert "read from earlier_runs.csv, setting 'ref: dt = 1e-5'" in (out / "eq.md").read_text()
+    assert eq.main(["--group", f"reference={stored}#nothing", "--out", str(out)]) == 2
