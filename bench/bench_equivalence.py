@@ -190,9 +190,16 @@ def slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_")
 
 
+def rubble_run(case: str, duration_s: float, sets: list[str], seed: int, out: Path) -> list[str]:
+    """The command line of one member: ``rubble run CASE`` on one rank with ``sets`` and the seed."""
+    rubble = str(Path(sys.executable).with_name("rubble"))
+    sets = [*sets, f"sheet.seed={seed}"]
+    return [rubble, "run", case, "--duration", str(duration_s), "--np", "1", "--quiet", "--out", str(out),
+            *(x for kv in sets for x in ("--set", kv))]  # fmt: skip
+
+
 def run_ensembles(args: argparse.Namespace) -> list[str]:
     """Run every ``--run`` setting for every seed (finished folders kept); the ``--group`` items."""
-    rubble = str(Path(sys.executable).with_name("rubble"))
     jobs: list[list[str]] = []
     groups: list[str] = []
     settings = []
@@ -209,10 +216,7 @@ def run_ensembles(args: argparse.Namespace) -> list[str]:
             out = folder / f"seed_{seed}"
             if (out / "results.h5").is_file() and (out / "summary.json").is_file():
                 continue
-            sets = [*args.base_set, f"sheet.seed={seed}", *overrides.split()]
-            cmd = [rubble, "run", args.case, "--duration", str(args.duration), "--np", "1", "--quiet",
-                   "--out", str(out), *(x for kv in sets for x in ("--set", kv))]  # fmt: skip
-            jobs.append(cmd)
+            jobs.append(rubble_run(args.case, args.duration, [*args.base_set, *overrides.split()], seed, out))
 
     def one(cmd: list[str]) -> None:
         out = Path(cmd[cmd.index("--out") + 1])

@@ -80,8 +80,10 @@ JITTER_M = 1e-5
 TARGET_MARGIN = 1.5
 """Every scene's margin (first failing dt / auto) must be at least this."""
 
-MAX_AUTO_STEPS = 8000
-"""A run lasts at most this many auto steps (the reference four times as many): seconds per run."""
+MAX_AUTO_STEPS = 12_800
+"""A run lasts at most this many auto steps (the reference four times as many): seconds per run.
+12,800 steps at 32 steps per bond period are the 8,000 of the sweep at 20 (every scene's auto is set
+by that limit): the same scenes, the same simulated time, as in the sweep before auto was lowered."""
 
 SCATTER_K = 3.0
 """A run departs when it differs from the reference mean by more than SCATTER_K x the two reference
