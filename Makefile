@@ -74,9 +74,9 @@ bench-equivalence: setup
 
 bench-full: bench
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=step \
-	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_step
+	    --dts 5e-6 1e-5 2e-5 auto 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_step
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep \
-	    --dts 5e-6 1e-5 2e-5 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_midstep
+	    --dts 5e-6 1e-5 2e-5 auto 4.07e-5 8e-5 1.3e-4 2e-4 --name convergence_midstep
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=midstep --dts 1e-5 auto --jobs 1 \
 	    --variant "mixed precision::numerics.bond_precision=mixed" \
 	    --variant "lattice gap 1e-6 d::numerics.lattice_gap_d=1e-6" \
