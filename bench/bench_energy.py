@@ -54,14 +54,17 @@ sys.path.insert(0, str(REPO))
 from provenance import git_commit  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
-from engine import native, physics  # noqa: E402
+from engine import native, physics, timestep  # noqa: E402
 from engine.scene.datafile import box_around, write_granular_data  # noqa: E402
 from engine.scene.hcp import hcp_sheet  # noqa: E402
 from engine.spec import AUTO_DT_SAFETY, derive, parse_spec  # noqa: E402
 
-FACTORS = (0.1, 0.25, 0.5, 1.0, 2.0, 3.2, 4.0, 5.0, 6.0, 6.6, 7.0, 7.4)
-"""Multiples of auto: since auto keeps the bond_breaks accuracy limit (0.157 x the bonds and contacts'
-critical step) the lattice's critical step is about 7 x auto; 3.2 is the earlier auto."""
+FACTORS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)
+"""Multiples of auto, run on every sheet; :data:`CRITICAL_FRACTIONS` add the steps about the lattice's
+critical step."""
+CRITICAL_FRACTIONS = (0.6, 0.8, 0.9, 0.94, 1.0, 1.06)
+"""Multiples of the sheet's ``bond_lattice`` critical step also run (as f = this x critical / auto,
+rounded to 3 digits): where the sheet should first fail, whatever fraction of it auto is."""
 GAP = 1.02  # centre distance / d: neighbours bonded (cutoff 1.1) but never in contact
 V0_M_S = 1e-3  # rms of the initial velocity components
 INITS = ("noise", "smooth")
@@ -329,7 +332,18 @@ def plot(rows: list[Row], out: Path, traces: dict[str, np.ndarray]) -> None:
     plt.close(fig)
 
 
-def write_md(rows: list[Row], out: Path, argv: list[str], wall_s: float, steps_auto: int, note: str) -> None:
+def write_md(
+    rows: list[Row],
+    out: Path,
+    argv: list[str],
+    wall_s: float,
+    steps_auto: int,
+    note: str,
+    critical_over_auto: dict[str, float],
+) -> None:
+    """energy.md; ``critical_over_auto``: each sheet's bond_lattice critical step / its auto."""
+    auto_by_critical = math.pi / timestep.BOND_STEPS_PER_PERIOD
+    critical_note = ", ".join(f"{v:.3g} x auto on the {k} sheet" for k, v in critical_over_auto.items())
     lines = [
         '# Energy check: an undamped bonded lattice at dt = "auto"',
         "",
@@ -345,7 +359,8 @@ def write_md(rows: list[Row], out: Path, argv: list[str], wall_s: float, steps_a
         f"{steps_auto} steps",
         "of the auto dt; dt = f x auto, auto as `engine.spec.derive` gives it for the same sheet as a",
         f"(dry) case: {AUTO_DT_SAFETY:g} x the smallest critical step, or the `bond_breaks` accuracy limit",
-        "where that is smaller (it is, for bonded sheets: about 1/7 of the lattice's critical step).",
+        f"where that is smaller (it is, for bonded sheets: pi / {timestep.BOND_STEPS_PER_PERIOD} = "
+        f"{auto_by_critical:.3g} of the bonds-and-contacts critical step).",
         "",
         "Measures: `max dev` = max |E - E0| / E0 over the run (velocity Verlet's bounded energy",
         "oscillation, which shrinks as dt^2); `offset` = mean E over the second half / E0 - 1; `drift` = the",
@@ -407,17 +422,25 @@ def write_md(rows: list[Row], out: Path, argv: list[str], wall_s: float, steps_a
         "Middle: the secular drift (below about 1e-4 it is at the level of the fit's noise: the",
         "oscillation averaged over the samples). Right: E(t) for the noise start at f = 0.5, 1 and 2.",
         "Dotted verticals: runs that failed. The bonded lattice's own critical step (the `bond_lattice`",
-        "bound) is about 7 x auto, so f = 7 is where these sheets should first fail.",
+        f"bound) is {critical_note}: where these sheets should first fail.",
         "",
     ]
     (out / "energy.md").write_text("\n".join(lines))
+
+
+def factors_for(critical_over_auto: float) -> list[float]:
+    """:data:`FACTORS`, then the multiples of auto at :data:`CRITICAL_FRACTIONS` of the critical step."""
+    near = [float(f"{c * critical_over_auto:.3g}") for c in CRITICAL_FRACTIONS]
+    return sorted({*FACTORS, *near})
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=20000, help="steps at the auto dt (the run's length)")
     ap.add_argument("--samples", type=int, default=500, help="energy samples per run")
-    ap.add_argument("--factors", type=float, nargs="*", default=list(FACTORS))
+    ap.add_argument(
+        "--factors", type=float, nargs="*", default=None, help="default: FACTORS and the critical's"
+    )
     ap.add_argument("--seed", type=int, default=6)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--note", default="", help="a line for the report (e.g. which engine commit ran)")
@@ -426,12 +449,15 @@ def main() -> int:
     t0 = time.monotonic()
     rows: list[Row] = []
     traces: dict[str, np.ndarray] = {}
+    ratios: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="rubble-energy-") as tmp:
         for sheet in SHEETS:
             der = derive(parse_spec(case_of(sheet)))
             print(f"{sheet.name}: auto {der.dt_auto_s:.4g} s ({der.dt_governing})", flush=True)
+            ratios[sheet.name] = der.dt_bounds_s["bond_lattice"] / der.dt_auto_s
+            factors = args.factors or factors_for(ratios[sheet.name])
             for init in INITS:
-                for f in args.factors:
+                for f in factors:
                     row, trace = run_one(sheet, init, f, args.steps, args.samples, args.seed, Path(tmp))
                     rows.append(row)
                     print(
@@ -461,7 +487,7 @@ def main() -> int:
             skip = True
         else:
             shown.append(a)
-    write_md(rows, args.out, shown, wall, args.steps, args.note or f"engine commit {commit}")
+    write_md(rows, args.out, shown, wall, args.steps, args.note or f"engine commit {commit}", ratios)
     print(f"wall {wall:.0f} s; wrote {args.out}/energy.md, .csv, .png")
     return 0
 
