@@ -136,6 +136,16 @@ def read_group(source: str) -> tuple[list[Run], str]:
     return [read_run(f) for f in folders], ""
 
 
+def same_source(stored: dict[str, str], label: str, ref_label: str) -> bool:
+    """Whether a setting's runs and the reference's were made together (both by this call, or both
+    read from one earlier runs CSV), so that their wall times compare."""
+
+    def source(x: str) -> str:
+        return stored.get(x, "").split(", setting ")[0]
+
+    return source(label) == source(ref_label)
+
+
 def boot_diff(
     ref: np.ndarray, got: np.ndarray, n: int, rng: np.random.Generator
 ) -> tuple[float, float, float]:
@@ -331,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
                     "regime_p": float(p_regime),
                     "wall_s_mean": float(np.mean([r.wall_s for r in runs])),
                     "wall_s_mean_ref": float(np.mean([r.wall_s for r in ref_runs])),
+                    # the walls compare only where both ensembles ran in the same call, interleaved
+                    "walls_side_by_side": same_source(args.stored, label, ref_label),
                     "dt_s": runs[0].dt_s,
                 }
             )
@@ -413,10 +425,15 @@ def report(
         )
     L += ["", "Wall time per run (mean):", ""]
     for label, runs in groups:
-        stored = args.stored.get(label)
+        stored = args.stored.get(label, "")
         L.append(
             f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)"
             + (f"; runs of an earlier analysis, read from {stored}" if stored else "")
+            + (
+                ""
+                if same_source(args.stored, label, ref_label)
+                else "; not run beside the reference: compare walls with bench_speed.py"
+            )  # fmt: skip
         )
     L += ["", f"![equivalence]({args.name}.png)", ""]
     return "\n".join(L) + "\n"

@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import statistics
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -113,13 +114,30 @@ class Statistical:
     ci_hi_pct: float
     far_pct: float  # the largest |CI end| over those statistics
     counts: str  # the bond counts' differences, as text
-    speedup: float  # reference's mean wall per run / this setting's
+    speedup: float  # reference's mean wall per run / this setting's (nan: not measured side by side)
+    speed_from: str  # where the speed-up comes from: "" (the ensembles) or a speed_*.md
     regime: str  # "a / N (p = ...)"
     verdicts: dict[str, int]
 
 
+def side_by_side_speedups(folder: Path) -> dict[str, tuple[float, str]]:
+    """From bench_speed.py's ``speed_*.csv`` whose yardstick is the reference protocol: setting label ->
+    (median over the pairs of reference wall / setting wall, the report's file name)."""
+    out: dict[str, tuple[float, str]] = {}
+    for path in sorted(folder.glob("speed_*.csv")):
+        rows = _rows(path)
+        labels = list(dict.fromkeys(r["setting"] for r in rows))
+        if len(labels) != 2 or not labels[1].startswith("reference"):
+            continue
+        a, b = ([float(r["wall_s"]) for r in rows if r["setting"] == x] for x in labels)
+        ratios = [wb / wa for wa, wb in zip(a, b, strict=True)]
+        out[labels[0]] = (statistics.median(ratios), path.with_suffix(".md").name)
+    return out
+
+
 def statistical(path: Path) -> list[Statistical]:
     rows = _rows(path)
+    speeds = side_by_side_speedups(path.parent)
     out = []
     for label in dict.fromkeys(r["setting"] for r in rows):
         mine = [r for r in rows if r["setting"] == label]
@@ -136,6 +154,10 @@ def statistical(path: Path) -> list[Statistical]:
         for r in mine:
             verdicts[r["verdict"]] = verdicts.get(r["verdict"], 0) + 1
         p = float(worst["regime_p"])
+        # the ensembles' walls where both ran together; else a side-by-side timing, if there is one
+        speed, speed_from = float(worst["wall_s_mean_ref"]) / float(worst["wall_s_mean"]), ""
+        if worst.get("walls_side_by_side", "True") != "True":
+            speed, speed_from = speeds.get(label, (math.nan, ""))
         out.append(
             Statistical(
                 label=label,
@@ -148,13 +170,21 @@ def statistical(path: Path) -> list[Statistical]:
                 ci_hi_pct=float(worst["ci_hi_pct"]),
                 far_pct=far,
                 counts=counts,
-                speedup=float(worst["wall_s_mean_ref"]) / float(worst["wall_s_mean"]),
+                speedup=speed,
+                speed_from=speed_from,
                 regime=f"no push-under in {worst['pushed_none']} of {worst['n']} runs "
                 f"(reference {worst['pushed_none_ref']}; p = {p:.2g})",
                 verdicts=verdicts,
             )
         )
     return out
+
+
+def speed_text(s: Statistical) -> str:
+    """The sentence's end: how much faster than the reference protocol, and from what."""
+    if math.isnan(s.speedup):
+        return "speed not measured side by side."
+    return f"**{s.speedup:.2g}x faster**" + (f" (side by side, {s.speed_from})." if s.speed_from else ".")
 
 
 def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
@@ -166,7 +196,7 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
             f"  - **{s.label}** ({s.dt_s:.3g} s): largest height or force difference from the reference "
             f"protocol {s.diff_pct:+.1f} % ({s.worst}, 95 % CI {s.ci_lo_pct:+.1f} to {s.ci_hi_pct:+.1f} %) "
             f"on a 30 m sheet, N = {s.n} vs {s.n_ref}; {s.counts}; "
-            f"{s.regime}; verdicts at 5 %: {v}; **{s.speedup:.1f}x faster**."
+            f"{s.regime}; verdicts at 5 %: {v}; " + speed_text(s)
         )
     base = next((d for d in det if d.label.startswith("midstep, auto")), None)
     for d in det:
