@@ -16,7 +16,7 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench bench-full bench-equivalence clean
+.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 clean
 
 EQ_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-32 (the same seeds in every setting), outputs.bond_frames = false; runs two at a time on one host.
 
@@ -28,6 +28,7 @@ help:
 	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
 	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
 	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md (~1.5 h)"
+	@echo "make bench-equivalence-t61  the same on T61's full sheet to 12 s, 8 seeds (~1 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -71,6 +72,18 @@ bench-equivalence: setup
 	    --ladder "auto, midstep (the default)|4.07e-5 (20 steps per period), midstep" \
 	    --scene "$(EQ_SCENE)"
 	@echo "bench: equivalence -> docs/benchmarks/equivalence.{md,csv,png}"
+
+# T61's full sheet (100 m x 50 m) to 12 s, 8 seeds per setting: about an hour on 2 cores
+EQ_T61_SCENE = Scene: T61 (100 m x 50 m, 1 layer) to 12 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-8 (the same seeds in both settings), outputs.bond_frames = false; runs two at a time on one host, seed by seed.
+
+bench-equivalence-t61: setup
+	$(BIN)/python bench/bench_equivalence.py --case T61 --duration 12 --seeds 1-8 --jobs 2 \
+	    --base-set sheet.jitter_m=1e-5 --base-set outputs.bond_frames=false \
+	    --runs build/equivalence-t61 --name equivalence_t61 \
+	    --run "reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step" \
+	    --run "auto, midstep (the default)::numerics.dt_s=auto numerics.break_test=midstep" \
+	    --scene "$(EQ_T61_SCENE)"
+	@echo "bench: equivalence on T61's full sheet -> docs/benchmarks/equivalence_t61.{md,csv,png}"
 
 bench-full: bench
 	$(BIN)/python bench/bench_convergence.py --set numerics.break_test=step \
