@@ -184,13 +184,13 @@ def speed_text(s: Statistical) -> str:
     """The sentence's end: how much faster than the reference protocol, and from what."""
     if math.isnan(s.speedup):
         return "speed not measured side by side."
-    return f"**{s.speedup:.2g}x faster**" + (f" (side by side, {s.speed_from})." if s.speed_from else ".")
+    return f"**{s.speedup:.3g}x faster**" + (f" (side by side, {s.speed_from})." if s.speed_from else ".")
 
 
 def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
     """One sentence per setting, for README and pareto.md."""
     out = []
-    for s in stat:
+    for s in sorted(stat, key=lambda s: "(the default)" not in s.label):  # the default first
         v = ", ".join(f"{n} {k}" for k, n in sorted(s.verdicts.items()))
         out.append(
             f"  - **{s.label}** ({s.dt_s:.3g} s): largest height or force difference from the reference "

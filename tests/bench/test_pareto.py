@@ -72,5 +72,5 @@ def test_speed_comes_from_a_side_by_side_timing_where_the_ensembles_ran_apart(tm
     got = {s.label: s for s in pareto.statistical(tmp_path / "equivalence.csv")}
     assert got["stored"].speedup == 4.0 and got["stored"].speed_from == ""
     assert got["new"].speedup == (2.5 + 3.0) / 2 and got["new"].speed_from == "speed_new.md"
-    assert pareto.speed_text(got["new"]) == "**2.8x faster** (side by side, speed_new.md)."
+    assert pareto.speed_text(got["new"]) == "**2.75x faster** (side by side, speed_new.md)."
     assert pareto.speed_text(got["untimed"]) == "speed not measured side by side."
