@@ -46,9 +46,9 @@ taken once a step, so a bond breaks up to a step after its stress reached the st
 critical step (3 steps per period) a small T61 sheet's ensemble fails differently from the
 reference's dt = 1e-5 s (docs/timestep.md). 20 steps per period passed the 32-run equivalence on
 T61, but one scene of the 500-scene stability sweep (s085, a weak 3-layer sheet hit at 1.19 m/s)
-breaks 25-50 % more bonds from 1.06 x that step on, with every step from 0.125 to 0.9 x it alike: a
-margin of 1.06 where the sweep asks 1.5. At 32 (dt = 2.55e-5 s on T61) that scene's departure lies
-at 1.7 x auto (docs/benchmarks/stability_confirm.md)."""
+breaks 40 % more bonds from 1.06 x that step on, with every step from 0.16 to 1 x it alike: a margin
+of 1.06 where the sweep asks 1.5. At 32 (dt = 2.55e-5 s on T61) that scene departs from 1.7 x auto
+(docs/benchmarks/scene_dt_s085.md)."""
 
 
 SPHERE_INERTIA_FACTOR = 0.4
