@@ -27,7 +27,7 @@ help:
 	@echo "make lint   ruff and mypy only"
 	@echo "make bench  the quick benchmarks (minutes): rubble verify -> README's table, energy"
 	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
-	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md (~1.5 h)"
+	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md and speed_*.md (~2 h)"
 	@echo "make bench-equivalence-t61  the same on T61's full sheet to 12 s, 8 seeds (~1 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
@@ -49,7 +49,7 @@ run: setup
 	$(RUN_CMD)
 
 # Benchmarks write into docs/ (tracked): run them on a clean tree, so their reports name a commit.
-# The ensembles of docs/benchmarks/equivalence.md: 6 settings x 32 seeds, about 1.5 h on 2 cores
+# The ensembles of docs/benchmarks/equivalence.md: 9 settings x 32 seeds and the speed pairs, about 2 h on 2 cores
 # (finished runs in build/equivalence are kept: an interrupted call resumes).
 bench: setup
 	$(BIN)/rubble verify --json > docs/verify.json
@@ -60,6 +60,12 @@ bench: setup
 	$(BIN)/python bench/bench_pareto.py --readme
 	@echo "bench: error against cost -> docs/benchmarks/pareto.{md,png} and README.md's line per setting"
 
+AUTO_MID = numerics.dt_s=auto numerics.break_test=midstep
+REF = reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step
+MIXED = mixed precision at auto
+GAP = lattice gap 1e-6 d at auto
+FAR = far field, margin 10 m at auto
+
 bench-equivalence: setup
 	$(BIN)/python bench/bench_equivalence.py --seeds 1-32 --jobs 2 \
 	    --run "reference: dt = 1e-5, step::numerics.dt_s=1e-5 numerics.break_test=step" \
@@ -68,10 +74,18 @@ bench-equivalence: setup
 	    --run "4.07e-5 (20 steps per period), midstep::numerics.dt_s=4.0751e-5 numerics.break_test=midstep" \
 	    --run "4.07e-5 (20 steps per period), step::numerics.dt_s=4.0751e-5 numerics.break_test=step" \
 	    --run "1.30e-4 (auto before), step::numerics.dt_s=1.30e-4 numerics.break_test=step" \
+	    --run "$(MIXED)::$(AUTO_MID) numerics.bond_precision=mixed" \
+	    --run "$(GAP)::$(AUTO_MID) numerics.lattice_gap_d=1e-6" \
+	    --run "$(FAR)::$(AUTO_MID) numerics.far_field.enabled=true numerics.far_field.margin_m=10" \
 	    --ladder "reference: dt = 1e-5, step|auto, step (the presets)|4.07e-5 (20 steps per period), step|1.30e-4 (auto before), step" \
 	    --ladder "auto, midstep (the default)|4.07e-5 (20 steps per period), midstep" \
 	    --scene "$(EQ_SCENE)"
 	@echo "bench: equivalence -> docs/benchmarks/equivalence.{md,csv,png}"
+	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_auto --a "auto, midstep (the default)::$(AUTO_MID)" --b "$(REF)"
+	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_mixed --a "$(MIXED)::$(AUTO_MID) numerics.bond_precision=mixed" --b "$(REF)"
+	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_gap --a "$(GAP)::$(AUTO_MID) numerics.lattice_gap_d=1e-6" --b "$(REF)"
+	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_far --a "$(FAR)::$(AUTO_MID) numerics.far_field.enabled=true numerics.far_field.margin_m=10" --b "$(REF)"
+	@echo "bench: speed side by side -> docs/benchmarks/speed_{auto,mixed,gap,far}.{md,csv}"
 
 # T61's full sheet (100 m x 50 m) to 12 s, 8 seeds per setting: about an hour on 2 cores
 EQ_T61_SCENE = Scene: T61 (100 m x 50 m, 1 layer) to 12 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-8 (the same seeds in both settings), outputs.bond_frames = false; runs two at a time on one host, seed by seed.

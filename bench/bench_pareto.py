@@ -209,7 +209,12 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
             f"  - **{d.label}** at auto: error before fracture turns chaotic {100 * d.error:.2g} % "
             f"({d.worst}), "
             f"sheet deflection over 0.5 s after contact {100 * d.deflection:.2g} %{against}; "
-            f"{d.cost:.2f}x the run time at 1e-5 s (rough); no ensemble after fracture yet."
+            f"{d.cost:.2f}x the run time at 1e-5 s (rough); "
+            + (
+                "its ensemble after fracture is the line above."
+                if any(s.label.startswith(d.label) for s in stat)
+                else "no ensemble after fracture yet."
+            )
         )
     return out
 
