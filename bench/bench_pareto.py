@@ -210,10 +210,9 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
             f"({d.worst}), "
             f"sheet deflection over 0.5 s after contact {100 * d.deflection:.2g} %{against}; "
             f"{d.cost:.2f}x the run time at 1e-5 s (rough); "
-            + (
-                "its ensemble after fracture is the line above."
-                if any(s.label.startswith(d.label) for s in stat)
-                else "no ensemble after fracture yet."
+            + next(
+                (f"its ensemble after fracture: **{s.label}** above." for s in stat if s.label.startswith(d.label)),
+                "no ensemble after fracture yet.",
             )
         )
     return out
