@@ -211,7 +211,11 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
             f"sheet deflection over 0.5 s after contact {100 * d.deflection:.2g} %{against}; "
             f"{d.cost:.2f}x the run time at 1e-5 s (rough); "
             + next(
-                (f"its ensemble after fracture: **{s.label}** above." for s in stat if s.label.startswith(d.label)),
+                (
+                    f"its ensemble after fracture: **{e.label}** above."
+                    for e in stat
+                    if e.label.startswith(d.label)
+                ),
                 "no ensemble after fracture yet.",
             )
         )
