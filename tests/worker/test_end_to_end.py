@@ -129,7 +129,10 @@ def test_cancel_mid_run_ends_the_solver(stack: Any) -> None:
 
 def test_worker_killed_mid_run_is_resumed_from_its_checkpoint(stack: Any) -> None:
     http = stack.http
-    spec = tiny(5.0, checkpoint_wall_s=1.0)
+    # 20 s simulated (about 15 s of wall here): the run must still be going once its first checkpoint
+    # (1 s of wall) is written and a third is done; at 5 s a quiet, fast host could finish the run
+    # between two polls of that state
+    spec = tiny(20.0, checkpoint_wall_s=1.0)
     cid = http.post("/cases", json={"spec": spec}).json()["id"]
     folder = stack.settings.cases_dir / cid
     running = wait_until(
@@ -154,7 +157,7 @@ def test_worker_killed_mid_run_is_resumed_from_its_checkpoint(stack: Any) -> Non
     assert done["attempts"] == 2 and done["worker"] != running["worker"]
     assert f"worker {running['worker']} lost" in done["note"] and "resum" in done["note"]
     assert (folder / "in.resume.1").is_file()
-    assert done["final_metrics"]["time_s"] == pytest.approx(5.0, abs=0.02)
+    assert done["final_metrics"]["time_s"] == pytest.approx(20.0, abs=0.02)
     assert not processes_in(folder)
 
 
