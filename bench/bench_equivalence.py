@@ -125,23 +125,23 @@ def read_stored(csv_path: Path, setting: str) -> list[Run]:
     ]
 
 
-def read_group(source: str) -> tuple[list[Run], str]:
+def read_group(source: str) -> tuple[list[Run], tuple[str, str] | None]:
     """A group's runs from ``GLOB`` (finished folders) or ``CSV#SETTING`` (stored rows), and where they
-    came from when stored ('' for folders)."""
+    came from when stored: (the CSV's file name, the setting), None for folders."""
     if ".csv#" in source:
         path, _, setting = source.partition(".csv#")
         path += ".csv"
-        return read_stored(Path(path), setting), f"{Path(path).name}, setting {setting!r}"
+        return read_stored(Path(path), setting), (Path(path).name, setting)
     folders = sorted(Path(p) for p in glob.glob(source) if (Path(p) / "results.h5").is_file())
-    return [read_run(f) for f in folders], ""
+    return [read_run(f) for f in folders], None
 
 
-def same_source(stored: dict[str, str], label: str, ref_label: str) -> bool:
+def same_source(stored: dict[str, tuple[str, str]], label: str, ref_label: str) -> bool:
     """Whether a setting's runs and the reference's were made together (both by this call, or both
     read from one earlier runs CSV), so that their wall times compare."""
 
     def source(x: str) -> str:
-        return stored.get(x, "").split(", setting ")[0]
+        return stored[x][0] if x in stored else ""
 
     return source(label) == source(ref_label)
 
@@ -425,10 +425,14 @@ def report(
         )
     L += ["", "Wall time per run (mean):", ""]
     for label, runs in groups:
-        stored = args.stored.get(label, "")
+        stored = args.stored.get(label)
         L.append(
             f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)"
-            + (f"; runs of an earlier analysis, read from {stored}" if stored else "")
+            + (
+                f"; runs of an earlier analysis, read from {stored[0]}, setting {stored[1]!r}"
+                if stored
+                else ""
+            )
             + (
                 ""
                 if same_source(args.stored, label, ref_label)

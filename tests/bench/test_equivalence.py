@@ -62,6 +62,6 @@ def test_stored_runs_of_an_earlier_analysis_are_a_group(tmp_path) -> None:
     assert {r["setting"] for r in rows} == {"coarse"} and len(rows) == len(eq.STATS)
     assert all(abs(float(r["diff_pct"]) - 10.0) < 0.01 and r["verdict"] == "outside" for r in rows)
     assert all(r["walls_side_by_side"] == "True" for r in rows)  # both from the one earlier analysis
-    assert not eq.same_source({"ref": "a.csv, setting 'x'"}, "new", "ref")  # run now against stored
+    assert not eq.same_source({"ref": ("a.csv", "x")}, "new", "ref")  # run now against stored
     assert "read from earlier_runs.csv, setting 'ref: dt = 1e-5'" in (out / "eq.md").read_text()
     assert eq.main(["--group", f"reference={stored}#nothing", "--out", str(out)]) == 2
