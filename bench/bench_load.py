@@ -7,7 +7,7 @@ many stored cases.
 What it does, all on 127.0.0.1 with real processes (no worker: nothing runs, the queue is checked):
 
 1. a private redis-server on a free port, a temporary data dir and SQLite job database (or --db URL);
-2. ``--stored`` finished cases inserted directly through the DB layer (service.db), in one transaction;
+2. ``--stored`` finished cases inserted directly through the DB layer (jobs.db), in one transaction;
 3. the API as a subprocess (``python -m cli serve``, i.e. ``rubble serve``), its reaper on;
 4. ``--submissions`` POST /cases at once from ``--concurrency`` client threads: ``--distinct`` specs of
    the tiny case (different durations), each sent submissions/distinct times, in a shuffled order;
@@ -48,7 +48,8 @@ if str(REPO) not in sys.path:
 
 import httpx  # noqa: E402
 
-from service import testing  # noqa: E402
+from engine.examples import tiny_case as tiny  # noqa: E402
+from jobs import local  # noqa: E402
 
 
 @dataclass
@@ -93,10 +94,10 @@ def insert_cases(db_url: str, n: int, seed: int = 1) -> float:
     from sqlalchemy import insert
 
     from engine.spec import parse_spec
-    from service.db import Case, Database
+    from jobs.db import Case, Database
 
     rng = random.Random(seed)
-    spec = parse_spec(testing.tiny(1.0)).model_dump(mode="json")
+    spec = parse_spec(tiny(1.0)).model_dump(mode="json")
     t0 = time.monotonic()
     now = dt.datetime.now(dt.UTC)
     rows = []
@@ -145,7 +146,7 @@ class Api:
     """The API as a `rubble serve` subprocess (its own process: the clients here do not share its GIL)."""
 
     def __init__(self, env: dict[str, str], log: Path) -> None:
-        self.port = testing.free_port()
+        self.port = local.free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         full = {**os.environ, **env, "RUBBLE_HOST": "127.0.0.1", "RUBBLE_PORT": str(self.port)}
         self._log = log.open("ab")
@@ -165,7 +166,7 @@ class Api:
                 return httpx.get(self.url + "/api/v1/presets", timeout=2).status_code == 200
             return False
 
-        testing.wait_for(up, 60, "the API", every_s=0.2)
+        local.wait_for(up, 60, "the API", every_s=0.2)
 
     def stop(self) -> None:
         if self.proc.poll() is None:
@@ -181,10 +182,10 @@ class Api:
 @contextlib.contextmanager
 def load_stack(workdir: Path, db_url: str | None, stored: int) -> Iterator[tuple[Any, Api, float]]:
     """Redis, a migrated database with ``stored`` cases, the API; yields (settings, api, insert seconds)."""
-    from service.db import migrate
-    from service.settings import load_settings
+    from jobs.db import migrate
+    from jobs.settings import load_settings
 
-    with testing.redis_server() as redis_url:
+    with local.redis_server() as redis_url:
         settings = load_settings(
             data_dir=workdir / "data",
             database_url=db_url,
@@ -193,7 +194,7 @@ def load_stack(workdir: Path, db_url: str | None, stored: int) -> Iterator[tuple
         )
         migrate(settings.db_url)
         insert_s = insert_cases(settings.db_url, stored) if stored else 0.0
-        env = testing.worker_env(settings)
+        env = local.worker_env(settings)
         api = Api(env, workdir / "api.log")
         try:
             yield settings, api, insert_s
@@ -210,7 +211,7 @@ def submit_storm(
     """``submissions`` POST /cases at once; returns the answers per spec index and the latencies."""
     order = [i % distinct for i in range(submissions)]
     random.Random(seed).shuffle(order)
-    specs = [testing.tiny(round(0.5 + 0.01 * i, 2)) for i in range(distinct)]
+    specs = [tiny(round(0.5 + 0.01 * i, 2)) for i in range(distinct)]
     start = threading.Barrier(min(concurrency, submissions))
     answers: list[Item] = []
     lock = threading.Lock()
@@ -250,7 +251,7 @@ def check_submissions(res: Result, answers: list[Any], settings: Any, stored: in
     import redis
     from sqlalchemy import func, select
 
-    from service.db import Case, Database
+    from jobs.db import Case, Database
 
     res.codes = dict(Counter(str(a[1]) for a in answers))
     res.answered = sum(1 for a in answers if isinstance(a[1], int))
@@ -320,7 +321,7 @@ def read_latency(url: str, settings: Any, reads: int, concurrency: int, seed: in
     """p50/p95/p99/max of listCases (three queries) and getCase, ``reads`` requests each."""
     from sqlalchemy import select
 
-    from service.db import Case, Database
+    from jobs.db import Case, Database
 
     db = Database(settings.db_url)
     try:
@@ -392,7 +393,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("bounded: 1-5000 submissions, distinct <= submissions, at most 20,000 reads")
     t0 = time.monotonic()
     with contextlib.ExitStack() as stack:
-        db_url = stack.enter_context(testing.postgres_database()) if a.postgres else a.db
+        db_url = stack.enter_context(local.postgres_database()) if a.postgres else a.db
         res = run(a.submissions, a.distinct, a.concurrency, a.stored, a.reads, a.read_concurrency, db_url)
     database = "postgresql" if a.postgres or (a.db or "").startswith("postgres") else "sqlite"
     out = {

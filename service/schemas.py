@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-Status = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+from jobs.status import Status  # a case's status as the API shows it; jobs.status is its home
 
 # A case's or sweep's name: what engine.spec.CaseSpec.name allows (it reaches the deck's title).
 NAME_PATTERN = r"^[A-Za-z0-9_.\- ]+$"

@@ -40,11 +40,6 @@ def token_hash(token: str) -> str:
     return hashlib.sha256(token.encode("utf-8", "surrogatepass")).hexdigest()
 
 
-def parse_tokens(raw: str) -> list[str]:
-    """The tokens of ``RUBBLE_API_TOKENS``: comma- or whitespace-separated, empty entries dropped."""
-    return [t for t in re.split(r"[\s,]+", raw) if t]
-
-
 @dataclass(frozen=True)
 class Caller:
     """Who made a request: ``owner`` is the hash of a valid token, None when tokens are off or absent."""

@@ -8,7 +8,7 @@ import sys
 from types import FrameType
 from urllib.parse import urlsplit
 
-from service.settings import SettingsError, load_settings
+from jobs.settings import SettingsError, load_settings
 
 
 def _exit_on_sigterm(_sig: int, _frame: FrameType | None) -> None:
@@ -23,7 +23,7 @@ def serve(
 ) -> int:
     import uvicorn
 
-    from service import testing
+    from jobs import local
     from service.app import create_app
 
     given = {k: v for k, v in {"host": host, "port": port}.items() if v is not None}
@@ -37,9 +37,9 @@ def serve(
         if (
             start_redis
             and url.hostname in ("127.0.0.1", "localhost")
-            and not testing.port_open(url.port or 6379)
+            and not local.port_open(url.port or 6379)
         ):
-            stack.enter_context(testing.redis_server(url.port or 6379))
+            stack.enter_context(local.redis_server(url.port or 6379))
             print(f"rubble serve: started redis-server on port {url.port or 6379}", file=sys.stderr)
         try:
             app = create_app(settings)
@@ -48,7 +48,7 @@ def serve(
             return 2
         if start_worker:
             log = settings.data_dir / "worker.log"
-            w = testing.WorkerProcess(testing.worker_env(settings), "worker1", log)
+            w = local.WorkerProcess(local.worker_env(settings), "worker1", log)
             stack.callback(w.stop)
             print(f"rubble serve: started a worker ({w.name}), log in {log}", file=sys.stderr)
         print(

@@ -1,6 +1,6 @@
 """The worker's Celery app (``celery -A worker.app worker``, or ``rubble worker``).
 
-Settings come from the environment (service.settings); the database is opened lazily in each pool
+Settings come from the environment (jobs.settings); the database is opened lazily in each pool
 process (after the fork). A revoked task (``celery control revoke``, with or without ``--terminate``)
 ends the case as cancelled and ends every solver process left in its folder.
 """
@@ -12,12 +12,12 @@ import socket
 from typing import Any
 
 from celery.signals import task_revoked  # type: ignore[import-untyped]
-from sqlalchemy import update
 
-from service.db import ACTIVE, Case, Database, utcnow
-from service.settings import load_settings
+from jobs.celery_app import TASK_NAME, make_celery
+from jobs.db import Database
+from jobs.settings import load_settings
+from jobs.store import CaseStore
 from worker import tasks
-from worker.celery_app import TASK_NAME, make_celery
 
 log = logging.getLogger("rubble.worker")
 
@@ -42,7 +42,7 @@ def run_case_task(self: Any, case_id: str, token: int) -> str:
 @task_revoked.connect
 def _on_revoked(request: Any = None, terminated: bool = False, signum: Any = None, **_: Any) -> None:
     """Runs in the worker's main process: mark the case cancelled and end its solver session."""
-    from service.procs import kill_processes_in
+    from jobs.procs import kill_processes_in
 
     args = list(getattr(request, "args", None) or [])
     if not args:
@@ -50,15 +50,5 @@ def _on_revoked(request: Any = None, terminated: bool = False, signum: Any = Non
     case_id = str(args[0])
     killed = kill_processes_in(settings.cases_dir / case_id)
     how = f"revoked (signal {signum})" if terminated else "revoked"
-    with database().session() as s:
-        s.execute(
-            update(Case)
-            .where(Case.id == case_id, Case.status.in_(ACTIVE))
-            .values(
-                status="cancelled",
-                cancel_requested=True,
-                finished_at=utcnow(),
-                note=f"task {how}; ended {killed} solver processes",
-            )
-        )
+    CaseStore(database()).revoked(case_id, f"task {how}; ended {killed} solver processes")
     log.info("case %s: %s", case_id, how)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from service.settings import SettingsError, load_settings
+from jobs.settings import SettingsError, load_settings
 
 
 def main(argv: Sequence[str] = ()) -> int:
@@ -14,7 +14,7 @@ def main(argv: Sequence[str] = ()) -> int:
     except SettingsError as exc:
         print("rubble worker: invalid settings:\n  " + str(exc).replace("\n", "\n  "), file=sys.stderr)
         return 2
-    from service.db import migrate
+    from jobs.db import migrate
 
     migrate(settings.db_url)
     from worker.app import app

@@ -16,14 +16,13 @@ from typing import Any
 
 from celery import shared_task  # type: ignore[import-untyped]
 
-from service.settings import Settings
+from jobs.celery_app import RENDER_TASK_NAME, send_render
+from jobs.settings import Settings
 
 log = logging.getLogger("rubble.worker")
 
-RENDER_TASK_NAME = "rubble.render_case"
 RENDER_SOFT_LIMIT_S = 1800
 RENDER_LIMIT_S = 1900
-RETRY = {"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5, "interval_max": 1}
 
 
 @shared_task(
@@ -35,7 +34,7 @@ RETRY = {"max_retries": 2, "interval_start": 0.2, "interval_step": 0.5, "interva
 )
 def render_case_task(case_id: str) -> dict[str, Any]:
     """Render case ``case_id``'s folder (the full report goes to render.json); returns a summary."""
-    from service.settings import load_settings
+    from jobs.settings import load_settings
 
     report = render_folder_of(load_settings(), case_id)
     return {"written": len(report["written"]), "failed": report["failed"], "wall_s": report["wall_s"]}
@@ -71,21 +70,9 @@ def enqueue_render(settings: Settings, case_id: str) -> str | None:
         log.info("case %s: no render (RUBBLE_RENDER=%s)", case_id, os.environ["RUBBLE_RENDER"])
         return None
     try:
-        from worker.celery_app import make_celery
-
-        app = make_celery(settings)
-        try:
-            result = app.send_task(
-                RENDER_TASK_NAME,
-                args=[case_id],
-                queue=settings.queue,
-                retry=True,
-                retry_policy=RETRY,
-            )
-        finally:
-            app.close()
-        log.info("case %s: render task %s queued", case_id, result.id)
-        return str(result.id)
+        task_id = send_render(settings, case_id)
+        log.info("case %s: render task %s queued", case_id, task_id)
+        return task_id
     except Exception:
         log.exception("case %s: the render task was not queued (the case stands)", case_id)
         return None

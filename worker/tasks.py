@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import and_, func, select, update
-
 from engine.run import RunProgress, can_resume
-from service.db import Case, Database, utcnow
-from service.settings import Settings
+from jobs.db import Database
+from jobs.settings import Settings
+from jobs.status import Status
+from jobs.store import CaseStore, Progress
 from worker import render  # registers the task rubble.render_case on the worker's app
 
 log = logging.getLogger("rubble.worker")
@@ -82,32 +82,27 @@ class Beat:
     stop: threading.Event = field(default_factory=threading.Event)
 
 
-def _progress_values(p: RunProgress | None) -> dict[str, Any]:
+def _progress(p: RunProgress | None) -> Progress | None:
     if p is None:
-        return {}
-    return {
-        "fraction": p.fraction,
-        "step": p.step,
-        "total_steps": p.total_steps,
-        "sim_time_s": p.time_s,
-        "wall_s": p.wall_s,
-        "eta_s": p.eta_s,
-    }
+        return None
+    return Progress(
+        fraction=p.fraction,
+        step=p.step,
+        total_steps=p.total_steps,
+        sim_time_s=p.time_s,
+        wall_s=p.wall_s,
+        eta_s=p.eta_s,
+    )
 
 
-def heartbeat(db: Database, case_id: str, attempt: int, beat: Beat, every_s: float) -> None:
-    guard = and_(Case.id == case_id, Case.status == "running", Case.attempts == attempt)
+def heartbeat(store: CaseStore, case_id: str, attempt: int, beat: Beat, every_s: float) -> None:
     while not beat.stop.wait(every_s):
         try:
-            with db.session() as s:
-                n = s.execute(
-                    update(Case).where(guard).values(heartbeat_at=utcnow(), **_progress_values(beat.progress))
-                ).rowcount  # type: ignore[attr-defined]
-                cancel = s.scalar(select(Case.cancel_requested).where(Case.id == case_id))
-            if n != 1:
+            answer = store.heartbeat(case_id, attempt, _progress(beat.progress))
+            if not answer.ours:
                 log.warning("case %s: attempt %d no longer ours; ending the run", case_id, attempt)
                 beat.lost.set()
-            if cancel:
+            if answer.cancel_requested:
                 beat.cancel.set()
         except Exception:
             log.exception("heartbeat of case %s", case_id)
@@ -121,26 +116,12 @@ def run(
     from engine.run import RunError, run_case
     from engine.spec import SpecError, parse_spec
 
-    now = utcnow()
-    with db.session() as s:
-        claimed = s.execute(
-            update(Case)
-            .where(Case.id == case_id, Case.status == "queued", Case.attempts == token)
-            .values(
-                status="running",
-                attempts=token + 1,
-                worker=hostname,
-                task_id=task_id,
-                heartbeat_at=now,
-                started_at=func.coalesce(Case.started_at, now),
-            )
-        ).rowcount  # type: ignore[attr-defined]
-        case = s.get(Case, case_id) if claimed == 1 else None
+    store = CaseStore(db)
+    case = store.claim(case_id, token, hostname, task_id)
     if case is None:
         log.info("case %s (token %d): not queued under this token; skipped", case_id, token)
         return "skipped"
     attempt = token + 1
-    guard = and_(Case.id == case_id, Case.status == "running", Case.attempts == attempt)
     folder = settings.cases_dir / case_id
     resume = attempt > 1 and can_resume(folder)
     beat = Beat()
@@ -148,7 +129,7 @@ def run(
         beat.cancel.set()
     thread = threading.Thread(
         target=heartbeat,
-        args=(db, case_id, attempt, beat, settings.heartbeat_s),
+        args=(store, case_id, attempt, beat, settings.heartbeat_s),
         name="rubble-heartbeat",
         daemon=True,
     )
@@ -176,10 +157,13 @@ def run(
             timeout_s=case.time_limit_s,
         )
         if summary.stopped:
-            values = {"status": "cancelled", "note": "stopped by a STOP file in its folder (checkpoint kept)"}
+            values = {
+                "status": Status.CANCELLED,
+                "note": "stopped by a STOP file in its folder (checkpoint kept)",
+            }
         else:
             values = {
-                "status": "succeeded",
+                "status": Status.SUCCEEDED,
                 "fraction": 1.0,
                 "step": summary.steps,
                 "total_steps": summary.steps,
@@ -195,18 +179,18 @@ def run(
                 values["note"] = "; ".join(notes)
             full = disk_full(folder)
             if full:  # the solver's writes may have been cut short without an error
-                values = {"status": "failed", "error": full}
+                values = {"status": Status.FAILED, "error": full}
     except (RunError, native.NativeError, SpecError) as exc:
         if beat.cancel.is_set():
-            values = {"status": "cancelled", "note": "cancelled on request; the solver was ended"}
+            values = {"status": Status.CANCELLED, "note": "cancelled on request; the solver was ended"}
         else:
-            values = {"status": "failed", "error": disk_full(folder, exc) or one_line(exc)}
+            values = {"status": Status.FAILED, "error": disk_full(folder, exc) or one_line(exc)}
     except BaseException as exc:  # SoftTimeLimitExceeded, a bug: record it, end what the run left
-        from service.procs import kill_processes_in
+        from jobs.procs import kill_processes_in
 
         kill_processes_in(folder)
         full = disk_full(folder, exc)
-        values = {"status": "failed", "error": full or f"{type(exc).__name__}: {one_line(exc)}"}
+        values = {"status": Status.FAILED, "error": full or f"{type(exc).__name__}: {one_line(exc)}"}
         if not isinstance(exc, Exception):
             raise
     finally:
@@ -215,14 +199,12 @@ def run(
     if beat.lost.is_set() and not beat.cancel.is_set():
         return "lost"
     values.setdefault("wall_s", time.monotonic() - t0)
-    values["finished_at"] = utcnow()
-    values["heartbeat_at"] = utcnow()
-    with db.session() as s:
-        s.execute(update(Case).where(guard).values(**values))
-    log.info("case %s: %s", case_id, values["status"])
-    if values["status"] == "succeeded":
+    status = Status(values.pop("status"))
+    store.finish(case_id, attempt, status, **values)
+    log.info("case %s: %s", case_id, status)
+    if status == Status.SUCCEEDED:
         try:  # previews and VTK files, a task of their own (worker/render.py); never fails the case
             render.enqueue_render(settings, case_id)
         except Exception:
             log.exception("case %s: render not queued", case_id)
-    return str(values["status"])
+    return status.value

@@ -183,7 +183,7 @@ def test_render_task_is_registered_on_the_worker_app() -> None:
 def test_render_task_writes_its_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import json
 
-    from service.settings import load_settings
+    from jobs.settings import load_settings
     from worker import render as task
 
     settings = load_settings(data_dir=tmp_path / "data")
@@ -205,11 +205,11 @@ def test_enqueue_render_sends_on_the_run_queue(tmp_path: Path) -> None:
 
     import redis
 
-    from service import testing
-    from service.settings import load_settings
+    from jobs import local
+    from jobs.settings import load_settings
     from worker.render import RENDER_TASK_NAME, enqueue_render
 
-    with testing.redis_server() as url:
+    with local.redis_server() as url:
         settings = load_settings(data_dir=tmp_path / "data", redis_url=url, queue="rubble-render-test")
         task_id = enqueue_render(settings, "c1")
         assert task_id
@@ -220,7 +220,7 @@ def test_enqueue_render_sends_on_the_run_queue(tmp_path: Path) -> None:
         assert msg["headers"]["task"] == RENDER_TASK_NAME and msg["headers"]["id"] == task_id
     # no broker: logged and None, never raised
     settings = load_settings(
-        data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{testing.free_port()}/0"
+        data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{local.free_port()}/0"
     )
     assert enqueue_render(settings, "c1") is None
 

@@ -21,8 +21,9 @@ from typing import Any
 import httpx
 import pytest
 
-from service import testing
-from service.settings import Settings, load_settings
+from jobs import local
+from jobs.settings import Settings, load_settings
+from service.local import ApiServer
 
 LIVENESS = {"heartbeat_s": 0.5, "stale_after_s": 4.0, "reap_interval_s": 0.5}
 TERMINAL = ("succeeded", "failed", "cancelled")
@@ -36,7 +37,7 @@ class RedisProcess:
         if exe is None:
             pytest.skip("redis-server not installed")
         self.exe = exe
-        self.port = port or testing.free_port()
+        self.port = port or local.free_port()
         self.url = f"redis://127.0.0.1:{self.port}/0"
         self.dir = tempfile.mkdtemp(prefix="rubble-redis-")
         self.proc: subprocess.Popen[bytes] | None = None
@@ -48,7 +49,7 @@ class RedisProcess:
             [*cmd, "--dir", self.dir], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
         proc = self.proc
-        testing.wait_for(lambda: testing.port_open(self.port) or proc.poll() is not None, 10, "redis-server")
+        local.wait_for(lambda: local.port_open(self.port) or proc.poll() is not None, 10, "redis-server")
         if proc.poll() is not None:
             raise RuntimeError(f"redis-server exited with code {proc.returncode} on port {self.port}")
 
@@ -91,7 +92,7 @@ class ApiProcess:
         log = self.log_path.open("ab")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "cli", "serve"],
-            cwd=testing.REPO,
+            cwd=local.REPO,
             env=self.env,
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -108,7 +109,7 @@ class ApiProcess:
             except httpx.HTTPError:
                 return False
 
-        testing.wait_for(up, timeout_s, "the API", every_s=0.2)
+        local.wait_for(up, timeout_s, "the API", every_s=0.2)
         self.starts += 1
 
     def kill(self, sig: int = signal.SIGKILL) -> None:
@@ -131,10 +132,10 @@ class Stack:
     celery: Any
     logs: Path
     api: Any
-    workers: list[testing.WorkerProcess] = field(default_factory=list)
+    workers: list[local.WorkerProcess] = field(default_factory=list)
 
-    def start_worker(self, name: str, **env: str) -> testing.WorkerProcess:
-        w = testing.WorkerProcess({**self.env, **env}, name, self.logs / f"{name}.log")
+    def start_worker(self, name: str, **env: str) -> local.WorkerProcess:
+        w = local.WorkerProcess({**self.env, **env}, name, self.logs / f"{name}.log")
         self.workers.append(w)
         w.wait_ready(self.celery)
         return w
@@ -153,7 +154,7 @@ class Stack:
                 return None  # the API is being restarted
             return c if cond(c) else None
 
-        out: dict[str, Any] = testing.wait_for(check, timeout_s, what, 0.2)
+        out: dict[str, Any] = local.wait_for(check, timeout_s, what, 0.2)
         return out
 
     def wait_done(self, case_id: str, timeout_s: float = 120) -> dict[str, Any]:
@@ -176,8 +177,8 @@ def make_stack(
     **overrides: Any,
 ) -> Iterator[Stack]:
     """Redis given, the API (in a thread, or `rubble serve` as a subprocess), workers by name."""
+    from jobs.db import migrate
     from service.app import create_app
-    from service.db import migrate
 
     queue = f"rubble-fault-{uuid.uuid4().hex[:8]}"
     settings = load_settings(
@@ -188,19 +189,19 @@ def make_stack(
         **{**LIVENESS, **overrides},
     )
     migrate(settings.db_url)
-    env = testing.worker_env(settings)
+    env = local.worker_env(settings)
     env["RUBBLE_RENDER"] = "1" if render else "0"
     logs = data_dir.parent / f"{data_dir.name}-logs"
     logs.mkdir(parents=True, exist_ok=True)
     with contextlib.ExitStack() as stack:
         if api == "process":
-            server: Any = ApiProcess(env, testing.free_port(), logs / "api.log")
+            server: Any = ApiProcess(env, local.free_port(), logs / "api.log")
             stack.callback(server.kill)
             server.start()
             celery = stack.enter_context(_celery(settings))
         else:
             app = create_app(settings)
-            server = stack.enter_context(testing.ApiServer(app))
+            server = stack.enter_context(ApiServer(app))
             celery = app.state.celery
         http = stack.enter_context(httpx.Client(base_url=server.url + "/api/v1", timeout=30))
         s = Stack(settings, env, http, celery, logs, server)
@@ -212,7 +213,7 @@ def make_stack(
 
 @contextlib.contextmanager
 def _celery(settings: Settings) -> Iterator[Any]:
-    from worker.celery_app import make_celery
+    from jobs.celery_app import make_celery
 
     app = make_celery(settings)
     try:
@@ -223,7 +224,7 @@ def _celery(settings: Settings) -> Iterator[Any]:
 
 @pytest.fixture(scope="session")
 def redis_url() -> Iterator[str]:
-    with testing.redis_server() as url:
+    with local.redis_server() as url:
         yield url
 
 

@@ -16,10 +16,11 @@ from typing import Any
 import pytest
 from sqlalchemy import select
 
-from service import cases
-from service.db import Case, Database
-from service.procs import processes_in
-from service.testing import tiny, wait_for
+from engine.examples import tiny_case as tiny
+from jobs import broker
+from jobs.db import Case, Database
+from jobs.local import wait_for
+from jobs.procs import processes_in
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -81,7 +82,7 @@ def test_redis_restarted_mid_run_loses_no_case_and_runs_none_twice(
         busy_tasks, waiting_tasks = task_ids(st, busy), task_ids(st, waiting)
 
         def in_the_broker() -> bool:
-            queued, delivered = cases.broker_task_ids(st.settings)
+            queued, delivered = broker.task_ids(st.settings)
             return set(waiting_tasks) <= queued and set(busy_tasks) <= set(delivered)
 
         wait_for(in_the_broker, 20, "the two queued messages in the broker's queue")
@@ -212,7 +213,7 @@ def test_cancel_in_every_state(held: tuple[Any, Path]) -> None:
     assert task
 
     def gone() -> bool:
-        waiting, delivered = cases.broker_task_ids(st.settings)
+        waiting, delivered = broker.task_ids(st.settings)
         return task not in waiting and task not in delivered
 
     wait_for(gone, 30, "the cancelled case's message to be taken")
@@ -316,7 +317,7 @@ def test_a_message_taken_by_a_consumer_that_died_is_sent_again(
         finally:
             taker.kill()  # SIGKILL: no chance to give the message back
             taker.wait()
-        waiting, delivered = cases.broker_task_ids(st.settings)
+        waiting, delivered = broker.task_ids(st.settings)
         assert taken in delivered and taken not in waiting  # unacknowledged, redelivered only in 49 h
         st.start_worker("t1")
         done = st.wait_done(cid, 60)

@@ -9,13 +9,13 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service import testing
-from service.settings import Settings, load_settings
+from jobs import local
+from jobs.settings import Settings, load_settings
 
 
 @pytest.fixture(scope="session")
 def redis_url() -> Iterator[str]:
-    with testing.redis_server() as url:
+    with local.redis_server() as url:
         yield url
 
 
@@ -23,10 +23,10 @@ def redis_url() -> Iterator[str]:
 def settings(request: pytest.FixtureRequest, tmp_path: Path, redis_url: str) -> Iterator[Settings]:
     db_url = None
     if request.param == "postgresql":
-        reason = testing.postgres_reason()
+        reason = local.postgres_reason()
         if reason:
             pytest.skip(reason)
-        with testing.postgres_database() as url:
+        with local.postgres_database() as url:
             yield load_settings(data_dir=tmp_path / "data", database_url=url, redis_url=redis_url)
         return
     yield load_settings(data_dir=tmp_path / "data", database_url=db_url, redis_url=redis_url)

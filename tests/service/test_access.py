@@ -17,10 +17,10 @@ from fastapi.testclient import TestClient
 from pydantic import SecretStr
 from sqlalchemy import select, text
 
-from service import testing
-from service.db import Case
-from service.settings import Settings, SettingsError, load_settings
-from service.testing import tiny
+from engine.examples import tiny_case as tiny
+from jobs import local
+from jobs.db import Case
+from jobs.settings import Settings, SettingsError, load_settings
 
 API = "/api/v1"
 PROBLEM = "application/problem+json"
@@ -172,14 +172,14 @@ def test_tokens_are_never_logged(settings: Settings, caplog: pytest.LogCaptureFi
     s = settings.model_copy(update={"api_tokens": SecretStr(f"{ALICE},{BOB}")})
     caplog.set_level(logging.DEBUG)
     app = create_app(s, reaper=False)
-    port = testing.free_port()
+    port = local.free_port()
     config = uvicorn.Config(
         app, host="127.0.0.1", port=port, log_level="debug", log_config=None, access_log=True
     )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
-    testing.wait_for(lambda: server.started, 20, "uvicorn")
+    local.wait_for(lambda: server.started, 20, "uvicorn")
     wrong = "wrong-token-0000000000000000"
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as h:
@@ -211,7 +211,7 @@ def test_migration_0002_adds_the_owner_column(settings: Settings) -> None:
     from alembic import command
     from sqlalchemy import inspect
 
-    from service.db import Database, alembic_config, migrate
+    from jobs.db import Database, alembic_config, migrate
 
     migrate(settings.db_url)
     db = Database(settings.db_url)

@@ -10,10 +10,10 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import update
 
-from service import cases
-from service.db import Case, utcnow
-from service.settings import Settings
-from service.testing import tiny
+from engine.examples import tiny_case as tiny
+from jobs import recovery
+from jobs.db import Case, utcnow
+from jobs.settings import Settings
 
 API = "/api/v1"
 PROBLEM = "application/problem+json"
@@ -229,11 +229,11 @@ def test_presets_and_health(client: TestClient) -> None:
 
 
 def test_health_reports_a_dead_broker(tmp_path: Path) -> None:
-    from service import testing
+    from jobs import local
+    from jobs.settings import load_settings
     from service.app import create_app
-    from service.settings import load_settings
 
-    port = testing.free_port()
+    port = local.free_port()
     app = create_app(load_settings(data_dir=tmp_path, redis_url=f"redis://127.0.0.1:{port}/0"), reaper=False)
     with TestClient(app) as c:
         h = c.get(f"{API}/health")
@@ -289,7 +289,7 @@ def test_reaper_resumes_or_fails_cases_with_a_stale_heartbeat(client: TestClient
             .where(Case.id == b)
             .values(status="running", attempts=settings.max_attempts, heartbeat_at=old, worker="w2")
         )
-    assert sorted(cases.reap(db, settings, celery)) == sorted([a, b])
+    assert sorted(recovery.reap(db, settings, celery)) == sorted([a, b])
     ca, cb = client.get(f"{API}/cases/{a}").json(), client.get(f"{API}/cases/{b}").json()
     assert ca["status"] == "queued" and ca["attempts"] == 1 and "worker w1 lost" in ca["note"]
     assert (
@@ -297,4 +297,4 @@ def test_reaper_resumes_or_fails_cases_with_a_stale_heartbeat(client: TestClient
         and "worker w2 lost" in cb["error"]
         and "gave up after 3 attempts" in cb["error"]
     )
-    assert cases.reap(db, settings, celery) == []
+    assert recovery.reap(db, settings, celery) == []

@@ -17,9 +17,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from engine.examples import tiny_case as tiny
+from jobs.settings import load_settings
 from service.security import SAFE_TEXT
-from service.settings import load_settings
-from service.testing import tiny
 
 API = "/api/v1"
 PROBLEM = "application/problem+json"
@@ -304,7 +304,7 @@ def raw_gets(settings: Any, paths: list[str]) -> list[tuple[int, bytes]]:
     import http.client
 
     from service.app import create_app
-    from service.testing import ApiServer
+    from service.local import ApiServer
 
     out = []
     with ApiServer(create_app(settings, reaper=False)) as server:

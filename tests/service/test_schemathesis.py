@@ -21,8 +21,9 @@ from typing import Any
 
 import pytest
 
-from service import testing
-from service.settings import Settings, load_settings
+from jobs import local
+from jobs.settings import Settings, load_settings
+from service.local import ApiServer
 
 EXAMPLES = int(os.environ.get("RUBBLE_SCHEMATHESIS_EXAMPLES", "40"))
 SEED = int(os.environ.get("RUBBLE_SCHEMATHESIS_SEED", "20261212"))
@@ -62,10 +63,10 @@ class Recorder:
 @pytest.fixture(params=["sqlite", "postgresql"])
 def db_settings(request: pytest.FixtureRequest, tmp_path: Path, redis_url: str) -> Iterator[Settings]:
     if request.param == "postgresql":
-        reason = testing.postgres_reason()
+        reason = local.postgres_reason()
         if reason:
             pytest.skip(reason)
-        with testing.postgres_database() as url:
+        with local.postgres_database() as url:
             yield load_settings(data_dir=tmp_path / "data", database_url=url, redis_url=redis_url)
         return
     yield load_settings(data_dir=tmp_path / "data", redis_url=redis_url)
@@ -107,7 +108,7 @@ def test_schemathesis_all_checks(
     from service.app import create_app
 
     recorder = Recorder(create_app(db_settings, reaper=False))
-    with testing.ApiServer(recorder) as server:
+    with ApiServer(recorder) as server:
         report = run_schemathesis(server.url, tmp_path / "report.json")
     assert report["_rc"] == 0, report["_output"]
     assert report["test_cases"]["unique_failures"] == 0 and not report["errors"], report["_output"]
@@ -130,7 +131,7 @@ def test_schemathesis_with_tokens(tmp_path: Path, redis_url: str) -> None:
     )
     recorder = Recorder(create_app(settings, reaper=False))
     examples = max(5, EXAMPLES // 8)
-    with testing.ApiServer(recorder) as server:
+    with ApiServer(recorder) as server:
         auth = f"Authorization: Bearer {token}"
         report = run_schemathesis(server.url, tmp_path / "report.json", "-H", auth, examples=examples)
     assert report["_rc"] == 0, report["_output"]

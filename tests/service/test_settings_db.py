@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 from sqlalchemy import inspect
 
-from service import testing
-from service.db import Database, alembic_config, migrate
-from service.settings import SettingsError, load_settings
+from jobs import local
+from jobs.db import Database, alembic_config, migrate
+from jobs.settings import SettingsError, load_settings
 
 
 def test_defaults_put_sqlite_under_the_data_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -51,10 +51,10 @@ def test_migration_up_and_down(kind: str, tmp_path: Path) -> None:
     from alembic import command
 
     if kind == "postgresql":
-        reason = testing.postgres_reason()
+        reason = local.postgres_reason()
         if reason:
             pytest.skip(reason)
-        ctx = testing.postgres_database()
+        ctx = local.postgres_database()
         url = load_settings(data_dir=tmp_path, database_url=ctx.__enter__()).db_url
     else:
         url = f"sqlite:///{tmp_path / 'x.db'}"

@@ -15,8 +15,9 @@ from typing import Any
 import httpx
 import pytest
 
-from service.settings import load_settings
-from service.testing import ApiServer, tiny
+from engine.examples import tiny_case as tiny
+from jobs.settings import load_settings
+from service.local import ApiServer
 
 API = "/api/v1"
 PROBLEM = "application/problem+json"
@@ -123,17 +124,17 @@ def test_presets_are_known_everywhere_and_a_grid_over_them_carries_their_physics
 
 
 def test_an_unexpected_error_is_a_problem_and_the_connection_survives(http: httpx.Client) -> None:
-    from service import cases
+    from service import specs
 
     def broken(*_: Any, **__: Any) -> Any:
         raise RuntimeError("a defect nobody expected")
 
-    real = cases.validation_report
-    cases.validation_report = broken
+    real = specs.validation_report
+    specs.validation_report = broken
     try:
         r = http.post("/cases:validate", json={"preset": "T61"})
     finally:
-        cases.validation_report = real
+        specs.validation_report = real
     assert r.status_code == 500 and r.headers["content-type"].startswith(PROBLEM)
     assert r.json()["title"] == "Internal error" and "a defect" not in r.text  # no internals leak
     assert http.post("/cases:validate", json={"preset": "T61"}).json()["valid"]  # same connection

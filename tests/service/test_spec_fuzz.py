@@ -30,10 +30,12 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from cli import main as cli
+from engine.examples import tiny_case as tiny
 from engine.run import prepare
 from engine.spec import CaseSpec, parse_spec
-from service import testing
-from service.settings import load_settings
+from jobs import local
+from jobs.settings import load_settings
+from service.local import ApiServer
 
 API = "/api/v1"
 
@@ -108,15 +110,15 @@ def draws(draw: st.DrawFn) -> tuple[str, str]:
 def http() -> Iterator[httpx.Client]:
     from service.app import create_app
 
-    with tempfile.TemporaryDirectory() as tmp, testing.redis_server() as redis_url:
+    with tempfile.TemporaryDirectory() as tmp, local.redis_server() as redis_url:
         cfg = load_settings(data_dir=Path(tmp) / "data", redis_url=redis_url)
-        server = testing.ApiServer(create_app(cfg, reaper=False))
+        server = ApiServer(create_app(cfg, reaper=False))
         with server, httpx.Client(base_url=f"{server.url}{API}", timeout=60) as client:
             yield client
 
 
 def _post(http: httpx.Client, route: str, path: str, value: str) -> httpx.Response:
-    body = f'{{"spec": {json.dumps(testing.tiny())}, "overrides": {{"{path}": {value}}}}}'
+    body = f'{{"spec": {json.dumps(tiny())}, "overrides": {{"{path}": {value}}}}}'
     return http.post(route, content=body.encode(), headers={"content-type": "application/json"})
 
 
@@ -182,7 +184,7 @@ def _check(http: httpx.Client, path: str, value: str) -> None:
 
     # the CLI: one line on stderr and exit 2, or the spec printed and exit 0; never a traceback
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        f.write(json.dumps(testing.tiny()))
+        f.write(json.dumps(tiny()))
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = cli.main(["show", f.name, "--set", f"{path}={_yaml(value)}"])

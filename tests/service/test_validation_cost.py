@@ -17,12 +17,13 @@ import httpx
 import pytest
 
 from engine import presets
+from engine.examples import tiny_case as tiny
 from engine.scene.build import build_scene, estimated_bonds
 from engine.scene.counts import case_counts, sheet_bond_count, sheet_particle_count
 from engine.scene.hcp import hcp_sheet
 from engine.spec import apply_overrides, parse_spec
-from service.settings import load_settings
-from service.testing import ApiServer, tiny
+from jobs.settings import load_settings
+from service.local import ApiServer
 
 API = "/api/v1"
 

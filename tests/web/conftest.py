@@ -14,8 +14,9 @@ from typing import Any
 import httpx
 import pytest
 
-from service import testing
-from service.settings import Settings, load_settings
+from jobs import local
+from jobs.settings import Settings, load_settings
+from service.local import ApiServer
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -40,7 +41,7 @@ class WebStack:
 
 @pytest.fixture(scope="session")
 def web_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WebStack]:
-    if not (testing.REPO / "web" / "node_modules" / "three").is_dir():
+    if not (local.REPO / "web" / "node_modules" / "three").is_dir():
         pytest.skip("web/node_modules is missing: run scripts/setup.sh (npm ci in web/)")
     if shutil.which("redis-server") is None:
         pytest.skip("redis-server is not installed")
@@ -49,7 +50,7 @@ def web_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WebStack]:
     data_dir = tmp_path_factory.mktemp("webstack")
     shots = Path(os.environ.get("RUBBLE_VIEWER_SHOTS") or tmp_path_factory.mktemp("viewer-shots"))
     shots.mkdir(parents=True, exist_ok=True)
-    with testing.redis_server() as redis_url:
+    with local.redis_server() as redis_url:
         settings = load_settings(
             data_dir=data_dir,
             redis_url=redis_url,
@@ -61,10 +62,10 @@ def web_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[WebStack]:
         app = create_app(settings)
         logs = data_dir / "logs"
         logs.mkdir()
-        worker = testing.WorkerProcess(testing.worker_env(settings), "web1", logs / "web1.log")
+        worker = local.WorkerProcess(local.worker_env(settings), "web1", logs / "web1.log")
         try:
             with (
-                testing.ApiServer(app) as api,
+                ApiServer(app) as api,
                 httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http,
             ):
                 worker.wait_ready(app.state.celery)

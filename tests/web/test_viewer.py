@@ -10,8 +10,8 @@ import zlib
 from pathlib import Path
 from typing import Any
 
-from service import testing
-from service.testing import tiny
+from engine.examples import tiny_case as tiny
+from jobs import local
 
 from .conftest import WebStack
 
@@ -42,7 +42,7 @@ def wait_succeeded(stack: WebStack, case_id: str, timeout_s: float = 60) -> dict
         assert c["status"] not in ("failed", "cancelled"), c
         return c if c["status"] == "succeeded" else None
 
-    result: dict[str, Any] = testing.wait_for(done, timeout_s, f"case {case_id}", every_s=0.3)
+    result: dict[str, Any] = local.wait_for(done, timeout_s, f"case {case_id}", every_s=0.3)
     return result
 
 

@@ -13,8 +13,9 @@ from typing import Any
 import httpx
 import pytest
 
-from service import testing
-from service.settings import Settings, load_settings
+from jobs import local
+from jobs.settings import Settings, load_settings
+from service.local import ApiServer
 
 LIVENESS = {"heartbeat_s": 0.5, "stale_after_s": 4.0, "reap_interval_s": 0.5}
 
@@ -23,14 +24,14 @@ LIVENESS = {"heartbeat_s": 0.5, "stale_after_s": 4.0, "reap_interval_s": 0.5}
 class Stack:
     settings: Settings
     env: dict[str, str]
-    api: testing.ApiServer
+    api: ApiServer
     http: httpx.Client
     celery: Any
     logs: Path
-    workers: list[testing.WorkerProcess] = field(default_factory=list)
+    workers: list[local.WorkerProcess] = field(default_factory=list)
 
-    def start_worker(self, name: str) -> testing.WorkerProcess:
-        w = testing.WorkerProcess(self.env, name, self.logs / f"{name}.log")
+    def start_worker(self, name: str) -> local.WorkerProcess:
+        w = local.WorkerProcess(self.env, name, self.logs / f"{name}.log")
         self.workers.append(w)
         w.wait_ready(self.celery)
         return w
@@ -38,15 +39,15 @@ class Stack:
 
 @pytest.fixture(scope="session")
 def redis_url() -> Iterator[str]:
-    with testing.redis_server() as url:
+    with local.redis_server() as url:
         yield url
 
 
 def make_stack(
     data_dir: Path, redis_url: str, database_url: str | None, workers: list[str]
 ) -> Iterator[Stack]:
+    from jobs.db import migrate
     from service.app import create_app
-    from service.db import migrate
 
     queue = f"rubble-test-{uuid.uuid4().hex[:8]}"
     settings = load_settings(
@@ -56,8 +57,8 @@ def make_stack(
     app = create_app(settings)
     logs = data_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    with testing.ApiServer(app) as api, httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http:
-        stack = Stack(settings, testing.worker_env(settings), api, http, app.state.celery, logs)
+    with ApiServer(app) as api, httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http:
+        stack = Stack(settings, local.worker_env(settings), api, http, app.state.celery, logs)
         try:
             for name in workers:
                 stack.start_worker(name)

@@ -17,8 +17,9 @@ import pytest
 
 from cli.client import ApiError, RubbleClient
 from cli.main import main
-from service import testing
-from service.testing import tiny, wait_for
+from engine.examples import tiny_case as tiny
+from jobs import local
+from jobs.local import wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -65,7 +66,7 @@ def test_cli_verbs(stack: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["sweep", str(spec), "--grid", "bonds.sigma_max_pa=6e4,7e4", "--wait", *url]) == 0
     assert "2 cases" in capsys.readouterr().out
     assert main(["status", *url]) == 0
-    assert main(["status", "x", "--url", f"http://127.0.0.1:{testing.free_port()}"]) == 1
+    assert main(["status", "x", "--url", f"http://127.0.0.1:{local.free_port()}"]) == 1
     assert "cannot reach the API" in capsys.readouterr().err
 
 
@@ -89,18 +90,18 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
     )
     assert bad.returncode == 2 and "RUBBLE_MAX_ATTEMPTS" in bad.stderr
 
-    port = testing.free_port()
+    port = local.free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "cli", "serve", "--port", str(port), "--worker"],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
-        cwd=testing.REPO,
+        cwd=local.REPO,
     )
     try:
         with RubbleClient(f"http://127.0.0.1:{port}") as c:
-            wait_for(lambda: testing.port_open(port), 60, "rubble serve")
+            wait_for(lambda: local.port_open(port), 60, "rubble serve")
             wait_for(lambda: c.health()["workers"], 60, "its worker")
             case = c.submit(spec=tiny(0.2))
             assert c.wait(case["id"], timeout_s=90)["status"] == "succeeded"

@@ -11,8 +11,9 @@ import h5py
 import httpx
 import pytest
 
-from service.procs import processes_in
-from service.testing import tiny, wait_for
+from engine.examples import tiny_case as tiny
+from jobs.local import wait_for
+from jobs.procs import processes_in
 
 pytestmark = pytest.mark.timeout(240)
 

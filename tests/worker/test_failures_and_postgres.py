@@ -8,13 +8,15 @@ from typing import Any
 
 import pytest
 
-from service import cases, schemas, testing
-from service.db import Case, Database, migrate
-from service.procs import processes_in
-from service.settings import load_settings
-from service.testing import tiny, wait_for
+from engine.examples import tiny_case as tiny
+from jobs import local
+from jobs.celery_app import make_celery
+from jobs.db import Case, Database, migrate
+from jobs.local import wait_for
+from jobs.procs import processes_in
+from jobs.settings import load_settings
+from service import cases, schemas
 from worker import tasks
-from worker.celery_app import make_celery
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -91,11 +93,11 @@ class stack_db:
 
 
 def test_end_to_end_on_postgresql(tmp_path: Path, redis_url: str, request: pytest.FixtureRequest) -> None:
-    reason = testing.postgres_reason()
+    reason = local.postgres_reason()
     if reason:
         pytest.skip(reason)
     make_stack = request.getfixturevalue("stack_factory")
-    with testing.postgres_database() as url:
+    with local.postgres_database() as url:
         gen = make_stack(tmp_path, redis_url, url, ["pg1"])
         stack = next(gen)
         try:

@@ -1,6 +1,6 @@
 """The job database (SQLAlchemy 2): cases, sweeps and the points of a sweep.
 
-The schema is created and upgraded by Alembic (``service/migrations``, :func:`migrate`); SQLite by
+The schema is created and upgraded by Alembic (``jobs/migrations``, :func:`migrate`); SQLite by
 default, PostgreSQL by URL. The API and the workers share it: a worker writes a running case's
 progress and heartbeat here, the API reads them.
 """
@@ -32,9 +32,7 @@ from sqlalchemy import (
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, sessionmaker
 
-STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
-ACTIVE = ("queued", "running")
-TERMINAL = ("succeeded", "failed", "cancelled")
+from jobs.status import Status
 
 
 def utcnow() -> dt.datetime:
@@ -60,7 +58,7 @@ class Case(Base):
     preset: Mapped[str | None] = mapped_column(String(16), index=True)
     spec: Mapped[dict[str, Any]] = mapped_column(JSON)
     spec_hash: Mapped[str] = mapped_column(String(64), index=True)
-    status: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    status: Mapped[str] = mapped_column(String(16), index=True, default=Status.QUEUED.value)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True), index=True, default=utcnow)
     started_at: Mapped[dt.datetime | None] = mapped_column(DateTime(timezone=True))
     finished_at: Mapped[dt.datetime | None] = mapped_column(DateTime(timezone=True))

@@ -1,5 +1,6 @@
-"""Real components for tests and demos: a Redis server on a free loopback port, a Celery worker process,
-the API on uvicorn in a thread. Nothing here is mocked; ``rubble serve --dev`` and the tests use it.
+"""Local services, as real processes: a Redis server on a loopback port, a Celery worker process, a
+scratch PostgreSQL database. ``rubble serve --redis --worker`` (``make run``) and the tests use them;
+nothing here is mocked. (The API on uvicorn in a thread is service.local.ApiServer.)
 """
 
 from __future__ import annotations
@@ -12,23 +13,12 @@ import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from engine import examples
-
 REPO = Path(__file__).resolve().parent.parent
-
-# The tiny example case (engine.examples): 149 particles, 398 bonds, dt 1e-4 s.
-TINY_SPEC: dict[str, Any] = examples.TINY
-
-
-def tiny(duration_s: float = 1.0, **numerics: Any) -> dict[str, Any]:
-    """The tiny case's spec with another simulated time (and other numerics)."""
-    return examples.tiny_case(duration_s, **numerics)
 
 
 def free_port() -> int:
@@ -150,28 +140,6 @@ class WorkerProcess:
                 self.kill(signal.SIGKILL)
                 self.proc.wait()
         self._log.close()
-
-
-class ApiServer:
-    """The API on uvicorn in a daemon thread of this process."""
-
-    def __init__(self, app: Any, port: int | None = None) -> None:
-        import uvicorn
-
-        self.port = port or free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        config = uvicorn.Config(app, host="127.0.0.1", port=self.port, log_level="warning", lifespan="on")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, name="rubble-api", daemon=True)
-
-    def __enter__(self) -> ApiServer:
-        self.thread.start()
-        wait_for(lambda: self.server.started, 20, "the API server")
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.server.should_exit = True
-        self.thread.join(timeout=20)
 
 
 PG_ADMIN_URL = os.environ.get("RUBBLE_TEST_PG_URL", "postgresql://postgres@127.0.0.1:5432/test")

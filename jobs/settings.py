@@ -8,6 +8,7 @@ validates them and raises :class:`SettingsError` with one line per problem.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -18,6 +19,11 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 # rank; measured order of magnitude on one core, see docs/benchmarks/bond_cost.md and docs/service.md).
 BONDED_RATE = 2.5e6
 UNBONDED_RATE = 1.0e7
+
+
+def parse_tokens(raw: str) -> list[str]:
+    """The tokens of ``RUBBLE_API_TOKENS``: comma- or whitespace-separated, empty entries dropped."""
+    return [t for t in re.split(r"[\s,]+", raw) if t]
 
 
 class SettingsError(ValueError):
@@ -93,8 +99,6 @@ class Settings(BaseSettings):
     @property
     def tokens(self) -> list[str]:
         """The API tokens (empty: access control is off)."""
-        from service.security import parse_tokens
-
         return parse_tokens(self.api_tokens.get_secret_value())
 
     @property

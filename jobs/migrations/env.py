@@ -1,10 +1,10 @@
-"""Alembic environment: the URL from the caller's config or else from the service settings."""
+"""Alembic environment: the URL from the caller's config or else from the job settings."""
 
 from __future__ import annotations
 
 from alembic import context
 
-from service.db import Base, make_engine
+from jobs.db import Base, make_engine
 
 config = context.config
 target_metadata = Base.metadata
@@ -14,7 +14,7 @@ def _url() -> str:
     url = config.get_main_option("sqlalchemy.url")
     if url:
         return url
-    from service.settings import load_settings
+    from jobs.settings import load_settings
 
     return load_settings().db_url
 

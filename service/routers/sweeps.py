@@ -1,0 +1,52 @@
+"""``/sweeps``: submit a grid of cases (or the reference's matrix) and follow it."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response
+from fastapi.concurrency import run_in_threadpool
+
+from engine.spec import SpecError
+from jobs.celery_app import BrokerError
+from service import schemas, sweeps
+from service.deps import CeleryDep, DatabaseDep, SettingsDep, SweepId, Writer
+from service.problems import INVALID, TOO_LARGE, UNAVAILABLE, WRITE, ProblemError, declared, spec_problem
+from service.views import PREFIX
+
+router = APIRouter(prefix=PREFIX, tags=["sweeps"])
+
+
+@router.post(
+    "/sweeps",
+    operation_id="createSweep",
+    status_code=202,
+    response_model=schemas.Sweep,
+    responses={**INVALID, **TOO_LARGE, **WRITE, **UNAVAILABLE},
+    summary="Submit a parameter grid over a base case, or the reference's whole test matrix",
+)
+def create_sweep(
+    body: schemas.SweepRequest,
+    response: Response,
+    caller: Writer,
+    db: DatabaseDep,
+    settings: SettingsDep,
+    celery: CeleryDep,
+) -> schemas.Sweep:
+    try:
+        sweep_id = sweeps.submit_sweep(db, settings, celery, body, caller.owner)
+    except SpecError as exc:
+        raise spec_problem(exc) from None
+    except BrokerError as exc:
+        raise ProblemError(503, "Broker unavailable", str(exc).splitlines()[0]) from None
+    response.headers["Location"] = f"{PREFIX}/sweeps/{sweep_id}"
+    return sweeps.sweep_view(db, sweep_id)
+
+
+@router.get(
+    "/sweeps/{sweep_id}",
+    operation_id="getSweep",
+    response_model=schemas.Sweep,
+    responses={404: declared("No such sweep.")},
+    summary="A sweep's points and aggregate progress",
+)
+async def read_sweep(sweep_id: SweepId, db: DatabaseDep) -> schemas.Sweep:
+    return await run_in_threadpool(sweeps.sweep_view, db, sweep_id)

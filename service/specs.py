@@ -1,0 +1,200 @@
+"""From a request to a spec that may run: overrides, the estimate, the service's limits, validation.
+
+The estimate uses a documented throughput (``Settings.bonded_rate`` / ``unbonded_rate`` particle-steps
+per second per rank) and the closed-form particle and bond counts (engine.scene.counts), so nothing is
+built, whatever the sheet's size.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from engine import presets
+from engine.scene.build import run_end
+from engine.scene.counts import case_counts
+from engine.spec import (
+    CaseSpec,
+    Issue,
+    SpecError,
+    apply_overrides,
+    derive,
+    parse_spec,
+    ranks_for,
+    spec_hash,
+    validate,
+)
+from jobs.settings import Settings
+from service import schemas
+
+START_OVERHEAD_S = 5.0  # scene, deck, MPI start and results collection of a small case, s
+
+
+def _set_paths(data: dict[str, Any], overrides: dict[str, Any]) -> list[Issue]:
+    issues = []
+    for path, value in overrides.items():
+        if path == "preset":  # the label would change and the physics not: the grid/request says it
+            issues.append(
+                Issue(
+                    path,
+                    "the preset is not an override: name it as the request's 'preset' "
+                    "(or as a sweep grid over 'preset', or use matrix)",
+                    "error",
+                )
+            )
+            continue
+        keys = path.split(".")
+        node: Any = data
+        for k in keys[:-1]:
+            node = node.get(k) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or keys[-1] not in node:
+            issues.append(Issue(path, "no such field", "error"))
+            continue
+        node[keys[-1]] = value
+    return issues
+
+
+def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) -> CaseSpec:
+    """The spec a request describes; raises SpecError listing every problem with its field path."""
+    if (req.spec is None) == (req.preset is None):
+        raise SpecError([Issue("(root)", "give exactly one of 'spec' and 'preset'", "error")])
+    if req.preset is not None:
+        try:
+            spec = presets.preset(req.preset)
+        except KeyError as exc:
+            raise SpecError([Issue("preset", str(exc.args[0]), "error")]) from None
+    else:
+        assert req.spec is not None
+        spec = parse_spec(req.spec)
+    data = spec.model_dump(mode="json")
+    overrides = dict(req.overrides) if isinstance(req.overrides, dict) else {}
+    overrides.update(extra or {})
+    issues = _set_paths(data, overrides)
+    if req.name:
+        data["name"] = req.name
+    if issues:
+        raise SpecError(issues)
+    spec = parse_spec(data)
+    if isinstance(req.overrides, list) and req.overrides:
+        spec = apply_overrides(spec, list(req.overrides))
+    return spec
+
+
+def estimate(spec: CaseSpec, settings: Settings, valid: bool = True) -> schemas.Estimate:
+    """Particles, bonds, steps and the wall time from the documented rate; the run's time limit.
+
+    ``valid``: whether ``engine.spec.validate`` found no error. Only then is the run's end placed (it
+    builds a piece of the sheet and the cone, which a spec with errors may not allow); otherwise the
+    steps are the spec's duration's."""
+    der = derive(spec)
+    # fewer steps than the spec's where the cone reaches the far end of the sheet
+    steps = run_end(spec).steps if valid else der.steps
+    particles, bonds = case_counts(spec)  # closed form: nothing is built, whatever the sheet's size
+    rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
+    ranks = ranks_for(spec, particles)
+    work = float(particles) * steps
+    wall = START_OVERHEAD_S + work / (rate * ranks)
+    limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * wall))
+    return schemas.Estimate(
+        particles=particles,
+        bonds=bonds,
+        steps=steps,
+        ranks=ranks,
+        dt_s=der.dt_s,
+        particle_steps=work,
+        rate_particle_steps_per_s_per_rank=rate,
+        wall_s=wall,
+        time_limit_s=limit,
+    )
+
+
+def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
+    out = []
+    if est.particles > settings.max_particles:
+        out.append(
+            Issue(
+                "sheet.length_m",
+                f"{est.particles} particles exceed the limit of {settings.max_particles}",
+                "error",
+            )
+        )
+    if est.ranks > settings.max_ranks:
+        out.append(
+            Issue("numerics.ranks", f"{est.ranks} ranks exceed the limit of {settings.max_ranks}", "error")
+        )
+    if est.wall_s > settings.max_run_wall_s:
+        out.append(
+            Issue(
+                "numerics.duration_s",
+                f"estimated {est.wall_s:.0f} s of wall time exceeds the limit of "
+                f"{settings.max_run_wall_s:.0f} s (RUBBLE_MAX_RUN_WALL_S)",
+                "error",
+            )
+        )
+    out += _more_limits(spec, est, settings)
+    return out
+
+
+def _more_limits(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
+    """Bonds, steps, simulated time, frames and the spec's strings (service.security)."""
+    from service.security import spec_string_issues
+
+    n = spec.numerics
+    frames = int(n.duration_s / n.output_interval_s + 1e-9) + 1
+    checks = [
+        ("sheet.length_m", est.bonds, settings.max_bonds, "bonds", "RUBBLE_MAX_BONDS"),
+        ("numerics.duration_s", est.steps, settings.max_steps, "time steps", "RUBBLE_MAX_STEPS"),
+        ("numerics.duration_s", n.duration_s, settings.max_duration_s, "s of simulated time",
+         "RUBBLE_MAX_DURATION_S"),
+        ("numerics.output_interval_s", frames, settings.max_frames, "particle frames", "RUBBLE_MAX_FRAMES"),
+    ]  # fmt: skip
+    out = [
+        Issue(field, f"{value:g} {what} exceed the limit of {limit:g} ({env})", "error")
+        for field, value, limit, what, env in checks
+        if value > limit
+    ]
+    return out + spec_string_issues(spec)
+
+
+def _issue(i: Issue) -> schemas.Issue:
+    return schemas.Issue(field=i.field, message=i.message, severity=i.severity)
+
+
+# The checks and the estimate are CPU work under the GIL, and some of it is cached on first use (the
+# contact damping number for a restitution: ~1 s of ODE solving, engine.physics). Without this lock a
+# burst of requests on a fresh API all computed it at once: 50 concurrent submissions took 36-41 s
+# each instead of about 1 s for the first and milliseconds for the rest. One at a time costs nothing
+# more (the GIL allows one at a time anyway).
+_SPEC_WORK = threading.Lock()
+
+
+def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.ValidationReport:
+    try:
+        spec = resolve_spec(req)
+    except SpecError as exc:
+        return schemas.ValidationReport(valid=False, errors=[_issue(i) for i in exc.issues], warnings=[])
+    with _SPEC_WORK:
+        issues = validate(spec)
+        est = estimate(spec, settings, valid=not any(i.severity == "error" for i in issues))
+    issues += limit_issues(spec, est, settings)
+    errors = [_issue(i) for i in issues if i.severity == "error"]
+    return schemas.ValidationReport(
+        valid=not errors,
+        errors=errors,
+        warnings=[_issue(i) for i in issues if i.severity == "warning"],
+        spec=spec.model_dump(mode="json"),
+        derived=derive(spec).as_dict(),
+        spec_hash=spec_hash(spec),
+        estimate=est,
+    )
+
+
+def checked(spec: CaseSpec, settings: Settings) -> schemas.Estimate:
+    """The estimate of a spec that may run; raises SpecError with its errors otherwise."""
+    with _SPEC_WORK:
+        issues = [i for i in validate(spec) if i.severity == "error"]
+        est = estimate(spec, settings, valid=not issues)
+    issues += limit_issues(spec, est, settings)
+    if issues:
+        raise SpecError(issues)
+    return est
