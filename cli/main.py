@@ -77,7 +77,8 @@ def _load(source: str, overrides: Sequence[str]) -> CaseSpec:
 
 def _checked(prog: str, source: str, overrides: Sequence[str]) -> tuple[CaseSpec | None, list[str]]:
     """The spec with its warnings, or None after printing its errors on one line (bad input: exit 2)."""
-    from engine.spec import SpecError, validate
+    from engine.spec import SpecError
+    from engine.validation import validate
 
     try:
         spec = _load(source, overrides)

@@ -16,49 +16,10 @@ table leaves implicit follow Table 1 (the spec's defaults). Interpretations wher
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 from engine.spec import CaseSpec, parse_spec
-
-
-@dataclass(frozen=True)
-class _Row:
-    length_m: float
-    width_m: float
-    thickness_m: float
-    layers: int
-    sigma_max_pa: float | None  # None: no bonding
-    slope_deg: float
-    duration_s: float
-    note: str = ""
-
-
-# Reference Table 2, column by column.
-TABLE_2: dict[str, _Row] = {
-    "T52": _Row(100, 50, 1.0, 1, None, 52, 100),
-    "T53": _Row(100, 50, 1.0, 1, None, 30, 100),
-    "T54": _Row(50, 40, 1.0, 3, None, 52, 50),
-    "T55": _Row(50, 40, 1.0, 3, None, 30, 50),
-    "T56": _Row(100, 50, 0.5, 1, None, 52, 100),
-    "T57": _Row(100, 50, 0.5, 1, None, 30, 100),
-    "T61": _Row(100, 50, 1.0, 1, 9e4, 52, 100),
-    "T62": _Row(100, 50, 1.0, 1, 9e4, 30, 100),
-    "T63": _Row(50, 40, 1.0, 3, 1e5, 52, 50),
-    "T64": _Row(50, 40, 1.0, 3, 1e5, 30, 50),
-    "T65": _Row(100, 50, 0.5, 1, 9e4, 52, 100),
-    "T66": _Row(100, 50, 0.5, 1, 9e4, 30, 100),
-    "T70": _Row(100, 50, 1.0, 1, 6e4, 30, 100),
-    "T71": _Row(100, 50, 0.5, 1, 6e4, 30, 100),
-    # Sensitivity cases of the text (Figures 9 and 10).
-    "T40": _Row(100, 50, 1.0, 1, 8e4, 52, 100, "T61 with sigma_max = 8e4 Pa ('weak' ice, Fig. 9)"),
-    "T47": _Row(100, 50, 1.0, 1, 1e5, 52, 100, "T61 with sigma_max = 1e5 Pa ('springy' ice, Fig. 10)"),
-}
-
-REFERENCE_DT_S = 1e-5
-REFERENCE_BREAK_TEST = "step"
-"""The reference's protocol: dt = 1e-5 s and a bond's break test on each step's state (new specs take
-'auto' and 'midstep'; docs/timestep.md, "Accuracy")."""
+from engine.table2 import REFERENCE_BREAK_TEST, REFERENCE_DT_S, TABLE_2
 
 
 def _cone(slope_deg: float) -> dict[str, Any]:

@@ -29,7 +29,8 @@ from typing import Any
 from engine import deck as dk
 from engine import guards, native
 from engine.scene.build import Scene, build_scene, estimated_bonds, write_scene
-from engine.spec import CaseSpec, SpecError, canonical_json, ranks_for, spec_hash, validate
+from engine.spec import CaseSpec, SpecError, canonical_json, ranks_for, spec_hash
+from engine.validation import validate
 
 MAX_CHUNK_STEPS = 20_000
 

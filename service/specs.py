@@ -22,8 +22,8 @@ from engine.spec import (
     parse_spec,
     ranks_for,
     spec_hash,
-    validate,
 )
+from engine.validation import validate
 from jobs.settings import Settings
 from service import schemas
 
@@ -83,7 +83,7 @@ def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) 
 def estimate(spec: CaseSpec, settings: Settings, valid: bool = True) -> schemas.Estimate:
     """Particles, bonds, steps and the wall time from the documented rate; the run's time limit.
 
-    ``valid``: whether ``engine.spec.validate`` found no error. Only then is the run's end placed (it
+    ``valid``: whether ``engine.validation.validate`` found no error. Only then is the run's end placed (it
     builds a piece of the sheet and the cone, which a spec with errors may not allow); otherwise the
     steps are the spec's duration's."""
     der = derive(spec)

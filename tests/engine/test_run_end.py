@@ -12,6 +12,7 @@ from engine import native
 from engine import spec as sp
 from engine.run import RunProgress, plan_for, run_case
 from engine.scene.build import FAR_WALL_MARGIN_D, build_scene, run_end, write_scene
+from engine.validation import validate
 
 ISSUE_22_DT_S = 4.07508e-5
 """The tiny case's auto dt when issue 22 was found (before auto took 32 steps per bond period): a
@@ -88,7 +89,7 @@ def test_a_run_ends_where_the_cone_reaches_the_far_wall(tiny_spec, tmp_path: Pat
     spec = tiny_spec(sheet__length_m=6, numerics__duration_s=30, numerics__output_interval_s=1)
     end = run_end(spec)
     assert end.at_far_wall and 8 < end.duration_s < 9
-    warning = [i for i in sp.validate(spec) if i.field == "numerics.duration_s"]
+    warning = [i for i in validate(spec) if i.field == "numerics.duration_s"]
     assert [i.severity for i in warning] == ["warning"]
     assert f"at t = {end.duration_s:.4g} s and the run will end there" in warning[0].message
     scene = build_scene(spec)

@@ -85,7 +85,7 @@ def test_bonded_contacts_reach_the_bond_directive(tmp_path: Path) -> None:
 def test_lattice_gap_spaces_the_neighbours_and_is_limited_by_the_bond_strength() -> None:
     from scipy.spatial import cKDTree
 
-    from engine.spec import validate
+    from engine.validation import validate
 
     touching = build_scene(presets.preset("T61"))
     spec = apply_overrides(presets.preset("T61"), ["numerics.lattice_gap_d=1e-6"])

@@ -7,6 +7,7 @@ import pytest
 
 from engine import presets
 from engine import spec as sp
+from engine.validation import validate
 
 
 def test_defaults_are_table_1() -> None:
@@ -35,7 +36,7 @@ def test_derived_values_follow_the_formulas() -> None:
 @pytest.mark.parametrize("name", presets.preset_names())
 def test_every_preset_is_valid(name: str) -> None:
     s = presets.preset(name)
-    errors = [i for i in sp.validate(s) if i.severity == "error"]
+    errors = [i for i in validate(s) if i.severity == "error"]
     assert errors == []
     assert s.numerics.dt_s == 1e-5
 
@@ -96,13 +97,13 @@ def test_unknown_fields_are_rejected() -> None:
 
 def test_cross_field_errors_and_warnings() -> None:
     narrow = sp.parse_spec({"sheet": {"width_m": 15}})
-    issues = sp.validate(narrow)
+    issues = validate(narrow)
     assert any(i.field == "sheet.width_m" and i.severity == "error" for i in issues)
     long_run = sp.parse_spec({"sheet": {"length_m": 20}, "numerics": {"duration_s": 100}})
-    warn = [i for i in sp.validate(long_run) if i.severity == "warning"]
+    warn = [i for i in validate(long_run) if i.severity == "warning"]
     assert any(i.field == "numerics.duration_s" for i in warn)
     big_dt = sp.parse_spec({"numerics": {"dt_s": 0.01}})
-    assert any(i.field == "numerics.dt_s" and i.severity == "warning" for i in sp.validate(big_dt))
+    assert any(i.field == "numerics.dt_s" and i.severity == "warning" for i in validate(big_dt))
 
 
 def test_overrides_by_dotted_path() -> None:

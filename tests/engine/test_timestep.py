@@ -7,6 +7,7 @@ import pytest
 
 from engine import physics, presets, timestep
 from engine import spec as sp
+from engine.validation import validate
 
 
 def test_bond_matrix_is_symmetric_and_rigid_motions_cost_nothing() -> None:
@@ -137,16 +138,16 @@ def test_new_specs_default_to_auto() -> None:
 
 def test_a_dt_above_the_critical_step_is_a_warning_that_names_the_bound() -> None:
     spec = sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=5e-4"])
-    warnings = [i for i in sp.validate(spec) if i.field == "numerics.dt_s"]
+    warnings = [i for i in validate(spec) if i.field == "numerics.dt_s"]
     assert len(warnings) == 1 and warnings[0].severity == "warning"
     assert "bonds_and_contacts critical step 0.000259 s" in warnings[0].message
     assert "'auto' gives 2.55e-05 s" in warnings[0].message
     # stable but above the accuracy limit: a warning that says so
     coarse = sp.apply_overrides(presets.preset("T61"), ["numerics.dt_s=1.3e-4"])
-    (warning,) = [i for i in sp.validate(coarse) if i.field == "numerics.dt_s"]
+    (warning,) = [i for i in validate(coarse) if i.field == "numerics.dt_s"]
     assert warning.severity == "warning"
     assert warning.message.startswith("0.00013 s is above the bond_breaks accuracy limit 2.55e-05 s: stable")
-    assert not [i for i in sp.validate(presets.preset("T61")) if i.field == "numerics.dt_s"]
+    assert not [i for i in validate(presets.preset("T61")) if i.field == "numerics.dt_s"]
 
 
 def test_combined_step_is_springs_in_parallel_and_reproducible() -> None:
