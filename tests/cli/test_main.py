@@ -57,7 +57,7 @@ BLOCK_ABOVE_ENGINE = """
 import sys
 from importlib.abc import MetaPathFinder
 
-BLOCKED = {"service", "worker", "fastapi", "starlette", "celery", "kombu", "sqlalchemy", "redis", "httpx"}
+BLOCKED = {"service", "worker", "jobs", "fastapi", "starlette", "celery", "kombu", "sqlalchemy", "redis", "httpx"}
 
 
 class Block(MetaPathFinder):
