@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from engine import physics
+from engine import loads, physics
 from engine.spec import AUTO_DT_SAFETY, CaseSpec, Derived
 
 if TYPE_CHECKING:
@@ -301,7 +301,7 @@ class BreakMonitor:
                 continue
             t = int(w[0]) * self.dt
             self.metrics_until_s = max(self.metrics_until_s, t)
-            if math.isinf(self.first_contact_s) and any(float(v) != 0.0 for v in w[4:7]):
+            if math.isinf(self.first_contact_s) and loads.in_contact([float(v) for v in w[4:7]]):
                 self.first_contact_s = t
         lines, self._breaks_pos = self._read_new(self.breaks_path, self._breaks_pos)
         for ln in lines:

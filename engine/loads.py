@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.special import ellipe, ellipk
 
 from engine import physics
@@ -40,6 +40,27 @@ class LoadStatistics:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
+
+
+def in_contact(force_n: ArrayLike) -> NDArray[np.bool_]:
+    """Where the ice touches the cone: rows of ``force_n`` ``(..., 3)`` (N) with any component non-zero.
+
+    The one definition of contact, for the run's guard (one metrics row at a time), the results'
+    ``/loads`` ``first_contact_s`` and the benchmarks."""
+    return np.asarray(np.any(np.asarray(force_n, dtype=np.float64) != 0.0, axis=-1))
+
+
+def first_contact_index(force_n: ArrayLike) -> int | None:
+    """Index of the first row of ``force_n`` ``(K, 3)`` at which the ice touches the cone, None if never."""
+    hit = np.flatnonzero(in_contact(force_n))
+    return int(hit[0]) if hit.size else None
+
+
+def first_contact_s(time_s: ArrayLike, force_n: ArrayLike) -> float:
+    """Time, s, of the first of the rows ``time_s`` ``(K,)``, ``force_n`` ``(K, 3)`` at which the ice
+    touches the cone (:func:`in_contact`); ``math.inf`` if it never does."""
+    k = first_contact_index(force_n)
+    return math.inf if k is None else float(np.asarray(time_s)[k])
 
 
 def load_statistics(time_s: ArrayLike, force_n: ArrayLike, t_from_s: float = 0.0) -> LoadStatistics:

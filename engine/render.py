@@ -114,27 +114,25 @@ class Run:
 
 
 def load(folder: Path | str) -> Run:
-    import h5py
+    from engine.results import Results
 
     folder = Path(folder)
-    with h5py.File(folder / "results.h5", "r") as f:
-        spec = json.loads(f.attrs["spec"])
-        water = float(f.attrs["water_level_z_m"])
-        fr = f["frames"]
-        ratio = np.asarray(fr["bond_ratio"][:], dtype=float) if "bond_ratio" in fr else None
-        run = dict(
-            time_s=fr["time_s"][:],
-            step=fr["step"][:],
-            position=fr["position_m"][:],
-            velocity=np.asarray(fr["velocity_m_s"][:], dtype=float),
-            bond_count=fr["bond_count"][:],
-            fragment=fr["fragment"][:],
-            bond_ratio=ratio,
-            pairs=f["bonds/pairs"][:] if "bonds/pairs" in f else np.zeros((0, 2), int),
-            broken_step=f["bonds/broken_step"][:] if "bonds/broken_step" in f else np.zeros(0, int),
-            radius=f["particles/radius_m"][:],
-            cone_time=f["cone/time_s"][:],
-            cone_x=f["cone/position_m"][:],
+    with Results(folder / "results.h5") as r:
+        spec, water = r.spec, r.info.water_level_z_m
+        fr, bonds, cone_track = r.frames(), r.bonds(), r.cone()
+        run: dict[str, Any] = dict(
+            time_s=fr.time_s,
+            step=fr.step,
+            position=fr.position_m,
+            velocity=np.asarray(fr.velocity_m_s, dtype=float),
+            bond_count=fr.bond_count,
+            fragment=fr.fragment,
+            bond_ratio=None if fr.bond_ratio is None else np.asarray(fr.bond_ratio, dtype=float),
+            pairs=bonds.pairs,
+            broken_step=bonds.broken_step,
+            radius=r.particles().radius_m,
+            cone_time=cone_track.time_s,
+            cone_x=cone_track.position_m,
         )
     cone = pv.read(str(folder / "cone.stl"))
     if not isinstance(cone, pv.PolyData):

@@ -4,12 +4,12 @@ import json
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import psutil
 import pytest
 
 from engine import native, outputs, results
+from engine.results import Results
 from engine.run import RunError, RunProgress, run_case
 from engine.scene.build import build_scene
 
@@ -18,12 +18,13 @@ def test_sheet_floats_still_before_contact(tiny_spec, tmp_path: Path) -> None:
     # the cone 5 m away: at 0.5 m/s it does not reach the sheet within the second simulated
     spec = tiny_spec(sheet__gap_to_cone_m=5, numerics__duration_s=1)
     summary = run_case(spec, tmp_path)
-    with h5py.File(summary.results) as h:
-        z0 = h.attrs["z_max_0_m"]
-        assert np.abs(h["metrics/z_max"][:] - z0).max() < 1e-3
-        assert np.abs(h["metrics/z_min"][:] - z0).max() < 1e-3
-        assert h["metrics/broken_bonds"][-1] == 0
-        assert np.abs(h["metrics/force_x"][:]).max() == 0.0
+    with Results(summary.results) as r:
+        z0, m = r.info.z_max_0_m, r.metrics()
+        assert np.abs(m["z_max"] - z0).max() < 1e-3
+        assert np.abs(m["z_min"] - z0).max() < 1e-3
+        assert m["broken_bonds"][-1] == 0
+        assert np.abs(m["force_x"]).max() == 0.0
+        assert r.first_contact_s == float("inf")  # the ice never touched the cone
 
 
 def test_floating_height_is_the_buoyancy_equilibrium(tiny_spec) -> None:
@@ -36,17 +37,18 @@ def test_bonds_break_after_contact_when_bonded(bonded_run) -> None:
     summary, folder = bonded_run
     formed = len((folder / "bonds_initial.txt").read_text().splitlines()) - 2  # two header lines
     assert summary.bonds == formed > 300
-    with h5py.File(summary.results) as h:
-        broken = h["metrics/broken_bonds"][:]
-        t = h["metrics/time"][:]
+    with Results(summary.results) as r:
+        m = r.metrics()
+        broken, t = m["broken_bonds"], m.time
         first_break = t[np.argmax(broken > 0)]
-        first_force = t[np.argmax(np.abs(h["metrics/force_x"][:]) > 0)]
+        first_force = t[np.argmax(np.abs(m["force_x"]) > 0)]
         assert broken[-1] > 0
         assert first_break >= first_force  # nothing breaks before the cone touches the ice
-        assert h["metrics/frames/fragments"][-1] > 1
-        assert h["metrics/z_max"][-1] > h.attrs["z_max_0_m"]  # ice rode up the cone
-        assert (h["bonds/broken_step"][:] >= 0).sum() == broken[-1]
-        assert h["frames/position_m"].shape[1] == summary.particles
+        assert r.first_contact_s == first_force
+        assert r.frame_metrics()["fragments"][-1] > 1
+        assert m["z_max"][-1] > r.info.z_max_0_m  # ice rode up the cone
+        assert (r.bonds().broken_step >= 0).sum() == broken[-1]
+        assert r.frame(0).position_m.shape[0] == summary.particles
     log = (folder / "log.in.case").read_text()
     assert "rubble_bonds" in (folder / "in.case").read_text() and "Loop time" in log
 
@@ -55,23 +57,25 @@ def test_no_bonds_break_when_unbonded(unbonded_run) -> None:
     summary, folder = unbonded_run
     assert summary.bonds == 0
     assert "rubble_bonds" not in (folder / "in.case").read_text()
-    with h5py.File(summary.results) as h:
-        assert h["metrics/broken_bonds"][-1] == 0
-        assert h["bonds/pairs"].shape == (0, 2)
-        assert np.abs(h["metrics/force_x"][:]).max() > 0
+    with Results(summary.results) as r:
+        assert r.metrics()["broken_bonds"][-1] == 0
+        bonds = r.bonds()
+        assert bonds.pairs.shape == (0, 2) and bonds.broken_step.shape == (0,)
+        assert np.abs(r.metrics()["force_x"]).max() > 0
+        assert r.frame(-1).bond_ratio is None
 
 
 def test_results_schema_and_summary(bonded_run) -> None:
     summary, folder = bonded_run
-    with h5py.File(summary.results) as h:
-        assert json.loads(h.attrs["spec"])["sheet"]["length_m"] == 14
-        n_frames = h["frames/step"].shape[0]
-        assert n_frames == 7  # 0, 0.5, ..., 3 s
-        for key in ("velocity_m_s", "angular_velocity_rad_s"):
-            assert h[f"frames/{key}"].shape == (n_frames, summary.particles, 3)
-        assert h["frames/bond_count"][0].max() == 6
-        assert h["metrics/time"][-1] == pytest.approx(3.0)
-        cone_x = h["cone/position_m"][:, 0]
+    with Results(summary.results) as r:
+        assert r.spec["sheet"]["length_m"] == 14
+        assert r.frame_count == 7  # 0, 0.5, ..., 3 s
+        frames = r.frames()
+        for a in (frames.velocity_m_s, frames.angular_velocity_rad_s):
+            assert a.shape == (r.frame_count, summary.particles, 3)
+        assert frames.bond_count[0].max() == 6
+        assert r.metrics().time[-1] == pytest.approx(3.0)
+        cone_x = r.cone().position_m[:, 0]
         assert np.diff(cone_x) == pytest.approx(0.5 * 0.01, rel=1e-6)  # 0.5 m/s, every 0.01 s
     final = results.final_metrics(Path(summary.results))
     assert final["broken_bonds"] == summary.final_metrics["broken_bonds"]
@@ -177,20 +181,20 @@ def test_cancel_leaves_no_process_and_resume_continues(tiny_spec, tmp_path: Path
     assert step in (20_000, 22_500)
     summary = run_case(spec, tmp_path, resume=True)
     assert summary.resumed
-    with h5py.File(summary.results) as h:
-        assert h["frames/step"][:].tolist() == list(range(0, 80_001, 2500))
-        t = h["metrics/time"][:]
+    with Results(summary.results) as r:
+        assert r.frame_steps().tolist() == list(range(0, 80_001, 2500))
+        t = r.metrics().time
         assert t[-1] == pytest.approx(8.0) and np.all(np.diff(t) > 0)
-        cone_x = h["cone/position_m"][:, 0]
+        cone_x = r.cone().position_m[:, 0]
         assert np.diff(cone_x) == pytest.approx(0.005, rel=1e-6)  # the cone resumed where it was
 
 
 def test_bond_ratio_frames(bonded_run) -> None:
     summary, _ = bonded_run
-    with h5py.File(summary.results) as h:
-        ratio = h["frames/bond_ratio"][:]
-        steps = h["frames/step"][:]
-        broken = h["bonds/broken_step"][:]
+    with Results(summary.results) as r:
+        frames = r.frames()
+        assert frames.bond_ratio is not None
+        ratio, steps, broken = frames.bond_ratio, frames.step, r.bonds().broken_step
         assert np.isfinite(ratio[0]).all() and (ratio[0] < 1e-6).all()  # formed at rest, unloaded
         last = ratio[-1]
         gone = (broken >= 0) & (broken <= steps[-1])
@@ -200,20 +204,24 @@ def test_bond_ratio_frames(bonded_run) -> None:
 
 def test_pile_slabs_events_and_loads_in_the_results(bonded_run) -> None:
     summary, _folder = bonded_run
-    with h5py.File(summary.results) as h:
-        f = len(h["frames/step"])
-        assert h["pile/height_profile"].shape == (f, 24)
-        ahead = h["pile/height_profile"][-1]
+    with Results(summary.results) as r:
+        pile, slabs = r.pile(), r.slabs()
+        assert pile["height_profile"].shape == (r.frame_count, 24)
+        ahead = pile["height_profile"][-1]
         assert np.nanmax(ahead) > 0  # ice has piled up at the cone by the end
-        assert np.isfinite(h["pile/ride_up"][-1]) and h["pile/ride_up"][-1] > -0.5
-        assert (h["slabs/count"][-1] >= 1) and h["slabs/largest_size"][-1] >= 3
-        sizes = h["slabs/size_distribution"][-1]
-        assert sizes.sum() == h["metrics/frames/fragments"][-1]  # every fragment counted once
-        assert set(h["events"]) == {"time_s", "kind", "value", "detail"}
-        hz = h["loads/horizontal"].attrs
-        assert hz["peak_n"] == pytest.approx(np.max(np.abs(h["metrics/force_x"][:])))
-        assert h["loads"].attrs["first_contact_s"] > 0
-        assert "analytic" not in h["loads"]  # no flexural strength given
+        assert np.isfinite(pile["ride_up"][-1]) and pile["ride_up"][-1] > -0.5
+        assert (slabs["count"][-1] >= 1) and slabs["largest_size"][-1] >= 3
+        sizes = slabs["size_distribution"][-1]
+        assert sizes.sum() == r.frame_metrics()["fragments"][-1]  # every fragment counted once
+        assert r.has("events") and all(set(e) == {"time_s", "kind", "value", "detail"} for e in r.events())
+        loads = r.loads()
+        assert loads is not None
+        assert loads.horizontal["peak_n"] == pytest.approx(np.max(np.abs(r.metrics()["force_x"])))
+        assert loads.first_contact_s > 0 and r.first_contact_s == loads.first_contact_s
+        assert loads.analytic == {}  # no flexural strength given
+        an = r.analysis()
+        assert an["loads"]["first_contact_s"] == loads.first_contact_s and "analytic" not in an["loads"]
+        assert an["slabs"]["size_distribution_last"] == [int(v) for v in sizes]
 
 
 def test_checkpoints_do_not_change_the_result(tiny_spec, tmp_path: Path) -> None:

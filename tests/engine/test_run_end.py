@@ -3,13 +3,13 @@ a run that ends where the cone reaches the far end of the sheet. Real LIGGGHTS r
 
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
 
 from engine import deck as dk
 from engine import native
 from engine import spec as sp
+from engine.results import Bonds, Results
 from engine.run import RunProgress, plan_for, run_case
 from engine.scene.build import FAR_WALL_MARGIN_D, build_scene, run_end, write_scene
 
@@ -18,9 +18,8 @@ ISSUE_22_DT_S = 4.07508e-5
 fixed step, so the step counts below stay those of the cases in the issue."""
 
 
-def _broken_by(h: h5py.File, step: int) -> int:
-    broken = h["bonds/broken_step"][:]
-    return int(((broken >= 0) & (broken <= step)).sum())
+def _broken_by(bonds: Bonds, step: int) -> int:
+    return int(bonds.broken_by(step).sum())
 
 
 def test_the_last_frame_is_at_the_final_time(tiny_spec, tmp_path: Path) -> None:
@@ -31,18 +30,20 @@ def test_the_last_frame_is_at_the_final_time(tiny_spec, tmp_path: Path) -> None:
     plan = plan_for(build_scene(spec))
     assert plan.final_frame and plan.final_metrics  # the case is the one of the issue
     dt = summary.dt_s
-    with h5py.File(summary.results) as h:
-        steps = h["frames/step"][:]
+    with Results(summary.results) as r:
+        steps = r.frame_steps()
         assert steps.tolist() == [*range(0, summary.steps, plan.frame_every), summary.steps]
-        t_end = h["frames/time_s"][-1]
+        t_end = r.frame_times()[-1]
         assert abs(t_end - 3.0) <= dt and t_end == pytest.approx(summary.steps * dt)
-        assert h["metrics/time"][-1] == pytest.approx(t_end) and np.all(np.diff(h["metrics/time"][:]) > 0)
-        assert h["metrics/frames/time"][-1] == pytest.approx(t_end)
-        total = int((h["bonds/broken_step"][:] >= 0).sum())
-        assert total > _broken_by(h, int(steps[-2]))  # bonds broke after the last regular frame
-        assert _broken_by(h, int(steps[-1])) == total == h["metrics/broken_bonds"][-1]
+        m, bonds = r.metrics(), r.bonds()
+        assert m.time[-1] == pytest.approx(t_end) and np.all(np.diff(m.time) > 0)
+        assert r.frame_metrics().time[-1] == pytest.approx(t_end)
+        total = int((bonds.broken_step >= 0).sum())
+        assert total > _broken_by(bonds, int(steps[-2]))  # bonds broke after the last regular frame
+        assert _broken_by(bonds, int(steps[-1])) == total == m["broken_bonds"][-1]
         # the last frame's bond view is the end's: exactly the broken bonds carry no stress
-        assert int(np.isnan(h["frames/bond_ratio"][-1]).sum()) == total
+        last = r.frame(-1)
+        assert last.bond_ratio is not None and int(np.isnan(last.bond_ratio).sum()) == total
     assert summary.final_metrics["broken_bonds"] == total
     assert summary.duration_s == pytest.approx(t_end) and summary.note is None
 
@@ -62,9 +63,9 @@ def test_a_resumed_run_has_one_last_frame(tiny_spec, tmp_path: Path) -> None:
     (tmp_path / "STOP").unlink()
     summary = run_case(spec, tmp_path, resume=True)
     assert summary.resumed and not summary.stopped
-    with h5py.File(summary.results) as h:
-        assert h["frames/step"][:].tolist() == [*range(0, 49079, 6135), 49079]
-        m_steps = np.round(h["metrics/time"][:] / summary.dt_s).astype(int)
+    with Results(summary.results) as r:
+        assert r.frame_steps().tolist() == [*range(0, 49079, 6135), 49079]
+        m_steps = np.round(r.metrics().time / summary.dt_s).astype(int)
         assert m_steps[-1] == 49079 and np.all(np.diff(m_steps) > 0)  # one row a step, the last one too
 
 
@@ -101,8 +102,8 @@ def test_a_run_ends_where_the_cone_reaches_the_far_wall(tiny_spec, tmp_path: Pat
     assert summary.steps == end.steps and summary.duration_s == pytest.approx(end.duration_s)
     assert summary.note is not None
     assert summary.note.startswith(f"the cone reached the far end of the sheet at t = {end.duration_s:.4g} s")
-    with h5py.File(summary.results) as h:
-        assert h["frames/time_s"][-1] == pytest.approx(end.duration_s)
-        assert h["metrics/time"][-1] == pytest.approx(end.duration_s)
-        assert h.attrs["end_note"] == summary.note
-        assert h["cone/position_m"][-1, 0] == pytest.approx(scene.cone_axis_x_m + 0.5 * end.duration_s)
+    with Results(summary.results) as r:
+        assert r.frame_times()[-1] == pytest.approx(end.duration_s)
+        assert r.metrics().time[-1] == pytest.approx(end.duration_s)
+        assert r.info.end_note == summary.note
+        assert r.cone().position_m[-1, 0] == pytest.approx(scene.cone_axis_x_m + 0.5 * end.duration_s)

@@ -1,4 +1,6 @@
-"""One HDF5 file per run (``results.h5``): what the run wrote, in one place, plus its metrics.
+"""Writing a run's ``results.h5`` (:func:`collect`): what the run wrote, in one place, plus its metrics.
+
+The names come from :mod:`engine.results.layout`; :mod:`engine.results.read` reads them back.
 
 Schema (docs/results.md has the full table). Heights are relative to the waterline; x, y as in the
 spec's frame. Time in s, lengths in m, forces in N.
@@ -27,7 +29,6 @@ Arrays are chunked by frame and gzip-compressed.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ from engine import __version__, metrics
 from engine import loads as ld
 from engine import pile as pl
 from engine.outputs import read_dump, read_table
+from engine.results import layout as L
 from engine.scene.build import Scene, cone_waterline_circumradius
 from engine.scene.cone import signed_distance_cone
 from engine.spec import canonical_json, spec_hash
@@ -46,7 +48,7 @@ from engine.spec import canonical_json, spec_hash
 PILE_ZONE_M = 10.0
 """Horizontal distance from the cone's waterline circle within which the pile height is measured."""
 
-CRITERIA = {"sigma": 1, "tau": 2, "both": 3}
+CRITERIA = L.CRITERIA
 
 
 def frame_files(folder: Path, prefix: str = "particles") -> list[tuple[int, Path]]:
@@ -55,9 +57,12 @@ def frame_files(folder: Path, prefix: str = "particles") -> list[tuple[int, Path
     return sorted(files)
 
 
-def _metrics_table(folder: Path) -> NDArray[np.float64]:
+def metrics_table(folder: Path) -> NDArray[np.float64]:
     """The metrics of every run segment, later segments replacing the rows they repeat, and the row at
-    the last step (``metrics_final.K.txt``, where the metrics interval does not divide the run)."""
+    the last step (``metrics_final.K.txt``, where the metrics interval does not divide the run).
+
+    ``(K, 8)``: step, z_max, z_min, sum_abs_dz (deck frame, m), the mesh's force fx, fy, fz (N, the
+    cone's on the ice) and the cone's axis x (m); also read while a run is going (bench_reproduction)."""
     rows: dict[int, NDArray[np.float64]] = {}
     segments = sorted(folder.glob("metrics.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
     finals = sorted(folder.glob("metrics_final.*.txt"), key=lambda p: int(p.stem.split(".")[-1]))
@@ -178,7 +183,7 @@ def collect(folder: Path, scene: Scene) -> Path:
 
     z_level = pos[0, :, 2]
     cone_r = cone_waterline_circumradius(spec)
-    m = _metrics_table(folder)
+    m = metrics_table(folder)
     m_steps = m[:, 0].astype(np.int64)
     cone_x = m[:, 7]
     # the cone at each frame: its axis moves at the cone speed from where it started
@@ -212,84 +217,88 @@ def collect(folder: Path, scene: Scene) -> Path:
         for k, st in enumerate(steps):
             ratio[k, (broken >= 0) & (broken <= st)] = np.nan  # a broken bond carries no stress
 
-    out = folder / "results.h5"
-    tmp = folder / "results.h5.tmp"
+    out = folder / L.FILE_NAME
+    tmp = folder / (L.FILE_NAME + ".tmp")
     comp: dict[str, Any] = {"compression": "gzip", "compression_opts": 4}
+    force = -m[:, 4:7]  # the mesh reports the force the ice exerts on it: the cone's on the ice, negated
+    t_metrics = m_steps * der.dt_s
     with h5py.File(tmp, "w") as h:
-        h.attrs["engine_version"] = __version__
-        h.attrs["spec"] = canonical_json(spec)
-        h.attrs["spec_hash"] = spec_hash(spec)
-        h.attrs["dt_s"] = der.dt_s
-        h.attrs["water_level_z_m"] = zw
-        h.attrs["z_max_0_m"] = scene.initial_z_max_m
-        h.attrs["particles"] = n
-        h.attrs["bonds"] = nb
+        R = L.Root
+        h.attrs[R.ENGINE_VERSION] = __version__
+        h.attrs[R.SPEC] = canonical_json(spec)
+        h.attrs[R.SPEC_HASH] = spec_hash(spec)
+        h.attrs[R.DT_S] = der.dt_s
+        h.attrs[R.WATER_LEVEL_Z_M] = zw
+        h.attrs[R.Z_MAX_0_M] = scene.initial_z_max_m
+        h.attrs[R.PARTICLES] = n
+        h.attrs[R.BONDS] = nb
         note = scene.end.note()
         if note:
-            h.attrs["end_note"] = note  # the run ended before the spec's duration, and why
-        g = h.create_group("particles")
-        g["id"] = ids
-        g["radius_m"] = np.full(n, der.radius_m)
-        g["initial_position_m"] = pos[0]
-        g = h.create_group("frames")
-        g["step"] = steps
-        g["time_s"] = times
+            h.attrs[R.END_NOTE] = note  # the run ended before the spec's duration, and why
+        P = L.Particles
+        g = h.create_group(P.GROUP)
+        g[P.ID] = ids
+        g[P.RADIUS] = np.full(n, der.radius_m)
+        g[P.INITIAL_POSITION] = pos[0]
+        F = L.Frames
+        g = h.create_group(F.GROUP)
+        g[F.STEP] = steps
+        g[F.TIME] = times
         chunk3 = (1, n, 3)
-        g.create_dataset("position_m", data=pos, chunks=chunk3, **comp)
-        g.create_dataset("velocity_m_s", data=vel.astype(np.float32), chunks=chunk3, **comp)
-        g.create_dataset("angular_velocity_rad_s", data=omg.astype(np.float32), chunks=chunk3, **comp)
-        g.create_dataset("bond_count", data=counts, chunks=(1, n), **comp)
-        g.create_dataset("fragment", data=frag, chunks=(1, n), **comp)
+        g.create_dataset(F.POSITION, data=pos, chunks=chunk3, **comp)
+        g.create_dataset(F.VELOCITY, data=vel.astype(np.float32), chunks=chunk3, **comp)
+        g.create_dataset(F.ANGULAR_VELOCITY, data=omg.astype(np.float32), chunks=chunk3, **comp)
+        g.create_dataset(F.BOND_COUNT, data=counts, chunks=(1, n), **comp)
+        g.create_dataset(F.FRAGMENT, data=frag, chunks=(1, n), **comp)
         if ratio is not None:
-            g.create_dataset("bond_ratio", data=ratio, chunks=(1, nb), **comp)
-        g = h.create_group("bonds")
-        g["pairs"] = pairs.astype(np.int32)
-        g["tags"] = bonds["tags"].astype(np.int32)
-        for key in ("broken_step", "broken_time_s", "criterion", "break_position_m"):
+            g.create_dataset(F.BOND_RATIO, data=ratio, chunks=(1, nb), **comp)
+        B = L.Bonds
+        g = h.create_group(B.GROUP)
+        g[B.PAIRS] = pairs.astype(np.int32)
+        g[B.TAGS] = bonds["tags"].astype(np.int32)
+        for key in B.BROKEN:
             if key in bonds:
                 g[key] = bonds[key]
-        g = h.create_group("cone")
-        g["time_s"] = m_steps * der.dt_s
-        g["position_m"] = np.column_stack([cone_x, np.zeros_like(cone_x), np.zeros_like(cone_x)])
-        g["force_n"] = -m[:, 4:7]  # the mesh reports the force the ice exerts on it
-        g = h.create_group("metrics")
+        C = L.Cone
+        g = h.create_group(C.GROUP)
+        g[C.TIME] = t_metrics
+        g[C.POSITION] = np.column_stack([cone_x, np.zeros_like(cone_x), np.zeros_like(cone_x)])
+        g[C.FORCE] = force
+        M = L.Metrics
+        g = h.create_group(M.GROUP)
         broken = (
             metrics.broken_count(bonds["broken_step"][bonds["broken_step"] >= 0], m_steps)
             if nb
             else np.zeros(len(m_steps), np.int64)
         )
         series = {
-            "time": (m_steps * der.dt_s, "s"),
-            "z_max": (m[:, 1] - zw, "m"),
-            "z_min": (m[:, 2] - zw, "m"),
-            "sum_abs_dz": (m[:, 3], "m"),
-            "broken_bonds": (broken, "1"),
-            "force_x": (-m[:, 4], "N"),
-            "force_y": (-m[:, 5], "N"),
-            "force_z": (-m[:, 6], "N"),
+            "time": t_metrics,
+            "z_max": m[:, 1] - zw,
+            "z_min": m[:, 2] - zw,
+            "sum_abs_dz": m[:, 3],
+            "broken_bonds": broken,
+            "force_x": force[:, 0],
+            "force_y": force[:, 1],
+            "force_z": force[:, 2],
         }
-        for name, (values, unit) in series.items():
-            g[name] = values
-            g[name].attrs["units"] = unit
-        f = g.create_group("frames")
-        for name, (values, unit) in {
-            "time": (times, "s"),
-            "fragments": (n_frag, "1"),
-            "largest_fragment": (largest, "1"),
-            "pile_height": (pile, "m"),
-            "rubble_volume": (volume, "m^3"),
-        }.items():
-            f[name] = values
-            f[name].attrs["units"] = unit
+        _write_series(g, series, M.UNITS)
+        per_frame = {
+            "time": times,
+            "fragments": n_frag,
+            "largest_fragment": largest,
+            "pile_height": pile,
+            "rubble_volume": volume,
+        }
+        _write_series(g.create_group(M.FRAMES), per_frame, M.FRAME_UNITS)
         _write_pile(h, geometry, frame_slabs, times, frag)
-        t_metrics = m_steps * der.dt_s
         events = pl.mechanism_events(times, frame_slabs, t_metrics, m[:, 1] - zw, der.diameter_m)
-        g = h.create_group("events")
-        g["time_s"] = np.array([e.time_s for e in events], dtype=np.float64)
-        g["kind"] = np.array([e.kind for e in events], dtype=h5py.string_dtype())
-        g["value"] = np.array([e.value for e in events], dtype=np.float64)
-        g["detail"] = np.array([e.detail for e in events], dtype=h5py.string_dtype())
-        _write_loads(h, scene, t_metrics, -m[:, 4], -m[:, 6], pile)
+        E = L.Events
+        g = h.create_group(E.GROUP)
+        g[E.TIME] = np.array([e.time_s for e in events], dtype=np.float64)
+        g[E.KIND] = np.array([e.kind for e in events], dtype=h5py.string_dtype())
+        g[E.VALUE] = np.array([e.value for e in events], dtype=np.float64)
+        g[E.DETAIL] = np.array([e.detail for e in events], dtype=h5py.string_dtype())
+        _write_loads(h, scene, t_metrics, force, pile)
     tmp.replace(out)
     return out
 
@@ -299,6 +308,15 @@ SECTORS = 24
 
 SIZE_BINS = np.array([1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2**62], dtype=np.int64)
 """Fragment size classes (particles): [1, 2), [2, 4), ... for the size distribution per frame."""
+
+
+def _write_series(g: h5py.Group, series: dict[str, Any], units: dict[str, str]) -> None:
+    """One dataset per series, each with its ``units`` attribute (every name in ``units``, in order)."""
+    if set(series) != set(units):
+        raise ValueError(f"series {sorted(series)} are not the layout's {sorted(units)}")
+    for name, unit in units.items():
+        g[name] = series[name]
+        g[name].attrs[L.UNITS] = unit
 
 
 def _pile_and_slabs(
@@ -345,38 +363,32 @@ def _write_pile(
     times: NDArray[np.floating[Any]],
     frag: NDArray[np.int32],
 ) -> None:
-    g = h.create_group("pile")
-    g["time_s"] = times
-    g["sector_deg"] = np.array(geometry[0].sector_deg)
-    units = {
-        "height_profile": "m",
-        "solid_volume": "m^3",
-        "bulk_volume": "m^3",
-        "porosity": "1",
-        "ride_up": "m",
-        "cleared": "1",
-        "cleared_share": "1",
+    P = L.Pile
+    g = h.create_group(P.GROUP)
+    g[P.TIME] = times
+    g[P.SECTOR] = np.array(geometry[0].sector_deg)
+    pile = {
+        "height_profile": np.array([x.height_m for x in geometry]),
+        "solid_volume": np.array([x.solid_volume_m3 for x in geometry]),
+        "bulk_volume": np.array([x.bulk_volume_m3 for x in geometry]),
+        "porosity": np.array([x.porosity for x in geometry]),
+        "ride_up": np.array([x.ride_up_m for x in geometry]),
+        "cleared": np.array([x.cleared for x in geometry], dtype=np.int64),
+        "cleared_share": np.array([x.cleared_share for x in geometry]),
     }
-    g["height_profile"] = np.array([x.height_m for x in geometry])
-    g["solid_volume"] = np.array([x.solid_volume_m3 for x in geometry])
-    g["bulk_volume"] = np.array([x.bulk_volume_m3 for x in geometry])
-    g["porosity"] = np.array([x.porosity for x in geometry])
-    g["ride_up"] = np.array([x.ride_up_m for x in geometry])
-    g["cleared"] = np.array([x.cleared for x in geometry], dtype=np.int64)
-    g["cleared_share"] = np.array([x.cleared_share for x in geometry])
-    for k, u in units.items():
-        g[k].attrs["units"] = u
-    g = h.create_group("slabs")
-    g["time_s"] = times
+    _write_series(g, pile, P.UNITS)
+    S = L.Slabs
+    g = h.create_group(S.GROUP)
+    g[S.TIME] = times
     nan3 = (np.nan, np.nan, np.nan)
-    g["count"] = np.array([len(s) for s in frame_slabs], dtype=np.int64)
-    g["largest_size"] = np.array([s[0].size if s else 0 for s in frame_slabs], dtype=np.int64)
-    g["largest_centroid_m"] = np.array([s[0].centroid_m if s else nan3 for s in frame_slabs])
-    g["largest_tilt_deg"] = np.array([s[0].tilt_deg if s else np.nan for s in frame_slabs])
-    g["largest_heading_deg"] = np.array([s[0].heading_deg if s else np.nan for s in frame_slabs])
-    g["size_bins"] = SIZE_BINS[:-1]
+    g[S.COUNT] = np.array([len(s) for s in frame_slabs], dtype=np.int64)
+    g[S.LARGEST_SIZE] = np.array([s[0].size if s else 0 for s in frame_slabs], dtype=np.int64)
+    g[S.LARGEST_CENTROID] = np.array([s[0].centroid_m if s else nan3 for s in frame_slabs])
+    g[S.LARGEST_TILT] = np.array([s[0].tilt_deg if s else np.nan for s in frame_slabs])
+    g[S.LARGEST_HEADING] = np.array([s[0].heading_deg if s else np.nan for s in frame_slabs])
+    g[S.SIZE_BINS] = SIZE_BINS[:-1]
     # every fragment (the parent sheet and loose particles too), counted per size class
-    g["size_distribution"] = np.array(
+    g[S.SIZE_DISTRIBUTION] = np.array(
         [np.histogram(metrics.fragment_sizes(f), bins=SIZE_BINS)[0] for f in frag], dtype=np.int64
     )
 
@@ -385,19 +397,18 @@ def _write_loads(
     h: h5py.File,
     scene: Scene,
     t: NDArray[np.floating[Any]],
-    fx: NDArray[np.floating[Any]],
-    fz: NDArray[np.floating[Any]],
+    force: NDArray[np.floating[Any]],
     pile_height: NDArray[np.floating[Any]],
 ) -> None:
-    """/loads: statistics of the simulated loads from first contact on, and the analytic ones."""
+    """/loads: statistics of the simulated loads (``force`` ``(K, 3)``, the ice's on the cone, N, at
+    the times ``t`` ``(K,)``) from first contact on, and the analytic ones."""
     spec = scene.spec
-    g = h.create_group("loads")
-    hit = np.nonzero((fx != 0) | (fz != 0))[0]
-    t0 = float(t[hit[0]]) if hit.size else float("inf")
-    g.attrs["first_contact_s"] = t0
-    for name, f in (("horizontal", fx), ("vertical", fz)):
+    g = h.create_group(L.Loads.GROUP)
+    t0 = ld.first_contact_s(t, force)
+    g.attrs[L.Loads.FIRST_CONTACT] = t0
+    for name, f in ((L.Loads.HORIZONTAL, force[:, 0]), (L.Loads.VERTICAL, force[:, 2])):
         sub = g.create_group(name)
-        if hit.size:
+        if np.isfinite(t0):
             for key, val in ld.load_statistics(t, f, t_from_s=t0).as_dict().items():
                 sub.attrs[key] = val
     a = spec.analysis
@@ -421,7 +432,8 @@ def _write_loads(
         rubble_porosity=a.rubble_porosity,
     )
     for method in (ld.iso19906_croasdale(case), ld.ralston(case)):
-        sub = g.create_group("analytic/" + ("iso19906" if method.method.startswith("ISO") else "ralston"))
+        name = "iso19906" if method.method.startswith("ISO") else "ralston"
+        sub = g.create_group(L.path(L.Loads.ANALYTIC, name))
         sub.attrs["method"] = method.method
         sub.attrs["horizontal_n"] = method.horizontal_n
         sub.attrs["rubble_height_m"] = case.rubble_height_m
@@ -429,92 +441,13 @@ def _write_loads(
             sub.attrs[k] = v
 
 
-def final_metrics(path: Path) -> dict[str, float]:
-    """The last value of each headline metric, for summaries."""
-    with h5py.File(path, "r") as h:
-        m = h["metrics"]
-        out = {
-            "time_s": float(m["time"][-1]),
-            "z_max_m": float(m["z_max"][-1]),
-            "z_min_m": float(m["z_min"][-1]),
-            "sum_abs_dz_m": float(m["sum_abs_dz"][-1]),
-            "broken_bonds": float(m["broken_bonds"][-1]),
-            "peak_force_x_n": float(np.max(np.abs(m["force_x"][:]))) if len(m["force_x"]) else 0.0,
-            "fragments": float(m["frames"]["fragments"][-1]),
-            "largest_fragment": float(m["frames"]["largest_fragment"][-1]),
-            "pile_height_m": float(m["frames"]["pile_height"][-1]),
-        }
-    return out
-
-
-def read_metrics(path: Path) -> dict[str, NDArray[np.float64]]:
-    """The ``/metrics`` series of a results file as arrays."""
-    with h5py.File(path, "r") as h:
-        return {k: np.asarray(v[:]) for k, v in h["metrics"].items() if isinstance(v, h5py.Dataset)}
-
-
-def _finite(x: Any) -> float | None:
-    v = float(x)
-    return v if np.isfinite(v) else None
-
-
-def read_analysis(path: Path) -> dict[str, Any]:
-    """Loads, pile, slabs and events of a results file as plain JSON-able values (NaN as None).
-
-    Keys: ``loads`` (first_contact_s; horizontal/vertical statistics; analytic methods when computed),
-    ``pile`` (time_s, sector_deg, height_profile of the last frame, ride_up, porosity, solid and bulk
-    volume, cleared per frame), ``slabs`` (time_s, count, largest_size, largest_tilt_deg, size_bins,
-    size_distribution of the last frame) and ``events`` (time_s, kind, value, detail each).
-    Files written before these groups existed give empty sections.
-    """
-    out: dict[str, Any] = {"loads": {}, "pile": {}, "slabs": {}, "events": []}
-
-    def series(group: h5py.Group, name: str) -> list[float | None]:
-        return [_finite(v) for v in group[name][:]]
-
-    with h5py.File(path, "r") as h:
-        if "loads" in h:
-            g = h["loads"]
-            loads: dict[str, Any] = {"first_contact_s": _finite(g.attrs["first_contact_s"])}
-            for comp in ("horizontal", "vertical"):
-                loads[comp] = {k: _finite(v) for k, v in g[comp].attrs.items()}
-            if "analytic" in g:
-                loads["analytic"] = {
-                    name: {k: (v if isinstance(v, str) else _finite(v)) for k, v in sub.attrs.items()}
-                    for name, sub in g["analytic"].items()
-                }
-            out["loads"] = loads
-        if "pile" in h:
-            g = h["pile"]
-            out["pile"] = {
-                "time_s": series(g, "time_s"),
-                "sector_deg": series(g, "sector_deg"),
-                "height_profile_last": [_finite(v) for v in g["height_profile"][-1]],
-                **{
-                    k: series(g, k) for k in ("ride_up", "porosity", "solid_volume", "bulk_volume", "cleared")
-                },
-            }
-        if "slabs" in h:
-            g = h["slabs"]
-            out["slabs"] = {
-                **{k: series(g, k) for k in ("time_s", "count", "largest_size", "largest_tilt_deg")},
-                "size_bins": [int(v) for v in g["size_bins"][:]],
-                "size_distribution_last": [int(v) for v in g["size_distribution"][-1]],
-            }
-        if "events" in h:
-            g = h["events"]
-            kinds = g["kind"].asstr()[:]
-            details = g["detail"].asstr()[:]
-            out["events"] = [
-                {"time_s": float(t), "kind": str(k), "value": _finite(v), "detail": str(d)}
-                for t, k, v, d in zip(g["time_s"][:], kinds, g["value"][:], details, strict=True)
-            ]
-    return out
-
-
-def spec_of(path: Path) -> dict[str, Any]:
-    with h5py.File(path, "r") as h:
-        return dict(json.loads(h.attrs["spec"]))
-
-
-__all__ = ["collect", "final_metrics", "read_analysis", "read_metrics", "spec_of"]
+__all__ = [
+    "CRITERIA",
+    "PILE_ZONE_M",
+    "SECTORS",
+    "SIZE_BINS",
+    "bond_frame_ratio",
+    "collect",
+    "frame_files",
+    "metrics_table",
+]
