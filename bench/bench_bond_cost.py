@@ -46,11 +46,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
-from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.lib.decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
+from bench.lib.provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 from engine.spec import BOND_PRECISIONS, BONDED_CONTACTS  # noqa: E402
 

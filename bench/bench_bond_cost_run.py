@@ -38,11 +38,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
-from provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
+from bench.lib.provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
 from engine import presets  # noqa: E402

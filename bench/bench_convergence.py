@@ -64,8 +64,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import git_commit, load_average, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 from engine.presets import preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402

@@ -51,7 +51,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import git_commit  # noqa: E402
+from bench.lib.provenance import git_commit  # noqa: E402
 
 from engine import deck as dk  # noqa: E402
 from engine import native, physics, timestep  # noqa: E402

@@ -66,8 +66,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import git_commit, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.lib.provenance import git_commit, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
 

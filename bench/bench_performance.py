@@ -41,8 +41,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import bond_batch_build, git_commit, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.lib.provenance import bond_batch_build, git_commit, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 from engine import native, presets  # noqa: E402
 from engine.run import RunProgress, RunSummary, run_case  # noqa: E402

@@ -54,7 +54,7 @@ import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from provenance import cpu_model  # noqa: E402
+from bench.lib.provenance import cpu_model  # noqa: E402
 
 from engine import metrics  # noqa: E402
 from engine import results as rs  # noqa: E402

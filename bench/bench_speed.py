@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "bench"))
+sys.path.insert(0, str(REPO))
 
-from bench_equivalence import DEFAULT_BASE, rubble_run  # noqa: E402
-from provenance import git_commit, load_average, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
+from bench.bench_equivalence import DEFAULT_BASE, rubble_run  # noqa: E402
+from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 
 
 def timed_run(cmd: list[str]) -> float:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import bench_equivalence as eq
+from bench import bench_equivalence as eq
 import numpy as np
 
 

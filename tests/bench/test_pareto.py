@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import bench_pareto as pareto
+from bench import bench_pareto as pareto
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import bench_speed as speed
+from bench import bench_speed as speed
 import numpy as np
 
 from engine import examples

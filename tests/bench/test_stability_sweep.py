@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import bench_stability as sweep
+from bench import bench_stability as sweep
 import pytest
 
 
