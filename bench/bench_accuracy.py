@@ -75,7 +75,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import cpu_model, git_commit, load_average  # noqa: E402
-
 from engine import guards, native  # noqa: E402
 from engine.presets import REFERENCE_DT_S, preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402

@@ -47,11 +47,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.lib.decks import SceneFiles, SceneSpec, build_scene, deck_text  # noqa: E402
+from bench.lib.decks import SceneFiles, build_files, deck_text, scene_spec  # noqa: E402
 from bench.lib.provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
-from engine.spec import BOND_PRECISIONS, BONDED_CONTACTS  # noqa: E402
+from engine.spec import BOND_PRECISIONS, BONDED_CONTACTS, CaseSpec, derive  # noqa: E402
 
 MPI_ENV = {
     "OMPI_ALLOW_RUN_AS_ROOT": "1",
@@ -61,16 +60,16 @@ MPI_ENV = {
 LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
 SCENES = {
-    "1-layer d=1m": SceneSpec("1-layer d=1m", length_m=100.0, width_m=50.0, layers=1, diameter_m=1.0),
-    "3-layer d=0.38m": SceneSpec("3-layer d=0.38m", length_m=31.0, width_m=25.0, layers=3, diameter_m=0.38),
+    "1-layer d=1m": scene_spec("1-layer d=1m", length_m=100.0, width_m=50.0, layers=1, diameter_m=1.0),
+    "3-layer d=0.38m": scene_spec("3-layer d=0.38m", length_m=31.0, width_m=25.0, layers=3, diameter_m=0.38),
 }
 
 
-def bonds_line(spec: SceneSpec, precision: str = "double", contacts: str = "native") -> str:
+def bonds_line(spec: CaseSpec, precision: str = "double", contacts: str = "native") -> str:
     """The driver's bond command for ``spec`` (Table 2: sigma = tau = 9e4 Pa, kn = kt = E/d), with
     the bond model in ``precision`` ('double' or 'mixed', numerics.bond_precision) and the bonded
     pairs' contacts by ``contacts`` ('native' or 'liggghts', numerics.bonded_contacts)."""
-    k = spec.youngs_modulus / spec.diameter_m
+    k = spec.particles.youngs_modulus_pa / derive(spec).diameter_m
     return (
         f"rubble_bonds sigma_max 9e4 tau_max 9e4 kn {k:.6g} kt {k:.6g} "
         f"lambda 1.0 cutoff 1.1 form_step 0 criterion abs precision {precision} contacts {contacts}"
@@ -185,13 +184,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenes:
         spec = SCENES[name]
         sdir = work / re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
-        files: SceneFiles = build_scene(spec, sdir, run_steps=total)
+        files: SceneFiles = build_files(spec, sdir, run_steps=total, name=name)
         plain = sdir / "stock.in"
-        plain.write_text(deck_text(spec, files, args.warmup, args.steps))
+        plain.write_text(deck_text(files, args.warmup, args.steps))
         bonded = sdir / "bonded.in"
         bonded.write_text(
             deck_text(
-                spec,
                 files,
                 args.warmup,
                 args.steps,
@@ -200,10 +198,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         # --cpu: the same decks with a 1-step timed run (their CPU time is set-up and warm-up).
         plain1 = sdir / "stock-1step.in"
-        plain1.write_text(deck_text(spec, files, args.warmup, 1))
+        plain1.write_text(deck_text(files, args.warmup, 1))
         bonded1 = sdir / "bonded-1step.in"
         bonded1.write_text(
-            deck_text(spec, files, args.warmup, 1, bonds_line=bonds_line(spec, args.precision, args.contacts))
+            deck_text(files, args.warmup, 1, bonds_line=bonds_line(spec, args.precision, args.contacts))
         )
         for ranks in args.ranks:
             variants: dict[str, tuple[Path | str, Path, str]] = {"stock": (args.liggghts, plain, "none")}

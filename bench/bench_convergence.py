@@ -66,7 +66,6 @@ sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
 from engine.presets import preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
 from engine.spec import CaseSpec, apply_overrides, canonical_json, derive  # noqa: E402

@@ -52,7 +52,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit  # noqa: E402
-
 from engine import deck as dk  # noqa: E402
 from engine import native, physics, timestep  # noqa: E402
 from engine.scene.datafile import box_around, write_granular_data  # noqa: E402

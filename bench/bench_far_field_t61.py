@@ -47,7 +47,6 @@ from bench.bench_accuracy import se_of  # noqa: E402
 from bench.bench_performance import METRICS, first_contact, window_means  # noqa: E402
 from bench.lib.provenance import cpu_model, git_commit, load_average  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
 from engine import presets  # noqa: E402
 from engine.run import run_case  # noqa: E402
 from engine.spec import apply_overrides  # noqa: E402

@@ -43,7 +43,6 @@ sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import bond_batch_build, git_commit, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
 from engine import native, presets  # noqa: E402
 from engine.run import RunProgress, RunSummary, run_case  # noqa: E402
 from engine.scene.build import sheet_particle_count  # noqa: E402

@@ -54,8 +54,8 @@ import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from bench.lib.provenance import cpu_model  # noqa: E402
 
+from bench.lib.provenance import cpu_model  # noqa: E402
 from engine import metrics  # noqa: E402
 from engine import results as rs  # noqa: E402
 from engine.presets import REFERENCE_DT_S, TABLE_2, preset  # noqa: E402

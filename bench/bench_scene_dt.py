@@ -36,7 +36,6 @@ from bench import bench_stability as sweep  # noqa: E402
 from bench.bench_stability_confirm import _run, compare  # noqa: E402
 from bench.lib.provenance import git_commit, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
 from engine import timestep  # noqa: E402
 from engine.spec import derive, parse_spec  # noqa: E402
 

@@ -56,7 +56,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit, machine  # noqa: E402
-
 from engine import guards, physics  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
 from engine.scene.counts import case_counts  # noqa: E402

@@ -40,7 +40,6 @@ sys.path.insert(0, str(REPO))
 from bench import bench_stability as sweep  # noqa: E402
 from bench.lib.provenance import git_commit, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
-
 from engine import guards  # noqa: E402
 from engine.spec import derive, parse_spec  # noqa: E402
 

@@ -174,6 +174,37 @@ def timestep(deck: Deck, dt_s: float) -> None:
     deck.add("Time step, s.", f"timestep {num(dt_s)}")
 
 
+def gravity(deck: Deck) -> None:
+    deck.add("Gravity.", f"fix gravity all gravity {num(physics.GRAVITY_M_S2)} vector 0 0 -1")
+
+
+def structure(deck: Deck, scene: Scene, stl: str, stress: bool = True) -> None:
+    """The cone (type 2) from ``stl``, moving +x at the cone speed, the side walls and the far-end wall.
+
+    ``stress``: the cone as ``mesh/surface/stress`` with its force on record (a case's metrics); False
+    for plain ``mesh/surface`` (the bench decks, which record no force)."""
+    spec = scene.spec
+    wall = "wall/gran model hertz/stiffness tangential history"
+    mesh = (
+        f"fix cone all mesh/surface/stress file {word(stl)} type {STRUCTURE_TYPE} "
+        f"reference_point {num(scene.cone_axis_x_m)} 0 {num(scene.water_level_z_m)}"
+        if stress
+        else f"fix cone all mesh/surface file {word(stl)} type {STRUCTURE_TYPE}"
+    )
+    deck.add(
+        f"The cone (type {STRUCTURE_TYPE}), "
+        + ("its force on record (mesh/surface/stress), " if stress else "")
+        + f"moving +x at {spec.motion.cone_speed_m_s:g} m/s.\nSide walls at y = {scene.side_walls_y_m[0]:g}, "
+        f"{scene.side_walls_y_m[1]:g} m and the far-end wall at x = {scene.far_wall_x_m:g} m.",
+        mesh,
+        f"fix cone_contact all {wall} mesh n_meshes 1 meshes cone",
+        f"fix cone_motion all move/mesh mesh cone linear {num(spec.motion.cone_speed_m_s)} 0 0",
+        f"fix wall_y0 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[0])}",
+        f"fix wall_y1 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[1])}",
+        f"fix wall_far all {wall} primitive type {STRUCTURE_TYPE} xplane {num(scene.far_wall_x_m)}",
+    )
+
+
 @dataclass(frozen=True)
 class BondModel:
     """Parallel-bond parameters for the native driver's ``rubble_bonds`` directive (SI)."""
@@ -325,7 +356,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         spec.motion.cone_speed_m_s,
     )
     timestep(d, der.dt_s)
-    d.add("Gravity.", f"fix gravity all gravity {num(physics.GRAVITY_M_S2)} vector 0 0 -1")
+    gravity(d)
     if spec.water.enabled:
         level = scene.water_level_z_m
         lines = [
@@ -340,20 +371,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
             )
             lines.append(f"rubble_drag level {num(level)} viscosity {num(spec.water.viscosity_pa_s)}")
         d.add(comment, *lines)
-    wall = "wall/gran model hertz/stiffness tangential history"
-    cone_x0 = scene.cone_axis_x_m
-    d.add(
-        f"The cone (type {STRUCTURE_TYPE}), its force on record (mesh/surface/stress), moving +x at "
-        f"{spec.motion.cone_speed_m_s:g} m/s.\nSide walls at y = {scene.side_walls_y_m[0]:g}, "
-        f"{scene.side_walls_y_m[1]:g} m and the far-end wall at x = {scene.far_wall_x_m:g} m.",
-        f"fix cone all mesh/surface/stress file {word(files.stl.name)} type {STRUCTURE_TYPE} "
-        f"reference_point {num(cone_x0)} 0 {num(scene.water_level_z_m)}",
-        f"fix cone_contact all {wall} mesh n_meshes 1 meshes cone",
-        f"fix cone_motion all move/mesh mesh cone linear {num(spec.motion.cone_speed_m_s)} 0 0",
-        f"fix wall_y0 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[0])}",
-        f"fix wall_y1 all {wall} primitive type {STRUCTURE_TYPE} yplane {num(scene.side_walls_y_m[1])}",
-        f"fix wall_far all {wall} primitive type {STRUCTURE_TYPE} xplane {num(scene.far_wall_x_m)}",
-    )
+    structure(d, scene, files.stl.name)
     d.add("Integrate translation and rotation.", f"fix integrate {'active' if far else 'all'} nve/sphere")
     if plan.guard is not None:
         g = plan.guard

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from bench import bench_equivalence as eq
 import numpy as np
+
+from bench import bench_equivalence as eq
 
 
 def _row(setting: str, verdict: str) -> dict[str, object]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from bench import bench_speed as speed
 import numpy as np
 
+from bench import bench_speed as speed
 from engine import examples
 
 

@@ -6,8 +6,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from bench import bench_stability as sweep
 import pytest
+
+from bench import bench_stability as sweep
 
 
 def _row(broken: float, z_max: float, ke: float) -> sweep.RunRow:
