@@ -75,6 +75,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import cpu_model, git_commit, load_average  # noqa: E402
+from bench.lib.series import last_metrics_time  # noqa: E402
 from engine import guards, native  # noqa: E402
 from engine.presets import REFERENCE_DT_S, preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
@@ -174,20 +175,6 @@ def same_case(old: Any, new: Any) -> bool:
 def children_cpu_s() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
-
-
-def last_metrics_time(folder: Path) -> float | None:
-    h5 = folder / "results.h5"
-    if not h5.is_file():
-        return None
-    try:
-        import h5py
-
-        with h5py.File(h5, "r") as h:
-            t = h["metrics/time"][:]
-        return float(t[-1]) if len(t) else None
-    except Exception:  # noqa: BLE001 - partial results of a failed run may be unreadable
-        return None
 
 
 def stop_time(message: str, folder: Path) -> float | None:
@@ -306,29 +293,27 @@ class Series:
     values: dict[str, np.ndarray]
     t_break_s: float
     broken_bonds: np.ndarray
+    t_contact_s: float = math.nan
+    """When the ice first touched the cone (engine.loads.in_contact), NaN if it never did."""
 
 
 def read_series(path: str) -> Series:
-    import h5py
+    from engine.results import Results
 
-    with h5py.File(path, "r") as h:
-        m = h["metrics"]
-        t = np.asarray(m["time"][:], dtype=float)
+    with Results(path) as r:
+        m = r.metrics()
+        t = np.asarray(m["time"], dtype=float)
         values = {
-            "z_max": np.asarray(m["z_max"][:], dtype=float),
-            "z_min": np.asarray(m["z_min"][:], dtype=float),
-            "sum_abs_dz": np.asarray(m["sum_abs_dz"][:], dtype=float),
-            "force_h": np.hypot(np.asarray(m["force_x"][:]), np.asarray(m["force_y"][:])),
+            "z_max": np.asarray(m["z_max"], dtype=float),
+            "z_min": np.asarray(m["z_min"], dtype=float),
+            "sum_abs_dz": np.asarray(m["sum_abs_dz"], dtype=float),
+            "force_h": np.hypot(np.asarray(m["force_x"]), np.asarray(m["force_y"])),
         }
-        broken = np.asarray(m["broken_bonds"][:], dtype=float)
-        bt = np.asarray(h["bonds/broken_time_s"][:], dtype=float)
-    t_break = float(np.nanmin(bt)) if np.isfinite(bt).any() else math.nan
-    return Series(t, values, t_break, broken)
-
-
-def first_contact(s: Series) -> float:
-    hit = np.nonzero(s.values["force_h"] > 0)[0]
-    return float(s.t[hit[0]]) if len(hit) else math.nan
+        broken = np.asarray(m["broken_bonds"], dtype=float)
+        t_break = r.bonds().first_break_s
+        tc = r.first_contact_s
+        t_contact = tc if math.isfinite(tc) else math.nan
+    return Series(t, values, t_break, broken, t_contact)
 
 
 def windows_for(t_contact: float, t_end: float, width: float) -> list[tuple[float, float]]:
@@ -649,7 +634,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"the reference protocol failed: {bad[0].message}", file=sys.stderr)
         return 1
     ref_series = [series[(r.label, r.seed)] for r in ref_ok]
-    t_contact = min(first_contact(s) for s in ref_series)
+    t_contact = min(s.t_contact_s for s in ref_series)
     wins = windows_for(t_contact, args.window_s, args.stat_window_s)
     if not math.isfinite(t_contact) or not wins:
         print(f"no statistics window fits between contact ({t_contact:.3g} s) and the end", file=sys.stderr)

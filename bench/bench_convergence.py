@@ -139,18 +139,19 @@ class Observed:
 
 
 def observe(path: str) -> Observed:
-    import h5py
+    from engine.results import Results
 
-    with h5py.File(path, "r") as h:
-        m = h["metrics"]
-        t = m["time"][:]
-        ratio = h["frames/bond_ratio"][:]
+    with Results(path) as h:
+        m = h.metrics()
+        t = m["time"]
+        ratio = h.bond_ratios()
+        assert ratio is not None, f"{path}: no bond frames (outputs.bond_frames)"
         peak = np.nanmax(np.where(np.isfinite(ratio), ratio, np.nan), axis=1)
-        bt = h["bonds/broken_time_s"][:]
-        pos = h["bonds/break_position_m"][:]
+        bonds = h.bonds()
+        bt, pos = bonds.broken_time_s, bonds.break_position_m
         broken = np.isfinite(bt) & (bt >= 0)
         order = np.argsort(bt[broken], kind="stable")
-        spec = json.loads(h.attrs["spec"])
+        spec = h.spec
         table = np.genfromtxt(Path(path).parent / "breaks.txt", names=True, dtype=None, encoding=None)
         ratio = np.maximum(
             np.atleast_1d(table["sigma"]) / spec["bonds"]["sigma_max_pa"],
@@ -158,10 +159,10 @@ def observe(path: str) -> Observed:
         )
         return Observed(
             t,
-            m["force_x"][:],
-            m["force_z"][:],
-            m["z_min"][:],
-            h["frames/time_s"][:],
+            m["force_x"],
+            m["force_z"],
+            m["z_min"],
+            h.frame_times(),
             peak,
             bt[broken][order],
             pos[broken][order],

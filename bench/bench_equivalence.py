@@ -93,14 +93,14 @@ class Run:
 
 
 def read_run(folder: Path) -> Run:
-    import h5py
+    from engine.loads import first_contact_index
+    from engine.results import Results
 
     summary = json.loads((folder / "summary.json").read_text())
-    with h5py.File(folder / "results.h5", "r") as h:
-        m = h["metrics"]
-        t, fx, fz = m["time"][:], m["force_x"][:], m["force_z"][:]
-        zmax, zmin, dz, broken = m["z_max"][:], m["z_min"][:], m["sum_abs_dz"][:], m["broken_bonds"][:]
-    first = int(np.argmax(np.abs(fx) > 0))
+    m = Results(folder / "results.h5").metrics()
+    t, fx, fz = m["time"], m["force_x"], m["force_z"]
+    zmax, zmin, dz, broken = m["z_max"], m["z_min"], m["sum_abs_dz"], m["broken_bonds"]
+    first = first_contact_index(np.column_stack([fx, m["force_y"], fz])) or 0
     w = t >= t[max(first - 1, 0)]
     values = {
         "H": float(zmax[w].max() - zmax[0]),

@@ -44,8 +44,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.bench_accuracy import se_of  # noqa: E402
-from bench.bench_performance import METRICS, first_contact, window_means  # noqa: E402
 from bench.lib.provenance import cpu_model, git_commit, load_average  # noqa: E402
+from bench.lib.series import WINDOW_METRICS as METRICS  # noqa: E402
+from bench.lib.series import first_contact, window_means  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine import presets  # noqa: E402
 from engine.run import run_case  # noqa: E402

@@ -35,13 +35,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
-import numpy as np
-
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import bond_batch_build, git_commit, machine  # noqa: E402
+from bench.lib.series import WINDOW_METRICS, first_contact, window_means  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine import native, presets  # noqa: E402
 from engine.run import RunProgress, RunSummary, run_case  # noqa: E402
@@ -58,7 +56,7 @@ def _max_abs_diff(row: dict[str, Any]) -> float:
     return max(abs(row[f"rel_diff_{m}"]) for m in METRICS)
 
 
-METRICS = ("z_max", "z_min", "sum_abs_dz", "force_x")
+METRICS = WINDOW_METRICS
 
 RIGID_FAR_FIELD = ["numerics.far_field.enabled=true", "numerics.far_field.rigid=true"]
 
@@ -120,13 +118,6 @@ def _run(spec: CaseSpec, folder: Path) -> Timed:
     run_wall = summary.wall_s if len(seen) < 2 else seen[-1].wall_s
     # ru_maxrss is the largest child so far (kB): only meaningful when it grew with this run
     return Timed(summary, run_wall, max(peak, before) / 1024.0)
-
-
-def window_means(results_h5: str, t0: float, t1: float) -> dict[str, float]:
-    with h5py.File(results_h5) as f:
-        t = f["metrics/time"][:]
-        sel = (t >= t0) & (t <= t1)
-        return {m: float(np.mean(f[f"metrics/{m}"][:][sel])) for m in METRICS}
 
 
 def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list[str]:
@@ -235,14 +226,6 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
         )
     lines.append("")
     return lines
-
-
-def first_contact(results_h5: str) -> float:
-    with h5py.File(results_h5) as f:
-        t = f["metrics/time"][:]
-        fx = f["metrics/force_x"][:]
-    hit = np.nonzero(fx != 0)[0]
-    return float(t[hit[0]]) if hit.size else 0.0
 
 
 def part_t61(work: Path, rows: list[dict[str, Any]], duration_s: float) -> list[str]:

@@ -49,7 +49,6 @@ from numpy.typing import NDArray
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import h5py  # noqa: E402
 import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
@@ -59,6 +58,7 @@ from bench.lib.provenance import cpu_model  # noqa: E402
 from engine import metrics  # noqa: E402
 from engine import results as rs  # noqa: E402
 from engine.presets import REFERENCE_DT_S, TABLE_2, preset  # noqa: E402
+from engine.results import Results  # noqa: E402
 from engine.spec import apply_overrides, derive  # noqa: E402
 
 DEFAULT_RUNS: dict[str, list[str]] = {
@@ -136,8 +136,7 @@ class Member:
         times = self.f["time"]
         k = int(np.searchsorted(times, t + 1e-9, side="right")) - 1
         k = max(k, 0)
-        with h5py.File(self.folder / "results.h5", "r") as h:
-            labels = h["frames/fragment"][k]
+        labels = Results(self.folder / "results.h5").frame(k).fragment
         return float(times[k]), metrics.fragment_sizes(labels)
 
 
@@ -169,33 +168,31 @@ def load_member(presetname: str, folder: Path, allow_mismatch: bool) -> Member:
         mem.note = _progress_note(folder, mem.spec)
         return mem
     try:
-        mem.m = rs.read_metrics(path)
-        with h5py.File(path, "r") as h:
-            mem.z_f = float(h.attrs["z_max_0_m"])
-            mem.dt_s = float(h.attrs["dt_s"])
-            mem.n = int(h.attrs["particles"])
-            mem.d = float(2.0 * h["particles/radius_m"][0])
-            fr = h["metrics/frames"]
-            mem.f = {k: np.asarray(fr[k][:], dtype=np.float64) for k in fr}
-            if "slabs" in h:
+        with Results(path) as r:
+            mem.m = r.metrics().values
+            info = r.info
+            mem.z_f, mem.dt_s, mem.n = info.z_max_0_m, info.dt_s, info.particles
+            mem.d = r.particles().diameter_m
+            mem.f = {k: np.asarray(v, dtype=np.float64) for k, v in r.frame_metrics().values.items()}
+            slabs = r.slabs()
+            if slabs:
                 for k in ("count", "largest_size"):
-                    mem.f["slab_" + k] = np.asarray(h["slabs"][k][:], dtype=np.float64)
-                dist = np.asarray(h["slabs/size_distribution"][:], dtype=np.float64)
+                    mem.f["slab_" + k] = np.asarray(slabs[k], dtype=np.float64)
+                dist = np.asarray(slabs["size_distribution"], dtype=np.float64)
                 off = mem.n - mem.f["largest_fragment"]  # particles broken off the parent sheet
                 with np.errstate(invalid="ignore", divide="ignore"):
                     mem.f["single_share"] = np.where(off > 0, dist[:, 0] / off, np.nan)
-            if "loads" in h:
-                g = h["loads"]
-                mem.first_contact_s = float(g.attrs.get("first_contact_s", np.nan))
-                mem.mean_fx_n = float(g["horizontal"].attrs.get("mean_n", np.nan))
-                mem.peak_fx_n = float(g["horizontal"].attrs.get("peak_n", np.nan))
+            loads = r.loads()
+            if loads is not None:
+                mem.mean_fx_n = loads.horizontal.get("mean_n", math.nan)
+                mem.peak_fx_n = loads.horizontal.get("peak_n", math.nan)
+            # stored in /loads, or by the same rule for a file without it; NaN where it never touched
+            t0 = r.first_contact_s
+            mem.first_contact_s = t0 if math.isfinite(t0) else math.nan
     except (OSError, KeyError, ValueError) as exc:
         mem.status = "no results"
         mem.note = f"results.h5 unreadable ({exc})"
         return mem
-    if not math.isfinite(mem.first_contact_s):
-        hit = np.nonzero((mem.m["force_x"] != 0) | (mem.m["force_z"] != 0))[0]
-        mem.first_contact_s = float(mem.m["time"][hit[0]]) if hit.size else float("nan")
     if not mem.summary:
         mem.status = "partial"
         mem.note = "no summary.json (a run that stopped; results.h5 holds what was written)"
@@ -218,7 +215,7 @@ def _user_cpu(log: Path) -> float:
 
 def _progress_note(folder: Path, spec: dict[str, Any]) -> str:
     """How far a run without results.h5 has got, from its metrics files (running, or stopped)."""
-    table = rs._metrics_table(folder)  # the engine's reader of metrics.K.txt
+    table = rs.metrics_table(folder)  # the engine's reader of metrics.K.txt
     if not len(table) or not spec:
         return "no results.h5 and no metrics yet"
     try:
@@ -944,11 +941,10 @@ def fig_snapshots(runs: dict[str, list[Member]], names: Sequence[str], title: st
     for row, n in zip(axes, have):
         m = usable(runs, n)[0]
         k = max(int(np.searchsorted(m.f["time"], t + 1e-9, side="right")) - 1, 0)
-        with h5py.File(m.folder / "results.h5", "r") as h:
-            pos = np.asarray(h["frames/position_m"][k])
-            lab = np.asarray(h["frames/fragment"][k])
-            tf = float(h["frames/time_s"][k])
-            cx = float(np.interp(tf, h["cone/time_s"][:], h["cone/position_m"][:, 0]))
+        with Results(m.folder / "results.h5") as h:
+            frame = h.frame(k)
+            pos, lab, tf = frame.position_m, frame.fragment, frame.time_s
+            cx = h.cone().axis_x_at(tf)
         counts = np.bincount(lab)
         parent = int(np.argmax(counts))
         colour = np.array([palette[int(x) % len(palette)] for x in lab])

@@ -372,6 +372,14 @@ class Results:
                 bond_ratio=np.asarray(g[F.BOND_RATIO][:]) if F.BOND_RATIO in g else None,
             )
 
+    def bond_ratios(self) -> NDArray[np.float32] | None:
+        """``(F, B)`` every frame's bond stress ratios (NaN once broken), without the rest of the frames;
+        None without bond frames."""
+        F = L.Frames
+        with self._file() as h:
+            g = h[F.GROUP]
+            return np.asarray(g[F.BOND_RATIO][:]) if F.BOND_RATIO in g else None
+
     # --- bonds, cone, loads -------------------------------------------------------------------------
 
     def bonds(self) -> Bonds:
