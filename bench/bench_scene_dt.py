@@ -32,8 +32,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench import bench_stability as sweep  # noqa: E402
-from bench.bench_stability_confirm import _run, compare  # noqa: E402
+from bench.lib import sweep  # noqa: E402
 from bench.lib.provenance import git_commit, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine import timestep  # noqa: E402
@@ -80,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         ]
         print(f"scene-dt: {args.scene}, {len(jobs)} runs", flush=True)
         with mp.get_context("spawn").Pool(args.workers) as pool:
-            done = pool.map(_run, jobs, chunksize=1)
+            done = pool.map(sweep.run_job, jobs, chunksize=1)
     wall = time.monotonic() - t0
     by_f: dict[float, list[sweep.RunRow]] = {}
     for _, f, _, row in done:
@@ -89,7 +88,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for f in factors:
         got = by_f[f]
-        verdict, why = ("reference", []) if f == factors[0] else compare(ref, got, scene.params["diameter_m"])
+        verdict, why = (
+            ("reference", [])
+            if f == factors[0]
+            else sweep.compare_ensembles(ref, got, scene.params["diameter_m"])
+        )
         broken = np.array([r.broken for r in got])
         rows.append(
             {

@@ -24,53 +24,22 @@ import argparse
 import csv
 import math
 import multiprocessing as mp
-import shutil
 import sys
 import tempfile
 import time
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench import bench_stability as sweep  # noqa: E402
+from bench.lib import sweep  # noqa: E402
 from bench.lib.provenance import git_commit, machine  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine import guards  # noqa: E402
 from engine.spec import derive, parse_spec  # noqa: E402
-
-SE_K = 3.0
-"""A difference of ensemble means counts when above this many standard errors (and the floor)."""
-
-METRICS = sweep.CROSS_CHECK
-
-
-def _run(job: tuple[dict[str, Any], float, int, float, str, float]) -> tuple[str, float, int, sweep.RunRow]:
-    spec, factor, seed, auto, workdir, timeout = job
-    folder = Path(workdir) / f"{spec['name']}_f{factor:.4g}_seed{seed}"
-    row = sweep.run_one(spec, factor, seed, auto, folder, timeout)
-    shutil.rmtree(folder, ignore_errors=True)
-    return spec["name"], factor, seed, row
-
-
-def compare(ref: list[sweep.RunRow], got: list[sweep.RunRow], diameter_m: float) -> tuple[str, list[str]]:
-    """The verdict of one setting's ensemble against the reference's, and the metrics that depart."""
-    if any(r.status != "pass" for r in got):
-        bad = next(r for r in got if r.status != "pass")
-        return "unstable", [bad.reason[:200]]
-    why = []
-    for key, label, floor in METRICS:
-        a = np.array([getattr(r, key) for r in ref], dtype=float)
-        b = np.array([getattr(r, key) for r in got], dtype=float)
-        diff = float(b.mean() - a.mean())
-        se = math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
-        if abs(diff) > max(SE_K * se, floor(float(a.mean()), diameter_m)):
-            why.append(f"{label} {b.mean():.4g} vs {a.mean():.4g} (SE {se:.2g})")
-    return ("departs" if why else "pass"), why
 
 
 def main() -> int:
@@ -104,7 +73,7 @@ def main() -> int:
         print(f"confirm: {len(below)} scenes, {len(jobs)} runs", flush=True)
         t0 = time.monotonic()
         with mp.get_context("spawn").Pool(args.workers) as pool:
-            done = pool.map(_run, jobs, chunksize=1)
+            done = pool.map(sweep.run_job, jobs, chunksize=1)
         wall = time.monotonic() - t0
     runs: dict[tuple[str, float], list[sweep.RunRow]] = {}
     for name, f, _, r in done:
@@ -135,7 +104,7 @@ def main() -> int:
         margin = math.inf
         cells = []
         for f in factors:
-            verdict, why = compare(ref, runs[(name, f)], d)
+            verdict, why = sweep.compare_ensembles(ref, runs[(name, f)], d)
             if verdict != "pass" and f < margin:
                 margin = f
             got = runs[(name, f)]
@@ -146,11 +115,12 @@ def main() -> int:
                     "verdict": verdict,
                     "why": "; ".join(why),
                     **{
-                        f"{key}_mean": float(np.mean([getattr(r, key) for r in got])) for key, _, _ in METRICS
+                        f"{key}_mean": float(np.mean([getattr(r, key) for r in got]))
+                        for key, _, _ in sweep.ENSEMBLE_METRICS
                     },
                     **{
                         f"{key}_ref_mean": float(np.mean([getattr(r, key) for r in ref]))
-                        for key, _, _ in METRICS
+                        for key, _, _ in sweep.ENSEMBLE_METRICS
                     },
                 }
             )

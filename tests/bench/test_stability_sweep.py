@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import bench_stability as sweep
+from bench import bench_stability
+from bench.lib import sweep
 
 
 def _row(broken: float, z_max: float, ke: float) -> sweep.RunRow:
@@ -67,7 +68,7 @@ def test_self_test_catches_a_known_unstable_dt(tmp_path: Path) -> None:
     """1.5 x the governing critical step: a guard stops it (read as an instability, not an error),
     and without the guards the run fails too (the cross-check or the solver)."""
     scene = sweep.draw_scenes(2, 23)[1]
-    test = sweep.self_test(scene, tmp_path, timeout_s=300)
+    test = bench_stability.self_test(scene, tmp_path, timeout_s=300)
     assert test.guarded.status == "unstable", test.guarded.reason
     assert test.unguarded.status != "pass", test.unguarded
     assert test.caught
