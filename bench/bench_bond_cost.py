@@ -31,17 +31,13 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import resource
 import shlex
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -49,15 +45,9 @@ sys.path.insert(0, str(REPO))
 
 from bench.lib.decks import SceneFiles, build_files, deck_text, scene_spec  # noqa: E402
 from bench.lib.provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
-from bench.lib.tables import write_csv  # noqa: E402
+from bench.lib.runs import RunError, Timing, find_driver, run_deck  # noqa: E402
+from bench.lib.tables import fmt, write_csv  # noqa: E402
 from engine.spec import BOND_PRECISIONS, BONDED_CONTACTS, CaseSpec, derive  # noqa: E402
-
-MPI_ENV = {
-    "OMPI_ALLOW_RUN_AS_ROOT": "1",
-    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-    "OMPI_MCA_rmaps_base_oversubscribe": "1",
-}
-LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
 SCENES = {
     "1-layer d=1m": scene_spec("1-layer d=1m", length_m=100.0, width_m=50.0, layers=1, diameter_m=1.0),
@@ -74,64 +64,6 @@ def bonds_line(spec: CaseSpec, precision: str = "double", contacts: str = "nativ
         f"rubble_bonds sigma_max 9e4 tau_max 9e4 kn {k:.6g} kt {k:.6g} "
         f"lambda 1.0 cutoff 1.1 form_step 0 criterion abs precision {precision} contacts {contacts}"
     )
-
-
-def find_driver(explicit: str | None) -> Path | None:
-    """The rubble driver binary: ``--driver``, ``engine.native.driver_path()``, or build/native/."""
-    if explicit:
-        return Path(explicit)
-    try:
-        from engine.native import driver_path
-
-        p = Path(driver_path())
-        if p.exists():
-            return p
-    except Exception:  # noqa: BLE001 - module may be missing or half-written; fall back
-        pass
-    p = REPO / "build" / "native" / "rubble-liggghts"
-    return p if p.exists() else None
-
-
-@dataclass
-class Timing:
-    """One measured run."""
-
-    seconds_per_step: float
-    steps: int
-    atoms: int
-    wall_s: float
-    cpu_s: float = 0.0  # CPU seconds of the whole run, all its processes
-
-
-class RunError(RuntimeError):
-    """A LIGGGHTS or driver run failed; carries its output."""
-
-
-def run_deck(exe: Path | str, deck: Path, ranks: int, workdir: Path, log: str, timeout: float) -> Timing:
-    """Run ``deck`` with ``mpirun -np ranks exe`` in ``workdir``; return the last loop's timing."""
-    workdir.mkdir(parents=True, exist_ok=True)
-    cmd = ["mpirun", "-np", str(ranks), str(exe), "-in", str(deck), "-echo", "none", "-log", log]
-    env = {**os.environ, **MPI_ENV}
-    t0 = time.perf_counter()
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    wall = time.perf_counter() - t0
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    out = proc.stdout + proc.stderr
-    (workdir / "output.txt").write_text(out)
-    loops = LOOP_RE.findall(out)
-    if proc.returncode != 0 or not loops:
-        raise RunError(f"{shlex.join(cmd)} (cwd {workdir}) exited {proc.returncode}:\n{out[-4000:]}")
-    secs, procs, steps, atoms = loops[-1]
-    if int(procs) != ranks:
-        raise RunError(f"expected {ranks} procs, LIGGGHTS reports {procs}")
-    return Timing(float(secs) / int(steps), int(steps), int(atoms), wall, cpu)
-
-
-def fmt(x: str | int | float | None, spec: str = ".3e") -> str:
-    """Format a value for the table, a dash for a missing one."""
-    return "-" if x is None else format(x, spec)
 
 
 def main(argv: list[str] | None = None) -> int:

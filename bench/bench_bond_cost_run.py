@@ -39,9 +39,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.bench_bond_cost import Timing, find_driver, fmt, run_deck  # noqa: E402
 from bench.lib.provenance import bond_batch_build, git_commit, load_average, machine  # noqa: E402
-from bench.lib.tables import write_csv  # noqa: E402
+from bench.lib.runs import Timing, find_driver, run_deck  # noqa: E402
+from bench.lib.tables import fmt, write_csv  # noqa: E402
 from engine import deck as dk  # noqa: E402
 from engine import presets  # noqa: E402
 from engine.run import can_resume, plan_for, run_case  # noqa: E402

@@ -65,6 +65,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
+from bench.lib.scenes import SMALL_SHEET_JITTER_M, SMALL_SHEET_LENGTH_M, SMALL_SHEET_WIDTH_M  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine.presets import preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
@@ -266,9 +267,9 @@ def plot(rows: list[dict[str, Any]], auto_s: float, crit_s: float, path: Path) -
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--length-m", type=float, default=30.0)
-    ap.add_argument("--width-m", type=float, default=30.0)
-    ap.add_argument("--jitter-m", type=float, default=1e-5)
+    ap.add_argument("--length-m", type=float, default=SMALL_SHEET_LENGTH_M)
+    ap.add_argument("--width-m", type=float, default=SMALL_SHEET_WIDTH_M)
+    ap.add_argument("--jitter-m", type=float, default=SMALL_SHEET_JITTER_M)
     ap.add_argument("--duration-s", type=float, default=3.0)
     ap.add_argument("--frame-s", type=float, default=0.02)
     ap.add_argument("--window-s", type=float, default=0.5, help="the force window after first contact, s")

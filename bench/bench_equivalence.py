@@ -67,6 +67,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit, machine  # noqa: E402
+from bench.lib.runs import rubble_run  # noqa: E402
+from bench.lib.scenes import SMALL_SHEET  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
@@ -177,14 +179,8 @@ def n_needed(ref: np.ndarray, got: np.ndarray, target_pct: float) -> int:
     return math.ceil(var * (1.96 * 100.0 / (target_pct * base)) ** 2)
 
 
-DEFAULT_BASE = [
-    "sheet.length_m=30",
-    "sheet.width_m=30",
-    "sheet.gap_to_cone_m=0.5",
-    "sheet.jitter_m=1e-5",
-    "outputs.bond_frames=false",
-]
-"""The small-sheet scene of issue 23: T61 physics on 30 m x 30 m, the seed perturbing the lattice."""
+DEFAULT_BASE = SMALL_SHEET
+"""The small-sheet scene of issue 23 (bench.lib.scenes)."""
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -198,14 +194,6 @@ def parse_seeds(text: str) -> list[int]:
 
 def slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9.]+", "_", label).strip("_")
-
-
-def rubble_run(case: str, duration_s: float, sets: list[str], seed: int, out: Path) -> list[str]:
-    """The command line of one member: ``rubble run CASE`` on one rank with ``sets`` and the seed."""
-    rubble = str(Path(sys.executable).with_name("rubble"))
-    sets = [*sets, f"sheet.seed={seed}"]
-    return [rubble, "run", case, "--duration", str(duration_s), "--np", "1", "--quiet", "--out", str(out),
-            *(x for kv in sets for x in ("--set", kv))]  # fmt: skip
 
 
 def run_ensembles(args: argparse.Namespace) -> list[str]:

@@ -43,7 +43,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.bench_accuracy import se_of  # noqa: E402
+from bench.accuracy.stats import se_of  # noqa: E402
 from bench.lib.provenance import cpu_model, git_commit, load_average  # noqa: E402
 from bench.lib.series import WINDOW_METRICS as METRICS  # noqa: E402
 from bench.lib.series import first_contact, window_means  # noqa: E402

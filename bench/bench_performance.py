@@ -31,7 +31,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import bond_batch_build, git_commit, machine  # noqa: E402
+from bench.lib.runs import Timed, run_timed  # noqa: E402
 from bench.lib.series import WINDOW_METRICS, first_contact, window_means  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 from engine import native, presets  # noqa: E402
@@ -102,24 +102,6 @@ REFERENCE = "reference (dt 1e-5, 1 rank)"
 FASTEST = "auto dt, ranks auto"
 
 
-@dataclass
-class Timed:
-    summary: RunSummary
-    run_wall_s: float  # from the first to the last progress report: the stepping itself
-    peak_rss_mb: float
-    extra: dict[str, Any] = field(default_factory=dict)
-
-
-def _run(spec: CaseSpec, folder: Path) -> Timed:
-    seen: list[RunProgress] = []
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    summary = run_case(spec, folder, on_progress=seen.append)
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    run_wall = summary.wall_s if len(seen) < 2 else seen[-1].wall_s
-    # ru_maxrss is the largest child so far (kB): only meaningful when it grew with this run
-    return Timed(summary, run_wall, max(peak, before) / 1024.0)
-
-
 def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list[str]:
     base = apply_overrides(
         presets.preset("T61"), [f"numerics.duration_s={window_s}", "outputs.bond_frames=true"]
@@ -137,7 +119,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
     def run_one(name: str, rep: int) -> None:
         t = time.monotonic()
         folder = work / f"window-{chosen.index(name)}-{rep}"
-        runs[name].append(_run(apply_overrides(base, SETTINGS[name]), folder))
+        runs[name].append(run_timed(apply_overrides(base, SETTINGS[name]), folder))
         print(
             f"  {name}: {runs[name][-1].summary.wall_s:.1f} s (stepping {runs[name][-1].run_wall_s:.1f} s)",
             flush=True,
@@ -230,7 +212,7 @@ def part_window(window_s: float, work: Path, rows: list[dict[str, Any]]) -> list
 
 def part_t61(work: Path, rows: list[dict[str, Any]], duration_s: float) -> list[str]:
     spec = apply_overrides(presets.preset("T61"), [*SETTINGS[FASTEST], f"numerics.duration_s={duration_s}"])
-    r = _run(spec, work / "t61-full")
+    r = run_timed(spec, work / "t61-full")
     s = r.summary
     ff = (work / "t61-full" / "farfield.txt").read_text().split("\n")[-2].split()
     rows.append(

@@ -33,8 +33,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.bench_equivalence import DEFAULT_BASE, rubble_run  # noqa: E402
 from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
+from bench.lib.runs import rubble_run  # noqa: E402
+from bench.lib.scenes import SMALL_SHEET  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     args = ap.parse_args(argv)
     commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    base = list(DEFAULT_BASE) if args.base_set is None else args.base_set
+    base = list(SMALL_SHEET) if args.base_set is None else args.base_set
     settings = []
     for item in (args.a, args.b):
         label, sep, overrides = item.partition("::")

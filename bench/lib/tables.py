@@ -26,3 +26,8 @@ def write_csv(
         w = csv.DictWriter(fh, fieldnames=list(fieldnames if fieldnames is not None else rows[0]))
         w.writeheader()
         w.writerows(rows)
+
+
+def fmt(x: str | int | float | None, spec: str = ".3e") -> str:
+    """Format a value for the table, a dash for a missing one."""
+    return "-" if x is None else format(x, spec)
