@@ -64,9 +64,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from provenance import git_commit, load_average, machine  # noqa: E402
-from tables import write_csv  # noqa: E402
-
+from bench.lib.provenance import git_commit, load_average, machine  # noqa: E402
+from bench.lib.scenes import SMALL_SHEET_JITTER_M, SMALL_SHEET_LENGTH_M, SMALL_SHEET_WIDTH_M  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
 from engine.presets import preset  # noqa: E402
 from engine.run import RunError, run_case  # noqa: E402
 from engine.spec import CaseSpec, apply_overrides, canonical_json, derive  # noqa: E402
@@ -140,18 +140,19 @@ class Observed:
 
 
 def observe(path: str) -> Observed:
-    import h5py
+    from engine.results import Results
 
-    with h5py.File(path, "r") as h:
-        m = h["metrics"]
-        t = m["time"][:]
-        ratio = h["frames/bond_ratio"][:]
+    with Results(path) as h:
+        m = h.metrics()
+        t = m["time"]
+        ratio = h.bond_ratios()
+        assert ratio is not None, f"{path}: no bond frames (outputs.bond_frames)"
         peak = np.nanmax(np.where(np.isfinite(ratio), ratio, np.nan), axis=1)
-        bt = h["bonds/broken_time_s"][:]
-        pos = h["bonds/break_position_m"][:]
+        bonds = h.bonds()
+        bt, pos = bonds.broken_time_s, bonds.break_position_m
         broken = np.isfinite(bt) & (bt >= 0)
         order = np.argsort(bt[broken], kind="stable")
-        spec = json.loads(h.attrs["spec"])
+        spec = h.spec
         table = np.genfromtxt(Path(path).parent / "breaks.txt", names=True, dtype=None, encoding=None)
         ratio = np.maximum(
             np.atleast_1d(table["sigma"]) / spec["bonds"]["sigma_max_pa"],
@@ -159,10 +160,10 @@ def observe(path: str) -> Observed:
         )
         return Observed(
             t,
-            m["force_x"][:],
-            m["force_z"][:],
-            m["z_min"][:],
-            h["frames/time_s"][:],
+            m["force_x"],
+            m["force_z"],
+            m["z_min"],
+            h.frame_times(),
             peak,
             bt[broken][order],
             pos[broken][order],
@@ -266,9 +267,9 @@ def plot(rows: list[dict[str, Any]], auto_s: float, crit_s: float, path: Path) -
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--length-m", type=float, default=30.0)
-    ap.add_argument("--width-m", type=float, default=30.0)
-    ap.add_argument("--jitter-m", type=float, default=1e-5)
+    ap.add_argument("--length-m", type=float, default=SMALL_SHEET_LENGTH_M)
+    ap.add_argument("--width-m", type=float, default=SMALL_SHEET_WIDTH_M)
+    ap.add_argument("--jitter-m", type=float, default=SMALL_SHEET_JITTER_M)
     ap.add_argument("--duration-s", type=float, default=3.0)
     ap.add_argument("--frame-s", type=float, default=0.02)
     ap.add_argument("--window-s", type=float, default=0.5, help="the force window after first contact, s")

@@ -57,7 +57,8 @@ BLOCK_ABOVE_ENGINE = """
 import sys
 from importlib.abc import MetaPathFinder
 
-BLOCKED = {"service", "worker", "jobs", "fastapi", "starlette", "celery", "kombu", "sqlalchemy", "redis", "httpx"}
+BLOCKED = {"service", "worker", "jobs", "fastapi", "starlette", "celery", "kombu", "sqlalchemy", "redis"}
+BLOCKED |= {"httpx"}
 
 
 class Block(MetaPathFinder):
