@@ -3,32 +3,20 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-pytestmark = pytest.mark.timeout(180)
+from bench import bench_load
 
-BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_load.py"
+pytestmark = pytest.mark.timeout(180)
 
 # p99 bounds stated in docs/reliability.md (ms), with 10,000 stored cases, 4 concurrent readers
 P99_MS = {"listCases": 1000.0, "getCase": 250.0}
 
 
-def bench() -> Any:
-    spec = importlib.util.spec_from_file_location("bench_load", BENCH)
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("bench_load", mod)  # dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_200_concurrent_submissions_and_latency_with_10000_cases(tmp_path: Path) -> None:
-    res = bench().run(
+    res = bench_load.run(
         submissions=200, distinct=50, concurrency=50, stored=10_000, reads=200, workdir=tmp_path
     )
     assert res.problems == []
