@@ -587,6 +587,19 @@ def _coerce(text: str) -> Any:
     return read_yaml(text)
 
 
+def set_field(data: dict[str, Any], path: str, value: Any) -> Issue | None:
+    """Set the field at dotted ``path`` of a spec's dumped ``data`` in place; an Issue if there is none
+    (the one walker of dotted paths: overrides here and the service's requests use it)."""
+    keys = path.split(".")
+    node: Any = data
+    for k in keys[:-1]:
+        node = node.get(k) if isinstance(node, dict) else None
+    if not isinstance(node, dict) or keys[-1] not in node:
+        return Issue(path, "no such field", "error")
+    node[keys[-1]] = value
+    return None
+
+
 def apply_overrides(spec: CaseSpec, overrides: list[str]) -> CaseSpec:
     """Return a copy with ``a.b=value`` overrides applied (values parsed as YAML scalars)."""
     data = spec.model_dump()
@@ -596,20 +609,14 @@ def apply_overrides(spec: CaseSpec, overrides: list[str]) -> CaseSpec:
             issues.append(Issue(item, "an override is PATH=VALUE, e.g. sheet.length_m=20", "error"))
             continue
         path, raw = item.split("=", 1)
-        keys = path.strip().split(".")
-        node: Any = data
-        for k in keys[:-1]:
-            if not isinstance(node, dict) or k not in node:
-                node = None
-                break
-            node = node[k]
-        if not isinstance(node, dict) or keys[-1] not in node:
-            issues.append(Issue(path, "no such field", "error"))
-            continue
         try:
-            node[keys[-1]] = _coerce(raw)
+            value = _coerce(raw)
         except SpecError as exc:
             issues += [Issue(path.strip(), i.message, "error") for i in exc.issues]
+            continue
+        problem = set_field(data, path.strip(), value)
+        if problem is not None:
+            issues.append(Issue(path, problem.message, "error"))
     if issues:
         raise SpecError(issues)
     return parse_spec(data)

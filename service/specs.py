@@ -21,6 +21,7 @@ from engine.spec import (
     derive,
     parse_spec,
     ranks_for,
+    set_field,
     spec_hash,
 )
 from engine.validation import validate
@@ -43,14 +44,9 @@ def _set_paths(data: dict[str, Any], overrides: dict[str, Any]) -> list[Issue]:
                 )
             )
             continue
-        keys = path.split(".")
-        node: Any = data
-        for k in keys[:-1]:
-            node = node.get(k) if isinstance(node, dict) else None
-        if not isinstance(node, dict) or keys[-1] not in node:
-            issues.append(Issue(path, "no such field", "error"))
-            continue
-        node[keys[-1]] = value
+        problem = set_field(data, path, value)
+        if problem is not None:
+            issues.append(problem)
     return issues
 
 
