@@ -23,6 +23,7 @@ from engine import physics
 if TYPE_CHECKING:
     from engine.guards import GuardLimits
     from engine.scene.build import Scene, SceneFiles
+    from engine.spec import CaseSpec, Derived
 
 ICE_TYPE = 1
 STRUCTURE_TYPE = 2
@@ -164,6 +165,21 @@ def contact_model(
         "pair_coeff * *",
     )
     return ii
+
+
+
+def case_contacts(deck: Deck, spec: CaseSpec, der: Derived) -> physics.HertzStiffness:
+    """The contacts of a case: its ice and cone materials, its particles, damped for its cone speed."""
+    material = ContactMaterial(
+        youngs_modulus_pa=spec.particles.youngs_modulus_pa,
+        poisson_ratio=spec.particles.poisson_ratio,
+        friction_ice=spec.particles.friction,
+        friction_structure=spec.cone.friction,
+        restitution_ice=spec.particles.restitution,
+        restitution_structure=spec.cone.restitution,
+    )
+    radius, rho, speed = der.radius_m, spec.particles.density_kg_m3, spec.motion.cone_speed_m_s
+    return contact_model(deck, material, radius, rho, speed)
 
 
 def neighbor(deck: Deck, skin_m: float) -> None:
@@ -341,20 +357,7 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
             *groups,
             "neigh_modify exclude group frozen frozen",
         )
-    contact_model(
-        d,
-        ContactMaterial(
-            youngs_modulus_pa=spec.particles.youngs_modulus_pa,
-            poisson_ratio=spec.particles.poisson_ratio,
-            friction_ice=spec.particles.friction,
-            friction_structure=spec.cone.friction,
-            restitution_ice=spec.particles.restitution,
-            restitution_structure=spec.cone.restitution,
-        ),
-        der.radius_m,
-        spec.particles.density_kg_m3,
-        spec.motion.cone_speed_m_s,
-    )
+    case_contacts(d, spec, der)
     timestep(d, der.dt_s)
     gravity(d)
     if spec.water.enabled:

@@ -13,6 +13,8 @@ from __future__ import annotations
 import json
 import logging
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -22,6 +24,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from engine.spec import SpecError
+from jobs.celery_app import BrokerError
 from service import schemas
 
 log = logging.getLogger("rubble.service")
@@ -124,6 +127,17 @@ def spec_problem(exc: SpecError) -> ProblemError:
         if i.severity == "error" and err not in errors:
             errors.append(err)
     return ProblemError(422, "Invalid case", "; ".join(f"{e.field}: {e.message}" for e in errors), errors)
+
+
+@contextmanager
+def submission_problems() -> Iterator[None]:
+    """What a submission may raise, as problems: an invalid spec (422), a broker that is down (503)."""
+    try:
+        yield
+    except SpecError as exc:
+        raise spec_problem(exc) from None
+    except BrokerError as exc:
+        raise ProblemError(503, "Broker unavailable", str(exc).splitlines()[0]) from None
 
 
 # --- the handlers -----------------------------------------------------------------------------------

@@ -110,20 +110,7 @@ def deck_text(
     d.add("Ranks split the box across the travel (y) only, as a case's deck.", "processors 1 * 1")
     dk.read_data(d, str(files.data))
     dk.neighbor(d, spec.numerics.neighbor_skin_d * der.diameter_m)
-    dk.contact_model(
-        d,
-        dk.ContactMaterial(
-            youngs_modulus_pa=spec.particles.youngs_modulus_pa,
-            poisson_ratio=spec.particles.poisson_ratio,
-            friction_ice=spec.particles.friction,
-            friction_structure=spec.cone.friction,
-            restitution_ice=spec.particles.restitution,
-            restitution_structure=spec.cone.restitution,
-        ),
-        der.radius_m,
-        spec.particles.density_kg_m3,
-        spec.motion.cone_speed_m_s,
-    )
+    dk.case_contacts(d, spec, der)
     dk.timestep(d, der.dt_s)
     dk.gravity(d)
     drag = 3.0 * math.pi * spec.water.viscosity_pa_s * der.diameter_m  # Stokes drag coefficient, N s/m

@@ -11,8 +11,6 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 from sqlalchemy import func, select
 
-from engine.spec import SpecError
-from jobs.celery_app import BrokerError
 from jobs.db import Case, SweepPoint
 from jobs.status import TERMINAL, Status
 from service import cases, schemas, specs
@@ -40,7 +38,7 @@ from service.problems import (
     clean_field,
     declared,
     not_found,
-    spec_problem,
+    submission_problems,
 )
 from service.views import PREFIX, case_view
 
@@ -69,12 +67,8 @@ def create_case(
     settings: SettingsDep,
     celery: CeleryDep,
 ) -> schemas.Case:
-    try:
+    with submission_problems():
         sub = cases.submit(db, settings, celery, body, caller.owner)
-    except SpecError as exc:
-        raise spec_problem(exc) from None
-    except BrokerError as exc:
-        raise ProblemError(503, "Broker unavailable", str(exc).splitlines()[0]) from None
     response.headers["Location"] = f"{PREFIX}/cases/{sub.case.id}"
     if sub.cached:
         response.status_code = 200

@@ -5,11 +5,9 @@ from __future__ import annotations
 from fastapi import APIRouter, Response
 from fastapi.concurrency import run_in_threadpool
 
-from engine.spec import SpecError
-from jobs.celery_app import BrokerError
 from service import schemas, sweeps
 from service.deps import CeleryDep, DatabaseDep, SettingsDep, SweepId, Writer
-from service.problems import INVALID, TOO_LARGE, UNAVAILABLE, WRITE, ProblemError, declared, spec_problem
+from service.problems import INVALID, TOO_LARGE, UNAVAILABLE, WRITE, declared, submission_problems
 from service.views import PREFIX
 
 router = APIRouter(prefix=PREFIX, tags=["sweeps"])
@@ -31,12 +29,8 @@ def create_sweep(
     settings: SettingsDep,
     celery: CeleryDep,
 ) -> schemas.Sweep:
-    try:
+    with submission_problems():
         sweep_id = sweeps.submit_sweep(db, settings, celery, body, caller.owner)
-    except SpecError as exc:
-        raise spec_problem(exc) from None
-    except BrokerError as exc:
-        raise ProblemError(503, "Broker unavailable", str(exc).splitlines()[0]) from None
     response.headers["Location"] = f"{PREFIX}/sweeps/{sweep_id}"
     return sweeps.sweep_view(db, sweep_id)
 
