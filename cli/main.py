@@ -264,6 +264,7 @@ def _client_call(fn: Callable[[], int]) -> int:
 
 def _submit(argv: Sequence[str]) -> int:
     from cli.client import RubbleClient
+    from jobs.status import Status
 
     parser = _client_parser("rubble submit", "Submit a case to the service.")
     parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
@@ -285,7 +286,7 @@ def _submit(argv: Sequence[str]) -> int:
             final = c.wait(case["id"], on_update=_show_progress)
             print(file=sys.stderr)
             print(f"{final['id']}  {final['status']}" + (f": {final['error']}" if final.get("error") else ""))
-            return 0 if final["status"] == "succeeded" else 1
+            return 0 if final["status"] == Status.SUCCEEDED else 1
 
     return _client_call(go)
 
@@ -329,6 +330,7 @@ def _status(argv: Sequence[str]) -> int:
 
 def _wait(argv: Sequence[str]) -> int:
     from cli.client import RubbleClient
+    from jobs.status import Status
 
     parser = _client_parser("rubble wait", "Follow a case to its end with a progress bar.")
     parser.add_argument("case_id")
@@ -340,7 +342,7 @@ def _wait(argv: Sequence[str]) -> int:
             final = c.wait(args.case_id, on_update=_show_progress, timeout_s=args.timeout)
             print(file=sys.stderr)
             print(f"{final['id']}  {final['status']}" + (f": {final['error']}" if final.get("error") else ""))
-            return 0 if final["status"] == "succeeded" else 1
+            return 0 if final["status"] == Status.SUCCEEDED else 1
 
     return _client_call(go)
 
@@ -380,6 +382,7 @@ def _fetch(argv: Sequence[str]) -> int:
 def _sweep(argv: Sequence[str]) -> int:
     from cli.client import RubbleClient
     from engine.spec import read_yaml
+    from jobs.status import Status
 
     parser = _client_parser("rubble sweep", "Submit a parameter grid, or the reference's test matrix.")
     parser.add_argument("case", nargs="?", default="T61", help="the base case: a preset or a spec file")
@@ -414,7 +417,7 @@ def _sweep(argv: Sequence[str]) -> int:
                     file=sys.stderr,
                 )
             print(file=sys.stderr)
-            return 0 if sw["counts"]["succeeded"] == sw["total"] else 1
+            return 0 if sw["counts"][Status.SUCCEEDED] == sw["total"] else 1
 
     return _client_call(go)
 
