@@ -6,7 +6,7 @@ import contextlib
 import signal
 import sys
 from types import FrameType
-from urllib.parse import urlsplit
+from urllib.parse import SplitResult, urlsplit
 
 from jobs.settings import SettingsError, load_settings
 
@@ -34,13 +34,14 @@ def serve(
         return 2
     with contextlib.ExitStack() as stack:
         url = urlsplit(settings.redis_url)
-        if (
-            start_redis
-            and url.hostname in ("127.0.0.1", "localhost")
-            and not local.port_open(url.port or 6379)
-        ):
+        local_broker = url.hostname in ("127.0.0.1", "localhost")
+        if start_redis and local_broker and not local.port_open(url.port or 6379):
             stack.enter_context(local.redis_server(url.port or 6379))
-            print(f"rubble serve: started redis-server on port {url.port or 6379}", file=sys.stderr)
+            print(
+                f"rubble serve: started a redis-server of its own on port {url.port or 6379}", file=sys.stderr
+            )
+        else:
+            print(f"rubble serve: using the Redis already at {_without_password(url)}", file=sys.stderr)
         try:
             app = create_app(settings)
         except Exception as exc:
@@ -51,10 +52,16 @@ def serve(
             w = local.WorkerProcess(local.worker_env(settings), "worker1", log)
             stack.callback(w.stop)
             print(f"rubble serve: started a worker ({w.name}), log in {log}", file=sys.stderr)
-        print(
-            f"rubble API on http://{settings.host}:{settings.port}/api/v1  (docs: /api/v1/docs)", flush=True
-        )
+        base = f"http://{settings.host}:{settings.port}"
+        print(f"rubble viewer on {base}/ui/", flush=True)
+        print(f"rubble API on {base}/api/v1  (docs: {base}/api/v1/docs)", flush=True)
         previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
         stack.callback(signal.signal, signal.SIGTERM, previous)
         uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
     return 0
+
+
+def _without_password(url: SplitResult) -> str:
+    """The broker's URL as it may be printed: no password."""
+    host = url.hostname or ""
+    return f"{url.scheme}://{host}{f':{url.port}' if url.port else ''}{url.path}"

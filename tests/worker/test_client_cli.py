@@ -110,6 +110,8 @@ def test_serve_with_a_worker_and_bad_settings(tmp_path: Path, redis_url: str) ->
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=60)
     assert f"rubble API on http://127.0.0.1:{port}/api/v1" in out
+    assert f"rubble viewer on http://127.0.0.1:{port}/ui/" in out
+    assert "using the Redis already at redis://127.0.0.1:" in out  # the test's own, not one of serve's
     assert proc.returncode == 0, out
 
     def worker_left() -> list[psutil.Process]:
