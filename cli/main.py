@@ -90,6 +90,9 @@ def _checked(prog: str, source: str, overrides: Sequence[str]) -> tuple[CaseSpec
     if errors:
         _bad_input(prog, errors)
         return None, []
+    from engine.cost import cost_issues, estimate
+
+    issues += cost_issues(spec, estimate(spec))
     return spec, [str(i) for i in issues]
 
 
@@ -99,12 +102,16 @@ def _bad_input(prog: str, issues: Sequence[Issue]) -> None:
 
 def _show(argv: Sequence[str]) -> int:
     import json
+    from dataclasses import asdict
 
     import yaml
 
+    from engine.cost import estimate
     from engine.spec import derive
 
-    parser = argparse.ArgumentParser(prog="rubble show", description="The resolved spec with derived values.")
+    parser = argparse.ArgumentParser(
+        prog="rubble show", description="The resolved spec with derived values and the estimated cost."
+    )
     parser.add_argument("case", help="a preset (e.g. T61) or a YAML/JSON spec file")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
     parser.add_argument("--json", action="store_true")
@@ -112,7 +119,12 @@ def _show(argv: Sequence[str]) -> int:
     spec, warnings = _checked("rubble show", args.case, args.overrides)
     if spec is None:
         return 2
-    out = {"spec": spec.model_dump(mode="json"), "derived": derive(spec).as_dict(), "issues": warnings}
+    out = {
+        "spec": spec.model_dump(mode="json"),
+        "derived": derive(spec).as_dict(),
+        "estimate": asdict(estimate(spec)),
+        "issues": warnings,
+    }
     print(json.dumps(out, indent=2) if args.json else yaml.safe_dump(out, sort_keys=False))
     return 0
 

@@ -15,10 +15,7 @@ from urllib.parse import urlsplit
 from pydantic import AliasChoices, Field, SecretStr, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-# Documented throughput of the solver used for the wall-time estimate (particle-steps per second per MPI
-# rank; measured order of magnitude on one core, see docs/benchmarks/bond_cost.md and docs/service.md).
-BONDED_RATE = 2.5e6
-UNBONDED_RATE = 1.0e7
+from engine.cost import BONDED_RATE, UNBONDED_RATE  # the documented throughput of the estimate
 
 
 def parse_tokens(raw: str) -> list[str]:

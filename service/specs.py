@@ -1,18 +1,17 @@
 """From a request to a spec that may run: overrides, the estimate, the service's limits, validation.
 
-The estimate uses a documented throughput (``Settings.bonded_rate`` / ``unbonded_rate`` particle-steps
-per second per rank) and the closed-form particle and bond counts (engine.scene.counts), so nothing is
-built, whatever the sheet's size.
+The estimate is engine.cost's at the service's throughput (``Settings.bonded_rate`` / ``unbonded_rate``
+particle-steps per second per rank).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from typing import Any
 
+from engine import cost as engine_cost
 from engine import presets
-from engine.scene.build import run_end
-from engine.scene.counts import case_counts
 from engine.spec import (
     CaseSpec,
     Issue,
@@ -20,15 +19,12 @@ from engine.spec import (
     apply_overrides,
     derive,
     parse_spec,
-    ranks_for,
     set_field,
     spec_hash,
 )
 from engine.validation import validate
 from jobs.settings import Settings
 from service import schemas
-
-START_OVERHEAD_S = 5.0  # scene, deck, MPI start and results collection of a small case, s
 
 
 def _set_paths(data: dict[str, Any], overrides: dict[str, Any]) -> list[Issue]:
@@ -77,31 +73,18 @@ def resolve_spec(req: schemas.CaseRequest, extra: dict[str, Any] | None = None) 
 
 
 def estimate(spec: CaseSpec, settings: Settings, valid: bool = True) -> schemas.Estimate:
-    """Particles, bonds, steps and the wall time from the documented rate; the run's time limit.
+    """The case's cost at the service's rates (engine.cost.estimate) and the run's time limit."""
+    cost = engine_cost.estimate(spec, valid, settings.bonded_rate, settings.unbonded_rate)
+    limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * cost.wall_s))
+    return schemas.Estimate(**dataclasses.asdict(cost), time_limit_s=limit)
 
-    ``valid``: whether ``engine.validation.validate`` found no error. Only then is the run's end placed (it
-    builds a piece of the sheet and the cone, which a spec with errors may not allow); otherwise the
-    steps are the spec's duration's."""
-    der = derive(spec)
-    # fewer steps than the spec's where the cone reaches the far end of the sheet
-    steps = run_end(spec).steps if valid else der.steps
-    particles, bonds = case_counts(spec)  # closed form: nothing is built, whatever the sheet's size
-    rate = settings.bonded_rate if spec.bonds.enabled else settings.unbonded_rate
-    ranks = ranks_for(spec, particles)
-    work = float(particles) * steps
-    wall = START_OVERHEAD_S + work / (rate * ranks)
-    limit = min(settings.max_run_wall_s, max(settings.min_run_wall_s, settings.budget_factor * wall))
-    return schemas.Estimate(
-        particles=particles,
-        bonds=bonds,
-        steps=steps,
-        ranks=ranks,
-        dt_s=der.dt_s,
-        particle_steps=work,
-        rate_particle_steps_per_s_per_rank=rate,
-        wall_s=wall,
-        time_limit_s=limit,
-    )
+
+def cost_issues(spec: CaseSpec, est: schemas.Estimate) -> list[Issue]:
+    """The warnings of engine.cost (a long run, a fixed step far below auto) at the service's rate."""
+    cost = engine_cost.Cost(**est.model_dump(exclude={"time_limit_s"}))
+    env = "RUBBLE_BONDED_RATE" if spec.bonds.enabled else "RUBBLE_UNBONDED_RATE"
+    rate = f"{est.rate_particle_steps_per_s_per_rank:.2g} particle-steps/s per rank ({env})"
+    return engine_cost.cost_issues(spec, cost, rate)
 
 
 def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
@@ -172,7 +155,7 @@ def validation_report(req: schemas.CaseRequest, settings: Settings) -> schemas.V
     with _SPEC_WORK:
         issues = validate(spec)
         est = estimate(spec, settings, valid=not any(i.severity == "error" for i in issues))
-    issues += limit_issues(spec, est, settings)
+    issues += limit_issues(spec, est, settings) + cost_issues(spec, est)
     errors = [_issue(i) for i in issues if i.severity == "error"]
     return schemas.ValidationReport(
         valid=not errors,

@@ -64,6 +64,14 @@ def test_validate_reports_errors_with_paths_and_estimates_cost(client: TestClien
 
     rep = client.post(f"{API}/cases:validate", json={"preset": "T61"}).json()
     assert rep["valid"] and rep["estimate"]["particles"] == 5672 and rep["estimate"]["steps"] == 10_000_000
+    # over an hour at the service's rate, and 1e-5 s far below auto: both said, with the way out
+    warned = {w["field"]: w["message"] for w in rep["warnings"]}
+    assert "estimated 3.2 h of wall time" in warned["numerics.duration_s"]
+    assert "RUBBLE_BONDED_RATE" in warned["numerics.duration_s"]
+    assert "below 'auto'" in warned["numerics.dt_s"] and "numerics.dt_s=auto" in warned["numerics.dt_s"]
+    long = {"preset": "T61", "overrides": {"sheet.length_m": 1000, "numerics.dt_s": "auto"}}
+    rep = client.post(f"{API}/cases:validate", json=long).json()
+    assert rep["valid"] and [w["field"] for w in rep["warnings"]] == ["numerics.duration_s"]
     rep = client.post(f"{API}/cases:validate", json={"preset": "T52"}).json()
     assert rep["estimate"]["bonds"] == 0 and rep["estimate"]["rate_particle_steps_per_s_per_rank"] == 1e7
 
