@@ -225,6 +225,26 @@ class Sweep(BaseModel):
     links: dict[str, str]
 
 
+class SweepSummary(BaseModel):
+    """A sweep in a list: its size and its cases' counts by status, without the points."""
+
+    id: str
+    name: str
+    created_at: dt.datetime
+    total: int
+    counts: dict[str, int]
+    done: bool
+    links: dict[str, str]
+
+
+class SweepList(BaseModel):
+    items: list[SweepSummary]
+    total: int
+    limit: int
+    offset: int
+    links: dict[str, str]
+
+
 class Preset(BaseModel):
     name: str
     description: str

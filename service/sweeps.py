@@ -6,7 +6,7 @@ import itertools
 from typing import Any
 
 from celery import Celery  # type: ignore[import-untyped]
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from engine.spec import CaseSpec, Issue, SpecError, parse_spec
 from jobs.db import Case, Database, Sweep, SweepPoint, aware, utcnow
@@ -156,3 +156,40 @@ def sweep_view(db: Database, sweep_id: str) -> schemas.Sweep:
         points=points,
         links={"self": f"/api/v1/sweeps/{sw.id}", "cases": f"/api/v1/cases?sweep={sw.id}"},
     )
+
+
+def sweep_list(db: Database, limit: int, offset: int) -> schemas.SweepList:
+    """Sweeps, newest first, each with its cases' counts by status (one grouped query per page)."""
+    with db.session() as s:
+        total = s.scalar(select(func.count()).select_from(Sweep)) or 0
+        page = s.scalars(
+            select(Sweep).order_by(Sweep.created_at.desc(), Sweep.id).limit(limit).offset(offset)
+        ).all()
+        ids = [sw.id for sw in page]
+        rows = s.execute(
+            select(SweepPoint.sweep_id, Case.status, func.count())
+            .join(Case, Case.id == SweepPoint.case_id)
+            .where(SweepPoint.sweep_id.in_(ids))
+            .group_by(SweepPoint.sweep_id, Case.status)
+        ).all()
+    counts: dict[str, dict[str, int]] = {i: {str(k): 0 for k in Status} for i in ids}
+    for sweep_id, status, n in rows:
+        counts[sweep_id][status] = int(n)
+    items = [
+        schemas.SweepSummary(
+            id=sw.id,
+            name=sw.name,
+            created_at=aware(sw.created_at),
+            total=sum(counts[sw.id].values()),
+            counts=counts[sw.id],
+            done=all(counts[sw.id][str(k)] == 0 for k in ACTIVE),
+            links={"self": f"/api/v1/sweeps/{sw.id}", "cases": f"/api/v1/cases?sweep={sw.id}"},
+        )
+        for sw in page
+    ]
+    links = {"self": f"/api/v1/sweeps?limit={limit}&offset={offset}"}
+    if offset + limit < total:
+        links["next"] = f"/api/v1/sweeps?limit={limit}&offset={offset + limit}"
+    if offset > 0:
+        links["prev"] = f"/api/v1/sweeps?limit={limit}&offset={max(0, offset - limit)}"
+    return schemas.SweepList(items=items, total=total, limit=limit, offset=offset, links=links)

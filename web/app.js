@@ -414,9 +414,13 @@ async function sweepPage([sid], params) {
     ...Object.entries({ z_max_m: "z_max (m)", z_min_m: "z_min (m)", sum_abs_dz_m: "Σ|Δz| (m)", broken_bonds: "broken bonds", peak_force_x_n: "peak Fx (N)", fragments: "fragments", pile_height_m: "pile height (m)" })
       .map(([k, l]) => h("option", { value: k, selected: k === (params.get("metric") || "z_max_m") }, l)));
   const out = h("div", { id: "sweep" });
-  app.append(h("h1", {}, "Sweep"), h("div", { class: "card row" }, input,
-    h("button", { onclick: () => { location.hash = `#/sweep/${input.value.trim()}`; } }, "Show"), h("label", {}, "metric", metric)), out);
-  if (!sid) { out.append(h("p", { class: "muted" }, "Enter the id a POST /api/v1/sweeps returned (rubble sweep prints it).")); return; }
+  const show = h("button", { onclick: () => { location.hash = `#/sweep/${input.value.trim()}`; } }, "Show");
+  if (!sid) {
+    app.append(h("h1", {}, "Sweeps"), h("div", { class: "card row" }, input, show), out);
+    await sweepList(out);
+    return;
+  }
+  app.append(h("h1", {}, "Sweep"), h("div", { class: "card row" }, input, show, h("label", {}, "metric", metric)), out);
   let sw = null;
   const finals = new Map();
   async function load() {
@@ -450,6 +454,27 @@ async function sweepPage([sid], params) {
   }
   await load();
   every(3000, () => { if (!sw || !sw.done) load(); });
+}
+
+// The sweeps, newest first: each a link to its page, with its cases' counts by status.
+async function sweepList(out) {
+  const tbody = h("tbody");
+  out.append(h("table", { id: "sweeps" },
+    h("thead", {}, h("tr", {}, h("th", {}, "sweep"), h("th", { class: "num" }, "points"), h("th", {}, "cases by status"),
+      h("th", {}, "done"), h("th", {}, "created"))), tbody));
+  async function load() {
+    const list = await api("/sweeps?limit=100");
+    tbody.replaceChildren(...list.items.map((sw) => h("tr", { "data-sweep": sw.id },
+      h("td", {}, h("a", { href: `#/sweep/${sw.id}` }, sw.name), h("span", { class: "muted" }, ` ${sw.id.slice(0, 8)}`)),
+      h("td", { class: "num" }, sw.total),
+      h("td", {}, ...Object.entries(sw.counts).filter(([, n]) => n).map(([st, n]) => h("span", {}, badge(st), ` ${n} `))),
+      h("td", {}, sw.done ? "yes" : "no"),
+      h("td", {}, new Date(sw.created_at).toLocaleString()))));
+    if (!list.items.length) tbody.append(h("tr", {}, h("td", { colspan: 5, class: "muted" }, "No sweeps yet: rubble sweep, or POST /api/v1/sweeps.")));
+    return list.items.every((sw) => sw.done);
+  }
+  let done = await load();
+  every(3000, async () => { if (!done) done = await load(); });
 }
 
 async function health() {

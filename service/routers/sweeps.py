@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Response
+from typing import Annotated
+
+from fastapi import APIRouter, Query, Response
 from fastapi.concurrency import run_in_threadpool
 
 from service import schemas, sweeps
@@ -33,6 +35,22 @@ def create_sweep(
         sweep_id = sweeps.submit_sweep(db, settings, celery, body, caller.owner)
     response.headers["Location"] = f"{PREFIX}/sweeps/{sweep_id}"
     return sweeps.sweep_view(db, sweep_id)
+
+
+@router.get(
+    "/sweeps",
+    operation_id="listSweeps",
+    response_model=schemas.SweepList,
+    responses=INVALID,
+    summary="List sweeps, newest first, with their cases' counts by status",
+)
+def list_sweeps(
+    db: DatabaseDep,
+    settings: SettingsDep,
+    limit: Annotated[int, Query(ge=1, le=1_000_000)] = 50,
+    offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
+) -> schemas.SweepList:
+    return sweeps.sweep_list(db, min(limit, settings.page_limit), offset)
 
 
 @router.get(

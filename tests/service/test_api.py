@@ -28,8 +28,8 @@ def test_openapi_has_stable_operation_ids_and_problem_responses(client: TestClie
     ops = {op["operationId"]: op for path in doc["paths"].values() for op in path.values()}
     assert set(ops) >= {
         "createCase", "validateCase", "listCases", "getCase", "cancelCase", "deleteCase", "getCaseMetrics",
-        "listArtifacts", "getArtifact", "streamCaseEvents", "createSweep", "getSweep", "listPresets",
-        "getHealth",
+        "listArtifacts", "getArtifact", "streamCaseEvents", "createSweep", "getSweep", "listSweeps",
+        "listPresets", "getHealth",
     }  # fmt: skip
     assert PROBLEM in ops["getCase"]["responses"]["404"]["content"]
     assert PROBLEM in ops["createCase"]["responses"]["422"]["content"]

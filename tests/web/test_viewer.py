@@ -161,9 +161,15 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     assert series == 3  # time + two cases
     shot(page, stack, "compare")
 
-    # --- sweep: the grid with each point's status and metric
-    page.goto(ui + f"#/sweep/{sw['id']}")
+    # --- sweeps: the list (no id to paste), then the grid with each point's status and metric
+    listed = stack.http.get("/sweeps").json()
+    assert listed["total"] == 1 and listed["items"][0]["id"] == sw["id"] and listed["items"][0]["total"] == 2
+    page.goto(ui + "#/sweep")
+    page.wait_for_selector(f"#sweeps tr[data-sweep='{sw['id']}'] a")
+    shot(page, stack, "sweep-list")
+    page.click(f"#sweeps tr[data-sweep='{sw['id']}'] a")
     page.wait_for_selector(".sweepgrid td.cell")
+    assert page.url.endswith(f"#/sweep/{sw['id']}")
     for p in sw["points"]:
         wait_succeeded(stack, p["case_id"])
     page.wait_for_function(
