@@ -45,7 +45,17 @@
 // With `freeze_box XLO XHI YLO YHI`, only ice inside that box is ever frozen: a band along the walls
 // stays active, so the sheet can fail where it meets them (its corners and edges against the walls
 // are where a bounded sheet breaks far from the cone).
-#pragma once
+//
+// Header only, in LIGGGHTS' style-header form (the FixStyle line under FIX_CLASS): style_rubble.h
+// lists it, and register_fix_styles() (fix_styles.h) registers it.
+#ifdef FIX_CLASS
+
+FixStyle(rubble/farfield,FixRubbleFarField)
+
+#else
+
+#ifndef RUBBLE_FAR_FIELD_H
+#define RUBBLE_FAR_FIELD_H
 
 #include <mpi.h>
 
@@ -384,3 +394,6 @@ class FixRubbleFarField : public LAMMPS_NS::Fix {
 };
 
 }  // namespace rubble
+
+#endif
+#endif

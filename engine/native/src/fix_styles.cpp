@@ -6,10 +6,18 @@
 #include "atom.h"
 #include "modify.h"
 #include "neighbor.h"
+#include "style_rubble.h"  // the fix classes
 
 namespace rubble {
 
 namespace {
+
+using FixCreator = LAMMPS_NS::Fix* (*)(LAMMPS_NS::LAMMPS*, int, char**);
+
+template <class F>
+LAMMPS_NS::Fix* create_fix(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
+  return new F(lmp, narg, arg);
+}
 
 // An explicit instantiation may name a private member (standard C++): this template hands out a
 // pointer to Modify's style table. It must be instantiated in one translation unit only: here.
@@ -39,9 +47,14 @@ bool neighbor_excludes(LAMMPS_NS::LAMMPS* lmp, int i, int j) {
   return (neighbor->*exclusion_member())(i, j, atom->type[i], atom->type[j], atom->mask, atom->molecule) != 0;
 }
 
-void register_fix_style(LAMMPS_NS::LAMMPS* lmp, const char* name, FixCreator create) {
-  std::map<std::string, FixCreator>* styles = lmp->modify->*fix_map_member();
-  (*styles)[name] = create;
+void register_fix_styles(LAMMPS_NS::LAMMPS* lmp) {
+  std::map<std::string, FixCreator>& fix_map = *(lmp->modify->*fix_map_member());
+  // As Modify::Modify() does with style_fix.h.
+#define FIX_CLASS
+#define FixStyle(key, Class) fix_map[#key] = &create_fix<Class>;
+#include "style_rubble.h"
+#undef FixStyle
+#undef FIX_CLASS
 }
 
 }  // namespace rubble

@@ -1,32 +1,25 @@
-// Adding fix styles of rubble's own to the stock libliggghts at run time (no LIGGGHTS rebuild).
+// rubble's fix styles, registered with the stock libliggghts at run time (no LIGGGHTS rebuild), and
+// the one other LIGGGHTS internal rubble needs.
 //
-// Modify keeps its style table (`fix_map`) private; fix_styles.cpp reaches it once, for every style
-// rubble adds (rubble/sync, rubble/guard, rubble/farfield). It also reaches Neighbor's protected
-// pair-exclusion test, for the bond model's native contacts.
+// LIGGGHTS registers its fixes in Modify's constructor from style_fix.h (a `FixStyle(name,Class)`
+// line in each fix header); rubble's fixes are in the same form, listed in style_rubble.h, and
+// register_fix_styles() registers them the same way. It has to reach into Modify's style table
+// (`fix_map`, a private member) to do so: the Debian libliggghts is prebuilt, its table is filled
+// once from the styles compiled into it, and it has no public call that adds one. That is the only
+// place rubble touches the table, for every style it adds (rubble/farfield, rubble/guard,
+// rubble/sync).
 #pragma once
 
-#include "fix.h"
 #include "lammps.h"
 
 namespace rubble {
 
-using FixCreator = LAMMPS_NS::Fix* (*)(LAMMPS_NS::LAMMPS*, int, char**);
+// After this, `fix ID group NAME ...` in a deck creates rubble's fix NAME (style_rubble.h).
+// Call once per LAMMPS instance, before the deck runs.
+void register_fix_styles(LAMMPS_NS::LAMMPS* lmp);
 
-// After this, `fix ID group NAME ...` in a deck calls `create`.
-void register_fix_style(LAMMPS_NS::LAMMPS* lmp, const char* name, FixCreator create);
-
-template <class F>
-LAMMPS_NS::Fix* create_fix(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
-  return new F(lmp, narg, arg);
-}
-
-// True when `neigh_modify exclude` keeps atoms i and j (local indices) out of the neighbour lists.
+// True when `neigh_modify exclude` keeps atoms i and j (local indices) out of the neighbour lists
+// (Neighbor's protected exclusion test; for the bond model's native contacts).
 bool neighbor_excludes(LAMMPS_NS::LAMMPS* lmp, int i, int j);
-
-// After this, `fix ID group NAME ...` in a deck creates an F.
-template <class F>
-void register_fix_style(LAMMPS_NS::LAMMPS* lmp, const char* name) {
-  register_fix_style(lmp, name, &create_fix<F>);
-}
 
 }  // namespace rubble

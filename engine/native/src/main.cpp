@@ -25,8 +25,9 @@
 //   rubble_dump_bonds FILE           every bond now, one line each
 //   rubble_checkpoint FILE           a restart file now, written atomically
 //
-// The driver also adds the fix styles `rubble/guard` (run_guard.h: numerical-instability guards) and
-// `rubble/farfield` (far_field.h: far-field freezing).
+// The driver also adds the fix styles `rubble/guard` (run_guard.h: numerical-instability guards),
+// `rubble/farfield` (far_field.h: far-field freezing) and `rubble/sync` (sync_fix.h: the bond model's
+// hooks, created by rubble_bonds), all listed in style_rubble.h.
 //
 // A deck that has no rubble_ lines runs exactly as it would with `liggghts -in deck`.
 #include <mpi.h>
@@ -48,10 +49,8 @@
 #include "lammps.h"
 #include "update.h"
 #include "bond_batch.h"
-#include "parallel_bond.h"
-#include "far_field.h"
 #include "fix_styles.h"
-#include "run_guard.h"
+#include "parallel_bond.h"
 #include "water_drag.h"
 
 namespace {
@@ -77,8 +76,7 @@ bool file_exists(const std::string& p) {
 class Driver {
  public:
   explicit Driver(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp), bonds_(lmp), drag_(lmp) {
-    rubble::register_fix_style<rubble::FixRubbleGuard>(lmp, "rubble/guard");
-    rubble::register_fix_style<rubble::FixRubbleFarField>(lmp, "rubble/farfield");
+    rubble::register_fix_styles(lmp);  // rubble/guard, rubble/farfield, rubble/sync (style_rubble.h)
   }
 
   void run_file(const char* path) {

@@ -1,5 +1,6 @@
 #include "parallel_bond.h"
 #include "fix_styles.h"
+#include "sync_fix.h"
 #include "contact_batch.h"
 
 #include <mpi.h>
@@ -64,37 +65,6 @@ LAMMPS_NS::FixPropertyAtom* find_property(LAMMPS_NS::LAMMPS* lmp, const char* id
   if (i < 0) return nullptr;
   return static_cast<LAMMPS_NS::FixPropertyAtom*>(lmp->modify->fix[i]);
 }
-
-// `fix ID all rubble/sync`: a fix of rubble's own, registered with LIGGGHTS at run time (the stock
-// library has no hook before atoms migrate that a deck could reach). Its only job: before
-// LIGGGHTS exchanges atoms between ranks, let the bond list write the state of every atom that
-// leaves into that atom's per-atom row (fix property/atom), which travels with the atom.
-class FixRubbleSync : public LAMMPS_NS::Fix {
- public:
-  // `fix ID all rubble/sync [contacts]`: with `contacts`, also the pair-list filter before the
-  // pair style runs.
-  FixRubbleSync(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg)
-      : Fix(lmp, narg, arg), contacts_(narg > 3 && std::strcmp(arg[3], "contacts") == 0) {}
-  int setmask() override {
-    return LAMMPS_NS::FixConst::PRE_EXCHANGE | (contacts_ ? LAMMPS_NS::FixConst::PRE_FORCE : 0);
-  }
-  void setup_pre_force(int) override {
-    if (owner) owner->filter_pair_list(true);
-  }
-  void pre_force(int) override {
-    if (owner) owner->filter_pair_list(false);
-  }
-  void setup_pre_exchange() override {
-    if (owner) owner->sync();
-  }
-  void pre_exchange() override {
-    if (owner) owner->pre_exchange();
-  }
-  ParallelBonds* owner = nullptr;
-
- private:
-  bool contacts_;
-};
 
 }  // namespace
 
@@ -262,9 +232,12 @@ void ParallelBonds::configure(int narg, char** arg) {
   run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
-  register_fix_style<FixRubbleSync>(lmp_, "rubble/sync");
+  // rubble/sync is registered with rubble's other styles (fix_styles.h, style_rubble.h).
   run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync" + (contacts_ ? " contacts" : ""));
-  static_cast<FixRubbleSync*>(lmp_->modify->fix[lmp_->modify->find_fix(kFixSync)])->owner = this;
+  LAMMPS_NS::Fix* sync = lmp_->modify->fix[lmp_->modify->find_fix(kFixSync)];
+  if (std::strcmp(sync->style, "rubble/sync") != 0)
+    lmp_->error->all(FLERR, "rubble_bonds: fix rubbleSync is not a rubble/sync fix");
+  static_cast<FixRubbleSync*>(sync)->attach(this);
   fix_state_ = find_property(lmp_, kFixState);
   fix_count_ = find_property(lmp_, kFixCount);
   fix_ratio_ = find_property(lmp_, kFixRatio);

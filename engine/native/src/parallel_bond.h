@@ -28,6 +28,7 @@
 #include "contact_batch.h"
 #include "contact_kernel.h"
 #include "lmptype.h"
+#include "sync_fix.h"
 
 namespace LAMMPS_NS {
 class LAMMPS;
@@ -60,10 +61,10 @@ struct BondStats {
   double max_stretch = 0; // largest (L - r_a - r_b) / (r_a + r_b) over intact bonds
 };
 
-class ParallelBonds {
+class ParallelBonds : public BondSyncHooks {
  public:
   explicit ParallelBonds(LAMMPS_NS::LAMMPS* lmp);
-  ~ParallelBonds();
+  ~ParallelBonds() override;
 
   // `rubble_bonds key value ...`: parse, create the fixes, register the callback.
   void configure(int narg, char** arg);
@@ -75,14 +76,14 @@ class ParallelBonds {
   // Writes the bond list's state back to the per-atom arrays (state, stress ratios, per-atom ratio)
   // and drops the list; the next force call rebuilds it. The driver calls this after every deck
   // command, so between commands the per-atom arrays are always current.
-  void sync();
+  void sync() override;
   // Called by the rubble/sync fix before LIGGGHTS migrates atoms (pre_exchange): the per-atom
   // state of every atom that may leave this rank is made current.
-  void pre_exchange();
+  void pre_exchange() override;
   // Called by the rubble/sync fix before the pair style runs (pre_force): with `contacts native`,
   // takes every pair that is or was bonded out of LIGGGHTS' pair list (after each re-neighbouring,
   // at set-up, and once right after the bonds formed); rubble computes their contacts itself.
-  void filter_pair_list(bool setup);
+  void filter_pair_list(bool setup) override;
 
   BondStats stats() const;                    // collective
   void flush(LAMMPS_NS::bigint step);         // collective: stats line and break events to files

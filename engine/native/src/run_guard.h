@@ -12,8 +12,16 @@
 // "rubble guard:", names the particle (tag, position), the step, the time and the time step.
 // V_MAX and KE_MAX come from the engine (engine/guards.py), which also words the suggestion.
 //
-// Header only: included by main.cpp, which registers the style (fix_styles.h).
-#pragma once
+// Header only, in LIGGGHTS' style-header form (the FixStyle line under FIX_CLASS): style_rubble.h
+// lists it, and register_fix_styles() (fix_styles.h) registers it.
+#ifdef FIX_CLASS
+
+FixStyle(rubble/guard,FixRubbleGuard)
+
+#else
+
+#ifndef RUBBLE_RUN_GUARD_H
+#define RUBBLE_RUN_GUARD_H
 
 #include <mpi.h>
 
@@ -143,3 +151,6 @@ class FixRubbleGuard : public LAMMPS_NS::Fix {
 };
 
 }  // namespace rubble
+
+#endif
+#endif
