@@ -61,7 +61,10 @@ if(RUBBLE_AVX2_BATCH AND RUBBLE_X86_GCC)
   rubble_batch_build(avx2 -march=x86-64-v3 -DRUBBLE_BATCH_HW_DIV -fschedule-insns -fsched-pressure)
 endif()
 
-add_executable(rubble-liggghts src/main.cpp src/parallel_bond.cpp src/water_drag.cpp src/fix_styles.cpp ${RUBBLE_BATCH_OBJECTS})
+# The bond model: parallel_bond.cpp orchestrates, the other files are its parts (parallel_bond.h).
+add_executable(rubble-liggghts src/main.cpp src/parallel_bond.cpp src/bond_options.cpp src/bond_formation.cpp
+               src/bond_list.cpp src/bonded_contacts.cpp src/load_sums.cpp src/row_sync.cpp src/bond_outputs.cpp
+               src/water_drag.cpp src/fix_styles.cpp ${RUBBLE_BATCH_OBJECTS})
 target_include_directories(rubble-liggghts PRIVATE ${LIGGGHTS_INCLUDE_DIR} src)
 target_link_libraries(rubble-liggghts PRIVATE ${LIGGGHTS_LIBRARY} MPI::MPI_CXX)
 target_compile_options(rubble-liggghts PRIVATE ${RUBBLE_FP_FLAGS} -Wall -Wextra -Wno-unused-parameter)

@@ -49,6 +49,7 @@
 #include "lammps.h"
 #include "update.h"
 #include "bond_batch.h"
+#include "bond_outputs.h"
 #include "fix_styles.h"
 #include "parallel_bond.h"
 #include "water_drag.h"
