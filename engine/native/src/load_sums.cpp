@@ -4,19 +4,14 @@ namespace rubble {
 
 namespace {
 
-// kContacts: 0 none, 1 in the bond loads, 2 apart (ContactLoads). Kept out of line, one function
-// per mode (inlined into sum_loads() together, GCC 12 compiles the hot loop of mode 1 with 2 %
-// more instructions, measured with callgrind).
+// kContacts: 0 none, 1 in the bond loads, 2 apart (ContactLoads). One function per mode, out of
+// line, with the arrays as arguments: so GCC 12 keeps the per-atom loop's pointers in registers
+// (inlined into one dispatcher, or reading them from LoadSumsIn, it spilled them: 1.7 % more
+// instructions in this loop than the same loop as a member of ParallelBonds, callgrind; this way
+// 1.3 % fewer).
 template <typename T, int kContacts>
-[[gnu::noinline]] void sum(const LoadSumsIn& in, const T* F, double** fext, double** torque) {
-  const int nlocal = in.nlocal;
-  const long S = in.stride;
-  const double* C = in.cloads;
-  const long CS = in.cstride;
-  const int* start = in.bonds->start.data();
-  const int* ent = in.bonds->ent.data();
-  const int* cstart = kContacts > 0 ? in.pairs->start.data() : nullptr;
-  const int* cent = kContacts > 0 ? in.pairs->ent.data() : nullptr;
+[[gnu::noinline]] void sum(int nlocal, const int* start, const int* ent, const T* F, long S, const int* cstart,
+                           const int* cent, const double* C, long CS, double** fext, double** torque) {
   // Row k of pair b's loads: the bond's, with its contact's in mode 2.
   auto load = [&](int k, int b) -> double {
     if constexpr (kContacts == 2) return static_cast<double>(F[k * S + b]) + C[k * CS + b];
@@ -74,18 +69,27 @@ template <typename T, int kContacts>
   }
 }
 
+// sum<>() on `in`, its arrays as arguments.
+template <typename T, int kContacts>
+void run(const LoadSumsIn& in, const T* F, double** fext, double** torque) {
+  const PairList* pairs = kContacts > 0 ? in.pairs : nullptr;
+  sum<T, kContacts>(in.nlocal, in.bonds->start.data(), in.bonds->ent.data(), F, in.stride,
+                    pairs ? pairs->start.data() : nullptr, pairs ? pairs->ent.data() : nullptr, in.cloads, in.cstride,
+                    fext, torque);
+}
+
 }  // namespace
 
 void sum_loads(const LoadSumsIn& in, double** fext, double** torque) {
   const bool apart = in.contacts == ContactLoads::kApart;
   if (in.mixed) {
     // Mixed precision: the bond batch never adds contacts to its single-precision loads.
-    if (apart) sum<float, 2>(in, in.loads_f, fext, torque);
-    else sum<float, 0>(in, in.loads_f, fext, torque);
+    if (apart) run<float, 2>(in, in.loads_f, fext, torque);
+    else run<float, 0>(in, in.loads_f, fext, torque);
   } else {
-    if (in.contacts == ContactLoads::kInBondLoads) sum<double, 1>(in, in.loads, fext, torque);
-    else if (apart) sum<double, 2>(in, in.loads, fext, torque);
-    else sum<double, 0>(in, in.loads, fext, torque);
+    if (in.contacts == ContactLoads::kInBondLoads) run<double, 1>(in, in.loads, fext, torque);
+    else if (apart) run<double, 2>(in, in.loads, fext, torque);
+    else run<double, 0>(in, in.loads, fext, torque);
   }
 }
 
