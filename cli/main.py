@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from engine import __version__
 
@@ -429,9 +429,34 @@ def _sweep(argv: Sequence[str]) -> int:
                     file=sys.stderr,
                 )
             print(file=sys.stderr)
+            finals = {
+                p["case_id"]: c.case(p["case_id"]).get("final_metrics") or {}
+                for p in sw["points"]
+                if p["status"] == Status.SUCCEEDED
+            }
+            print(_sweep_table(sw["points"], finals))
             return 0 if sw["counts"][Status.SUCCEEDED] == sw["total"] else 1
 
     return _client_call(go)
+
+
+SWEEP_COLUMNS = ("z_max_m", "z_min_m", "sum_abs_dz_m", "broken_bonds", "peak_force_x_n", "fragments")
+
+
+def _sweep_table(points: list[dict[str, Any]], finals: dict[str, dict[str, float]]) -> str:
+    """The points of a finished sweep, one row each: the swept values, status, case id and final metrics."""
+    from engine.results import FINAL_METRIC_LABELS
+
+    keys = list(dict.fromkeys(k for p in points for k in p["point"]))
+    head = ["#", *keys, "status", "case", *(FINAL_METRIC_LABELS[m] for m in SWEEP_COLUMNS)]
+    rows = []
+    for p in points:
+        final = finals.get(p["case_id"], {})
+        values = [f"{final[m]:.4g}" if m in final else "-" for m in SWEEP_COLUMNS]
+        point = [str(p["point"].get(k, "")) for k in keys]
+        rows.append([str(p["index"]), *point, p["status"], p["case_id"][:8], *values])
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    return "\n".join("  ".join(cell.rjust(w) for cell, w in zip(r, widths)) for r in [head, *rows])
 
 
 def _calibrate(argv: Sequence[str]) -> int:

@@ -10,6 +10,7 @@ docs/results.md has the full table of the file's contents.
 
 from engine.results import layout
 from engine.results.read import (
+    FINAL_METRIC_LABELS,
     Bonds,
     ConeTrack,
     Frame,
@@ -38,6 +39,7 @@ from engine.results.write import (
 
 __all__ = [
     "CRITERIA",
+    "FINAL_METRIC_LABELS",
     "PILE_ZONE_M",
     "SECTORS",
     "SIZE_BINS",

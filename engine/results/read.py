@@ -524,6 +524,20 @@ class Results:
 # --- one-call helpers (each opens the file once) ---------------------------------------------------------
 
 
+FINAL_METRIC_LABELS: dict[str, str] = {
+    "time_s": "t (s)",
+    "z_max_m": "z_max (m)",
+    "z_min_m": "z_min (m)",
+    "sum_abs_dz_m": "Σ|Δz| (m)",
+    "broken_bonds": "broken bonds",
+    "peak_force_x_n": "peak F_x (N)",
+    "fragments": "fragments",
+    "largest_fragment": "largest fragment (particles)",
+    "pile_height_m": "pile height (m)",
+}
+"""How a person reads each key of :meth:`Results.final_metrics`: its name and unit."""
+
+
 def final_metrics(path: Path | str) -> dict[str, float]:
     """The last value of each headline metric, for summaries (:meth:`Results.final_metrics`)."""
     with Results(path) as r:

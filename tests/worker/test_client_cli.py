@@ -64,7 +64,13 @@ def test_cli_verbs(stack: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["submit", "T61", "--set", "sheet.length_m=-5", *url]) == 2  # bad input: exit 2
     assert "sheet.length_m" in capsys.readouterr().err
     assert main(["sweep", str(spec), "--grid", "bonds.sigma_max_pa=6e4,7e4", "--wait", *url]) == 0
-    assert "2 cases" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "2 cases" in out
+    # the finished sweep as a table: a header with units, one row per point with its final metrics
+    head, *rows = out.strip().splitlines()[-3:]
+    assert "bonds.sigma_max_pa" in head and "z_max (m)" in head and "peak F_x (N)" in head
+    assert [r.split()[1] for r in rows] == ["60000.0", "70000.0"] and all("succeeded" in r for r in rows)
+    assert all(r.split()[-1] != "-" for r in rows)  # every final metric filled in
     assert main(["status", *url]) == 0
     assert main(["status", "x", "--url", f"http://127.0.0.1:{local.free_port()}"]) == 1
     assert "cannot reach the API" in capsys.readouterr().err
