@@ -1,6 +1,6 @@
 // rubble viewer: a hash-routed single page (#/cases, #/submit, #/case/ID, #/compare?ids=A,B, #/sweep/ID).
 import { api, API, h, fmt, duration, badge, bar, setBar, METRICS } from "./api.js";
-import { metricPlots, xyPlot, COLOURS } from "./plots.js";
+import { metricPlots, xyPlot, sweepPlot, COLOURS } from "./plots.js";
 
 const app = document.getElementById("app");
 let cleanup = [];
@@ -420,7 +420,9 @@ async function sweepPage([sid], params) {
     await sweepList(out);
     return;
   }
-  app.append(h("h1", {}, "Sweep"), h("div", { class: "card row" }, input, show, h("label", {}, "metric", metric)), out);
+  const against = h("select", { id: "sweep-against", onchange: () => render() });
+  app.append(h("h1", {}, "Sweep"), h("div", { class: "card row" }, input, show, h("label", {}, "metric", metric),
+    h("label", {}, "against", against)), out);
   let sw = null;
   const finals = new Map();
   async function load() {
@@ -431,8 +433,9 @@ async function sweepPage([sid], params) {
   function render() {
     if (!sw) return;
     const keys = [...new Set(sw.points.flatMap((p) => Object.keys(p.point)))];
+    const unit = (metric.options[metric.selectedIndex].textContent.match(/\(([^)]+)\)/) || [])[1];
     const cell = (p) => h("td", { class: "cell", "data-status": p.status }, badge(p.status), h("br"),
-      p.status === "succeeded" ? h("b", {}, fmt(finals.get(p.case_id)?.[metric.value])) : bar(p.fraction),
+      p.status === "succeeded" ? h("span", { class: "value" }, h("b", {}, fmt(finals.get(p.case_id)?.[metric.value])), unit ? ` ${unit}` : "") : bar(p.fraction),
       h("br"), h("a", { href: `#/case/${p.case_id}`, class: "muted" }, p.case_id.slice(0, 8)));
     let table;
     if (keys.length === 2) { // a 2-D grid: rows x columns
@@ -447,10 +450,20 @@ async function sweepPage([sid], params) {
       table = h("table", { class: "sweepgrid" }, h("tr", {}, h("th", {}, "#"), ...keys.map((k) => h("th", {}, k)), h("th", {}, "case")),
         ...sw.points.map((p) => h("tr", {}, h("td", {}, p.index), ...keys.map((k) => h("td", {}, JSON.stringify(p.point[k]))), cell(p))));
     }
+    if (against.options.length !== keys.length) {
+      against.replaceChildren(...keys.map((k) => h("option", { value: k, selected: k === params.get("against") }, k)));
+    }
+    const plotBox = h("div", { class: "card", id: "sweep-plot" });
     out.replaceChildren(h("div", { class: "card row" }, h("b", {}, sw.name), bar(sw.fraction), `${Math.round(100 * sw.fraction)} %`,
       Object.entries(sw.counts).filter(([, n]) => n).map(([s, n]) => h("span", {}, badge(s), ` ${n}`)),
       sw.eta_s ? h("span", {}, `ETA ${duration(sw.eta_s)}`) : null,
-      h("a", { href: "#/compare?ids=" + sw.points.filter((p) => p.status === "succeeded").map((p) => p.case_id).join(",") }, "overlay the succeeded cases")), table);
+      h("a", { href: "#/compare?ids=" + sw.points.filter((p) => p.status === "succeeded").map((p) => p.case_id).join(",") }, "overlay the succeeded cases")),
+      plotBox, table);
+    if (keys.length && against.value) {
+      const label = metric.options[metric.selectedIndex].textContent;
+      const pts = sw.points.map((p) => ({ point: p.point, value: p.status === "succeeded" ? finals.get(p.case_id)?.[metric.value] ?? null : null }));
+      sweepPlot(plotBox, pts, against.value, label);
+    }
   }
   await load();
   every(3000, () => { if (!sw || !sw.done) load(); });

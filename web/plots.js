@@ -59,3 +59,39 @@ export function xyPlot(container, spec, width) {
   wrap.dataset.points = String(spec.x.length);
   return plot;
 }
+
+// A final metric against one swept parameter: each point's value, and where several points share the
+// parameter's value (seeds, another swept parameter) their mean with the lowest and highest.
+// points: [{point: {...}, value}] (value null where the case has not succeeded); key: the parameter.
+export function sweepPlot(container, points, key, metricLabel, width) {
+  const wrap = h("div", { class: "plot", "data-plot": "sweep" });
+  container.append(wrap);
+  const raw = [...new Set(points.map((p) => p.point[key]))];
+  const numeric = raw.every((v) => typeof v === "number");
+  const xs = numeric ? raw.slice().sort((a, b) => a - b) : raw;
+  const xOf = (v) => (numeric ? v : xs.indexOf(v));
+  const groups = xs.map((v) => points.filter((p) => p.point[key] === v && p.value != null).map((p) => p.value));
+  const stat = (f) => groups.map((g) => (g.length ? f(g) : null));
+  const mean = stat((g) => g.reduce((a, b) => a + b, 0) / g.length);
+  const lo = stat((g) => Math.min(...g)), hi = stat((g) => Math.max(...g));
+  const spread = groups.some((g) => g.length > 1);
+  const dots = { show: true, size: 7 };
+  const series = [{ label: key },
+    { label: spread ? `${metricLabel}, mean` : metricLabel, stroke: COLOURS[0], width: 1.5, points: dots, spanGaps: true }];
+  const data = [xs.map(xOf), mean];
+  if (spread) {
+    series.push({ label: "lowest", stroke: COLOURS[0], dash: [4, 4], width: 1, points: { show: true, size: 4 }, spanGaps: true },
+      { label: "highest", stroke: COLOURS[0], dash: [4, 4], width: 1, points: { show: true, size: 4 }, spanGaps: true });
+    data.push(lo, hi);
+  }
+  const axisX = { label: key };
+  if (!numeric) { axisX.values = (u, ticks) => ticks.map((t) => (Number.isInteger(t) && xs[t] !== undefined ? String(xs[t]) : "")); axisX.incrs = [1]; }
+  const opts = {
+    title: `${metricLabel} against ${key}`, width: width || Math.max(360, wrap.clientWidth - 12), height: 260,
+    scales: { x: { time: false } }, axes: [axisX, { size: 70 }], series,
+    legend: { show: spread }, // one series needs no legend: the title names it
+  };
+  const plot = new uPlot(opts, data, wrap);
+  wrap.dataset.points = String(groups.reduce((n, g) => n + g.length, 0));
+  return plot;
+}

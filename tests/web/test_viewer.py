@@ -176,6 +176,13 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
         "() => document.querySelectorAll('.sweepgrid td.cell[data-status=succeeded] b').length === 2",
         timeout=TIMEOUT_MS,
     )
+    # the metric against the swept parameter: both points plotted, the value with its unit in each cell
+    page.wait_for_function(
+        "() => document.querySelector('#sweep-plot .plot[data-plot=sweep]')?.dataset.points === '2'",
+        timeout=TIMEOUT_MS,
+    )
+    assert page.locator("#sweep-against option").all_text_contents() == ["cone.slope_deg"]
+    assert page.locator(".sweepgrid td.cell[data-status=succeeded] .value").first.inner_text().endswith(" m")
     shot(page, stack, "sweep")
     assert not page.errors, page.errors
 
