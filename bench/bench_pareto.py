@@ -18,7 +18,7 @@ the equivalence ensembles ran interleaved, seed by seed, so their ratio is a sid
 convergence runs ran one after another on a loaded host, so theirs is rough.
 
 Writes ``pareto.md`` and ``pareto.png`` into ``--out`` (default docs/benchmarks); with ``--readme``
-also the one line per setting in README.md between ``<!-- settings:start -->`` and
+also one short line per setting in README.md between ``<!-- settings:start -->`` and
 ``<!-- settings:end -->``; ``--check`` exits 1 where README's lines are not these (the test).
 
 Usage::
@@ -222,6 +222,21 @@ def lines(det: list[Deterministic], stat: list[Statistical]) -> list[str]:
     return out
 
 
+def readme_lines(stat: list[Statistical]) -> list[str]:
+    """One short line per setting, for README (the full sentences are pareto.md's): the largest
+    height or force difference from the reference protocol with its 95 % interval, the runs where no
+    ice was pushed under, and the speed."""
+    out = []
+    for s in sorted(stat, key=lambda s: "(the default)" not in s.label):  # the default first
+        pushed = s.regime.split(";")[0] + ")"  # "no push-under in k of N runs (reference r)"
+        speed = f"{s.speedup:.3g}x faster" if not math.isnan(s.speedup) else "speed not measured"
+        out.append(
+            f"- **{s.label}** ({s.dt_s:.3g} s): {s.diff_pct:+.1f} % ({s.worst}, 95 % CI "
+            f"{s.ci_lo_pct:+.1f} to {s.ci_hi_pct:+.1f} %), {pushed}; **{speed}**"
+        )
+    return out
+
+
 def plot(det: dict[str, list[Deterministic]], stat: list[Statistical], path: Path) -> None:
     import matplotlib
 
@@ -283,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     options = deterministic(args.bench / "convergence_options.csv", "midstep")
     options = [p for p in options if not p.label.startswith("midstep, dt")]
     text = lines(options, stat)
-    block = f"{START}\n" + "\n".join(text) + f"\n{END}"
+    block = f"{START}\n" + "\n".join(readme_lines(stat)) + f"\n{END}"
     readme = REPO / "README.md"
     if args.check:
         got = readme.read_text()

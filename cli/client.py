@@ -151,11 +151,16 @@ class RubbleClient:
         out: list[Json] = self._get(f"/cases/{case_id}/artifacts")["items"]
         return out
 
-    def download(self, case_id: str, name: str, dest: Path | str) -> Path:
-        """Save one artifact to ``dest`` (streamed)."""
+    def previews(self, case_id: str) -> list[Json]:
+        """The preview images of a case (PNG, GIF) the worker rendered."""
+        out: list[Json] = self._get(f"/cases/{case_id}/previews")["items"]
+        return out
+
+    def download(self, case_id: str, name: str, dest: Path | str, kind: str = "artifacts") -> Path:
+        """Save one artifact (``kind="previews"``: one preview image) to ``dest`` (streamed)."""
         dest = Path(dest)
         dest.parent.mkdir(parents=True, exist_ok=True)
-        with self.http.stream("GET", f"/cases/{case_id}/artifacts/{name}") as r:
+        with self.http.stream("GET", f"/cases/{case_id}/{kind}/{name}") as r:
             if r.status_code >= 400:
                 r.read()
                 self._check(r)

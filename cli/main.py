@@ -362,14 +362,16 @@ def _wait(argv: Sequence[str]) -> int:
 def _fetch(argv: Sequence[str]) -> int:
     from pathlib import Path
 
-    from cli.client import RubbleClient
+    from cli.client import ApiError, RubbleClient
 
     parser = _client_parser(
         "rubble fetch", "Download a case's files (default results.h5) or its metrics CSV."
     )
     parser.add_argument("case_id")
     parser.add_argument("names", nargs="*", help="artifact names (results.h5, in.case, log, cone.stl, ...)")
-    parser.add_argument("--all", action="store_true", help="every file of the run folder")
+    parser.add_argument(
+        "--all", action="store_true", help="every file of the run folder, vtk.zip (ParaView) and the previews"
+    )
     parser.add_argument("--csv", action="store_true", help="the metrics as CSV")
     parser.add_argument("--out", type=Path, default=Path("."), help="folder to write to")
     args = parser.parse_args(argv)
@@ -386,6 +388,13 @@ def _fetch(argv: Sequence[str]) -> int:
                 names = ["results.h5"]
             for name in names:
                 print(c.download(args.case_id, name, out / name))
+            if args.all:
+                try:  # zipped by the service from the case's vtk/ folder; a case not rendered has none
+                    print(c.download(args.case_id, "vtk.zip", out / "vtk.zip"))
+                except ApiError as exc:
+                    print(f"rubble fetch: no vtk.zip ({exc})", file=sys.stderr)
+                for p in c.previews(args.case_id):
+                    print(c.download(args.case_id, p["name"], out / "previews" / p["name"], kind="previews"))
             return 0
 
     return _client_call(go)

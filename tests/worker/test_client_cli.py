@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,14 @@ def test_cli_verbs(stack: Any, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["status", cid, *url]) == 0
     assert "succeeded" in capsys.readouterr().out
     assert main(["wait", cid, *url]) == 0
+    # --all: the folder's files, the ParaView files zipped, and the previews, once the worker rendered them
+    wait_for(lambda: (stack.settings.cases_dir / cid / "render.json").is_file(), 180, "the case's render")
+    assert main(["fetch", cid, "--all", "--out", str(tmp_path / "all"), *url]) == 0
+    got = tmp_path / "all" / cid
+    assert (got / "results.h5").is_file() and (got / "in.case").is_file()
+    assert zipfile.ZipFile(got / "vtk.zip").namelist()  # ParaView's files
+    assert {p.suffix for p in (got / "previews").iterdir()} >= {".png", ".gif"}
+    capsys.readouterr()
     assert main(["fetch", cid, "in.case", "--csv", "--out", str(tmp_path), *url]) == 0
     assert (tmp_path / cid / "metrics.csv").read_text().startswith("time (s),")
     assert (tmp_path / cid / "in.case").is_file()
