@@ -252,7 +252,7 @@ def _decorations(pl: Any, run: Run, i: int, view: str, size: tuple[int, int]) ->
     x0 = b[0] + 0.05 * (b[1] - b[0])
     bar = pv.Line((x0, y, z), (x0 + span, y, z))
     pl.add_mesh(bar, color="black", line_width=4, lighting=False, name="scale_bar")
-    fs = max(7, size[1] // 64)
+    fs = max(11, size[1] // 64)  # readable in the contact sheet's small tiles too
     pl.add_point_labels(
         np.array([[x0 + span / 2, y, z]]),
         [f"{span:g} m"],
@@ -284,8 +284,9 @@ def _colouring(run: Run, colour: str) -> dict[str, Any]:
         return dict(
             scalars="fragment", cmap="tab20", clim=(-0.5, 19.5), title="fragment (label mod 20)", n_colors=20
         )
-    if colour == "bonds":
-        return dict(scalars="bond_count", cmap="plasma", clim=(0, 12), title="intact bonds")
+    if colour == "bonds":  # scaled to the sheet: at most 6 bonds a particle in one layer, 12 in several
+        most = max(1, int(run.bond_count[0].max())) if run.bond_count.size else 1
+        return dict(scalars="bond_count", cmap="plasma", clim=(0, most), title=f"intact bonds (of {most})")
     raise ValueError(f"unknown colouring {colour!r}; one of {COLOURINGS}")
 
 

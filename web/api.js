@@ -82,6 +82,12 @@ export function setBar(el, fraction) {
   el.firstChild.style.width = `${pct}%`;
 }
 
+// The keys of a case's final_metrics as a person reads them (engine.results.FINAL_METRIC_LABELS).
+export const FINAL_METRICS = {
+  time_s: "t (s)", z_max_m: "z_max (m)", z_min_m: "z_min (m)", sum_abs_dz_m: "Σ|Δz| (m)", broken_bonds: "broken bonds",
+  peak_force_x_n: "peak F_x (N)", fragments: "fragments", largest_fragment: "largest fragment (particles)", pile_height_m: "pile height (m)",
+};
+
 export const METRICS = {
   z_max: { label: "z_max", unit: "m" },
   z_min: { label: "z_min", unit: "m" },

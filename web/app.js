@@ -1,5 +1,5 @@
 // rubble viewer: a hash-routed single page (#/cases, #/submit, #/case/ID, #/compare?ids=A,B, #/sweep/ID).
-import { api, API, h, fmt, duration, badge, bar, setBar, METRICS } from "./api.js";
+import { api, API, h, fmt, duration, badge, bar, setBar, METRICS, FINAL_METRICS } from "./api.js";
 import { metricPlots, xyPlot, sweepPlot, COLOURS } from "./plots.js";
 
 const app = document.getElementById("app");
@@ -237,7 +237,7 @@ async function casePage([id]) {
         h("dt", {}, "attempts"), h("dd", {}, c.attempts),
         c.error ? [h("dt", {}, "error"), h("dd", { class: "error" }, c.error)] : null,
         c.note ? [h("dt", {}, "note"), h("dd", {}, c.note)] : null,
-        c.final_metrics ? [h("dt", {}, "final"), h("dd", {}, Object.entries(c.final_metrics).map(([k, v]) => `${k} ${fmt(v)}`).join(" · "))] : null));
+        c.final_metrics ? [h("dt", {}, "final"), h("dd", { id: "final-metrics" }, Object.entries(c.final_metrics).map(([k, v]) => `${FINAL_METRICS[k] || k}: ${fmt(v)}`).join(" · "))] : null));
   }
   renderHead();
   function placeholders() {
@@ -302,10 +302,16 @@ function showAnalysis(el, an) {
   parts.push(plotsEl);
   el.replaceChildren(...parts);
   if (P.sector_deg) {
-    xyPlot(plotsEl, { id: "pile-profile", title: "pile height around the cone, last frame (m)", xlabel: "angle from +x (deg)",
-      x: P.sector_deg, series: [{ label: "height", values: P.height_profile_last }] });
-    xyPlot(plotsEl, { id: "ride-up", title: "ride-up on the cone (m) and pile porosity", xlabel: "time (s)",
-      x: P.time_s, series: [{ label: "ride-up (m)", values: P.ride_up }, { label: "porosity", values: P.porosity }] });
+    // centred on the direction of travel (0 deg: ahead of the cone, ±180: behind it); no line across
+    // sectors without ice
+    const around = P.sector_deg.map((a, i) => [((a + 180) % 360) - 180, P.height_profile_last[i]]).sort((a, b) => a[0] - b[0]);
+    xyPlot(plotsEl, { id: "pile-profile", title: "pile height around the cone, last frame (m)",
+      xlabel: "angle from the direction of travel (deg; 0 = ahead)", gaps: true,
+      x: around.map((p) => p[0]), series: [{ label: "height (m)", values: around.map((p) => p[1]) }] });
+    xyPlot(plotsEl, { id: "ride-up", title: "ride-up on the cone (m)", xlabel: "time (s)",
+      x: P.time_s, series: [{ label: "ride-up (m)", values: P.ride_up }] });
+    xyPlot(plotsEl, { id: "porosity", title: "porosity of the pile (–)", xlabel: "time (s)",
+      x: P.time_s, series: [{ label: "porosity", values: P.porosity }] });
   }
   const S = an.slabs || {};
   if (S.size_bins) {
@@ -361,22 +367,36 @@ async function show3d(el, id) {
   const mode = h("select", { id: "colour-mode", onchange: load },
     h("option", { value: "height" }, "colour: height"), h("option", { value: "fragment" }, "colour: fragment"),
     h("option", { value: "bonds" }, "colour: intact bonds"));
+  const legend = h("div", { class: "legend3d", id: "legend3d" });
   el.replaceChildren(h("div", { class: "row", style: { marginBottom: "6px" } }, "frame", slider, info, mode,
-    h("span", { class: "muted" }, "drag to orbit, wheel to zoom")), canvas);
+    h("span", { class: "muted" }, "drag to orbit, wheel to zoom")), canvas, legend);
   const fv = new FrameView(canvas);
   window.rubbleView = fv;
   const cache = new Map();
+  const frame = async (k) => { if (!cache.has(k)) cache.set(k, await api(`/cases/${id}/frames/${k}`)); return cache.get(k); };
+  // the bonds colour's top: the most bonds a particle had at the start (6 in one layer, 12 in several)
+  const maxBonds = Math.max(1, ...(await frame(0)).bond_count);
   let seq = 0;
   async function load() {
     const k = +slider.value, my = ++seq;
-    if (!cache.has(k)) cache.set(k, await api(`/cases/${id}/frames/${k}`));
+    const fr = await frame(k);
     if (my !== seq) return;
-    const fr = cache.get(k);
-    const r = fv.show(fr, mode.value);
+    const r = fv.show(fr, mode.value, maxBonds);
     info.textContent = `t = ${fmt(fr.time_s)} s · ${fr.particles} particles · ${fr.fragments} fragments · z ${fmt(r.zmin)}…${fmt(r.zmax)} m`;
     canvas.dataset.frame = String(k);
+    legend.replaceChildren(...legend3d(mode.value, r, fr));
   }
   await load();
+}
+
+// The 3D view's legend: what the colours mean, with units, and how long the white ruler is.
+function legend3d(mode, r, fr) {
+  const hsl = (hues) => `linear-gradient(to right, ${hues.map((x) => `hsl(${x}, 80%, 50%)`).join(", ")})`;
+  const ramp = (hues, lo, hi, what) => [h("span", {}, lo), h("span", { class: "ramp", style: { background: hsl(hues) } }), h("span", {}, hi), h("span", { class: "muted" }, what)];
+  const parts = mode === "height" ? ramp([238, 178, 119, 59, 0], `${fmt(r.zmin)} m`, `${fmt(r.zmax)} m`, "height of the particle centres above the waterline")
+    : mode === "bonds" ? ramp([0, 56, 112, 168, 223], "0", String(r.maxBonds), `intact bonds per particle (of ${r.maxBonds} in the intact sheet)`)
+      : [h("span", { class: "muted" }, `${fr.fragments} fragments, one colour each (10 colours, repeated)`)];
+  return [...parts, h("span", { class: "scale" }, `white ruler: ${fmt(r.scale_m)} m`)];
 }
 
 // ---------------------------------------------------------------------------------------- compare

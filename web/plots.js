@@ -32,6 +32,7 @@ export function metricPlot(container, key, cases, width) {
       label: c.label, stroke: COLOURS[i % COLOURS.length], width: 1.5, spanGaps: true,
     }))],
     cursor: { drag: { x: true, y: false } },
+    legend: { show: cases.length > 1, live: false }, // one case: the title says it all
   };
   const plot = new uPlot(opts, data, wrap);
   wrap.dataset.points = String(data[0].length);
@@ -53,7 +54,10 @@ export function xyPlot(container, spec, width) {
     title: spec.title, width: w, height: 220,
     scales: { x: { time: false } },
     axes: [{ label: spec.xlabel }, { size: 70 }],
-    series: [{ label: spec.xlabel }, ...spec.series.map((s, i) => ({ label: s.label, stroke: COLOURS[i % COLOURS.length], width: 1.5, spanGaps: true }))],
+    series: [{ label: spec.xlabel }, ...spec.series.map((s, i) => ({
+      label: s.label, stroke: COLOURS[i % COLOURS.length], width: 1.5, spanGaps: !spec.gaps, points: { show: !!spec.gaps },
+    }))],
+    legend: { show: spec.series.length > 1, live: false },
   };
   const plot = new uPlot(opts, [spec.x, ...spec.series.map((s) => s.values)], wrap);
   wrap.dataset.points = String(spec.x.length);

@@ -34,8 +34,10 @@ export class FrameView {
 
   render() { this.renderer.render(this.scene, this.camera); }
 
-  // frame: the JSON of GET /cases/{id}/frames/{k}; mode: "height" | "fragment" | "bonds"
-  show(frame, mode = "height") {
+  // frame: the JSON of GET /cases/{id}/frames/{k}; mode: "height" | "fragment" | "bonds";
+  // maxBonds: the sheet's most bonds a particle (6 in one layer, 12 in several), the bonds colour's top.
+  // Returns what the legend needs: {zmin, zmax, maxBonds, scale_m}.
+  show(frame, mode = "height", maxBonds = 0) {
     const n = frame.particles, p = frame.position_m;
     if (!this.mesh || this.mesh.count !== n) {
       if (this.mesh) { this.scene.remove(this.mesh); this.mesh.geometry.dispose(); }
@@ -47,7 +49,7 @@ export class FrameView {
     const m = new THREE.Matrix4(), q = new THREE.Quaternion(), s = new THREE.Vector3(), v = new THREE.Vector3();
     let zmin = Infinity, zmax = -Infinity;
     for (let i = 0; i < n; i++) { const z = p[3 * i + 2]; if (z < zmin) zmin = z; if (z > zmax) zmax = z; }
-    const maxBonds = Math.max(1, ...frame.bond_count);
+    maxBonds = maxBonds || Math.max(1, ...frame.bond_count);
     const c = new THREE.Color();
     const box = new THREE.Box3();
     for (let i = 0; i < n; i++) {
@@ -67,11 +69,22 @@ export class FrameView {
     this.mesh.computeBoundingSphere();
     this.showCone(frame.cone, box);
     if (!this.framed) {
-      if (this.cone) box.union(new THREE.Box3().setFromObject(this.cone));
-      this.frameView(box);
+      this.showScale(box);
+      this.frameView(box, frame.cone);
     }
     this.render();
-    return { zmin, zmax };
+    return { zmin, zmax, maxBonds, scale_m: this.scale_m };
+  }
+
+  // A white ruler on the waterline along x at the sheet's near side, of a round length (the legend
+  // says how long): the scale of the view.
+  showScale(box) {
+    const size = new THREE.Vector3(); box.getSize(size);
+    const raw = 0.25 * Math.max(size.x, 1), pow = 10 ** Math.floor(Math.log10(raw));
+    this.scale_m = [1, 2, 5, 10].map((k) => k * pow).filter((v) => v <= raw).pop() || pow;
+    const y = box.min.y - 0.04 * Math.max(size.y, 1), x0 = box.min.x + 0.05 * size.x;
+    const geo = new THREE.BufferGeometry().setFromPoints([new THREE.Vector3(x0, y, 0.05), new THREE.Vector3(x0 + this.scale_m, y, 0.05)]);
+    this.scene.add(new THREE.Line(geo, new THREE.LineBasicMaterial({ color: 0xffffff })));
   }
 
   showCone(cone, box) {
@@ -104,12 +117,22 @@ export class FrameView {
     this.water.position.set((ctr.x + x) / 2, ctr.y, 0);
   }
 
-  frameView(box) {
+  // The first view: at the contact zone (where the cone's face meets the ice, on the waterline), from
+  // the open water the cone came through, raised and off to the side so that the cone does not hide
+  // the pile on its face. Without a cone: the whole sheet.
+  frameView(box, cone) {
     const ctr = new THREE.Vector3(), size = new THREE.Vector3();
     box.getCenter(ctr); box.getSize(size);
-    const d = Math.max(size.x, size.y, 5);
+    let d = Math.max(size.x, size.y, 5);
+    if (cone && cone.waterline_diameter_m && this.cone) {
+      const R = cone.waterline_diameter_m / 2;
+      ctr.set(cone.position_m[0] + R, cone.position_m[1], 0);
+      d = Math.min(d, Math.max(8 * R, 25));
+      this.camera.position.set(ctr.x - 0.55 * d, ctr.y - 0.85 * d, 0.6 * d);
+    } else {
+      this.camera.position.set(ctr.x - 0.55 * d, ctr.y - 0.75 * d, ctr.z + 0.5 * d);
+    }
     this.controls.target.copy(ctr);
-    this.camera.position.set(ctr.x - 0.55 * d, ctr.y - 0.75 * d, ctr.z + 0.5 * d);
     this.camera.near = d / 200; this.camera.far = d * 50; this.camera.updateProjectionMatrix();
     this.controls.update();
     this.framed = true;

@@ -100,10 +100,24 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     loads = page.text_content("#loads-table")
     assert loads is not None and "horizontal (simulated)" in loads and "vertical (simulated)" in loads
     assert page.eval_on_selector("#analysis .plot[data-plot=pile-profile]", "e => +e.dataset.points") == 24
+    # ride-up (m) and porosity (-) on plots of their own
+    assert page.locator("#analysis .plot[data-plot=ride-up]").count() == 1
+    assert page.locator("#analysis .plot[data-plot=porosity]").count() == 1
     assert "Formation events" in (page.text_content("#events") or "")
+    final = page.text_content("#final-metrics") or ""
+    assert "z_max (m):" in final and "peak F_x (N):" in final and "_m " not in final  # labelled, with units
     page.wait_for_selector("canvas#view3d[data-frame]", timeout=TIMEOUT_MS)
     drawn = page.evaluate("() => window.rubbleView.nonBackgroundFraction()")
     assert drawn > 0.02, drawn
+    # the 3D view opens on the last frame, with a colour legend (units) and the ruler's length
+    n_frames = stack.http.get(f"/cases/{case_id}/frames").json()["count"]
+    assert page.get_attribute("canvas#view3d", "data-frame") == str(n_frames - 1)
+    legend = page.text_content("#legend3d") or ""
+    assert "above the waterline" in legend and " m" in legend and "white ruler:" in legend
+    page.select_option("#colour-mode", "bonds")
+    page.wait_for_function("() => document.querySelector('#legend3d').textContent.includes('intact bonds')")
+    assert "of 6 in the intact sheet" in (page.text_content("#legend3d") or "")  # one layer: 6, not 12
+    shot(page, stack, "case-3d")
     page.select_option("#colour-mode", "fragment")
     page.fill("#frame-slider", "0")
     page.wait_for_function("() => document.querySelector('canvas#view3d').dataset.frame === '0'")
@@ -158,7 +172,7 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     series = page.eval_on_selector_all(
         "#plots .plot[data-metric=z_max] .u-legend .u-series", "els => els.length"
     )
-    assert series == 3  # time + two cases
+    assert series == 2  # the two cases, no empty "t (s): --" row
     shot(page, stack, "compare")
 
     # --- sweeps: the list (no id to paste), then the grid with each point's status and metric
