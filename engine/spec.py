@@ -15,6 +15,7 @@ the value and the limit, as :class:`Issue` rows.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import math
@@ -514,12 +515,33 @@ class SpecError(ValueError):
         super().__init__("; ".join(str(i) for i in issues))
 
 
+def field_names_at(keys: list[str]) -> list[str]:
+    """The field names of the spec's section at ``keys`` (``[]``: the top; ``["sheet"]``: Sheet's)."""
+    def is_model(m: Any) -> bool:
+        return isinstance(m, type) and issubclass(m, BaseModel)
+
+    model: Any = CaseSpec
+    for k in keys:
+        field = model.model_fields.get(k) if is_model(model) else None
+        model = field.annotation if field is not None else None
+    return list(model.model_fields) if is_model(model) else []
+
+
+def did_you_mean(name: str, known: list[str]) -> str:
+    """' (did you mean X?)' for the known name closest to a misspelt one, or ''."""
+    close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 def _pydantic_issues(exc: ValidationError) -> list[Issue]:
     out = []
     for err in exc.errors():
         path = ".".join(str(x) for x in err["loc"])
         value = err.get("input")
         msg = str(err["msg"]).removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden" and err["loc"]:
+            *parent, last = (str(x) for x in err["loc"])
+            msg = "no such field" + did_you_mean(last, field_names_at(parent))
         try:
             got = _short(repr(value))
         except ValueError:  # an int of more digits than Python prints
@@ -595,7 +617,8 @@ def set_field(data: dict[str, Any], path: str, value: Any) -> Issue | None:
     for k in keys[:-1]:
         node = node.get(k) if isinstance(node, dict) else None
     if not isinstance(node, dict) or keys[-1] not in node:
-        return Issue(path, "no such field", "error")
+        hint = did_you_mean(keys[-1], list(node)) if isinstance(node, dict) else ""
+        return Issue(path, "no such field" + hint, "error")
     node[keys[-1]] = value
     return None
 

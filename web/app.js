@@ -82,8 +82,27 @@ function presetSummary(sp) {
 }
 
 // ---------------------------------------------------------------------------------------- submit
+// What an engineer sets first; the rest of the spec is under "advanced".
+const BASIC_FIELDS = ["sheet.length_m", "sheet.width_m", "sheet.thickness_m", "sheet.layers", "bonds.enabled",
+  "bonds.sigma_max_pa", "bonds.tau_max_pa", "cone.slope_deg", "motion.cone_speed_m_s", "numerics.duration_s", "numerics.dt_s"];
+// The spec's fields carry their SI unit in their name's suffix (engine/spec.py).
+const UNITS = [["_kg_m3", "kg/m³"], ["_m_s", "m/s"], ["_pa_s", "Pa·s"], ["_pa_m", "Pa/m"], ["_pa", "Pa"], ["_deg", "°"],
+  ["_wall_s", "s of wall time"], ["_m", "m"], ["_s", "s"], ["_d", "particle diameters"]];
+function unitOf(key) { const u = UNITS.find(([suf]) => key.endsWith(suf)); return u ? u[1] : ""; }
+function labelOf(key) { const u = UNITS.find(([suf]) => key.endsWith(suf)); return (u ? key.slice(0, -u[0].length) : key).replaceAll("_", " "); }
+// The JSON Schema of a dotted path (through $ref and anyOf-with-a-$ref, as pydantic writes them).
+function schemaAt(schema, path) {
+  let node = schema;
+  const deref = (n) => {
+    if (n && n.$ref) return schema.$defs[n.$ref.split("/").pop()];
+    const ref = n && (n.anyOf || n.allOf || []).find((a) => a.$ref);
+    return ref ? schema.$defs[ref.$ref.split("/").pop()] : n;
+  };
+  for (const k of path.split(".")) { node = deref(node); node = node && node.properties && node.properties[k]; }
+  return node;
+}
 async function submitPage(_, params) {
-  const presets = await api("/presets");
+  const [presets, schema] = await Promise.all([api("/presets"), api("/spec-schema")]);
   let base = null, baseKind = "preset", basePreset = params.get("preset") || "T61";
   const form = h("div", { class: "fields", id: "fields" });
   const report = h("div", { class: "card report", id: "report" }, h("span", { class: "muted" }, "Validating…"));
@@ -93,6 +112,8 @@ async function submitPage(_, params) {
   const specText = h("textarea", { name: "spec-json", rows: 4, cols: 60, placeholder: "…or paste a whole spec (JSON) and press Load" });
   const submitBtn = h("button", { class: "primary", id: "submit", onclick: submit }, "Queue the case");
   const result = h("div", { id: "submit-result" });
+  document.body.append(h("datalist", { id: "auto-choice" }, h("option", { value: "auto" })));
+  let lastEstimate = null;
   app.append(h("h1", {}, "Submit a case"),
     h("div", { class: "card row" }, h("label", {}, "preset", presetSel), h("label", {}, "name", nameIn)),
     h("div", { class: "card row" }, specText, h("button", { id: "load-spec", onclick: loadSpec }, "Load spec")),
@@ -108,27 +129,51 @@ async function submitPage(_, params) {
     try { base = JSON.parse(specText.value); } catch (e) { result.replaceChildren(h("p", { class: "error" }, "not JSON: " + e.message)); return; }
     baseKind = "spec"; renderFields(base);
   }
+  // The form: the fields an engineer sets first, then every other one under "advanced", each with its
+  // unit and its description from the spec's JSON Schema; fixed choices as dropdowns.
   function renderFields(spec) {
     form.replaceChildren();
-    // one fieldset per section; nested models (numerics.far_field) get a fieldset of their own inside
+    const basic = h("fieldset", { id: "basic" }, h("legend", {}, "basic"));
+    for (const path of BASIC_FIELDS) {
+      const v = getPath(spec, path);
+      if (v !== undefined) basic.append(field(path, v));
+    }
+    const inner = h("div", { class: "fieldsets" });
+    const advanced = h("details", { id: "advanced" }, h("summary", {}, "advanced: every other field"), inner);
     function fieldset(title, vals, prefix) {
       const fs = h("fieldset", {}, h("legend", {}, title));
       for (const [k, v] of Object.entries(vals)) {
         const path = `${prefix}.${k}`;
         if (v && typeof v === "object" && !Array.isArray(v)) { fs.append(fieldset(k, v, path)); continue; }
-        const input = typeof v === "boolean"
-          ? h("input", { type: "checkbox", checked: v, "data-path": path, "data-kind": "bool", onchange: changed })
-          : h("input", { type: "text", value: v === null ? "" : String(v), placeholder: v === null ? "(none)" : "",
-              "data-path": path, "data-kind": typeof v === "number" || v === null ? "number" : "string", oninput: changed });
-        fs.append(h("div", { class: "field", "data-field": path }, h("label", { for: path }, k), input, h("span", { class: "msg" })));
+        if (!BASIC_FIELDS.includes(path)) fs.append(field(path, v));
       }
       return fs;
     }
     for (const [section, vals] of Object.entries(spec)) {
       if (!vals || typeof vals !== "object" || Array.isArray(vals)) continue;
-      form.append(fieldset(section, vals, section));
+      inner.append(fieldset(section, vals, section));
     }
+    form.append(basic, advanced);
     validate();
+  }
+  function field(path, v) {
+    const sch = schemaAt(schema, path) || {};
+    const choices = sch.enum || (sch.const !== undefined ? [sch.const] : null);
+    const key = path.split(".").pop();
+    let input;
+    if (typeof v === "boolean") input = h("input", { type: "checkbox", checked: v, "data-path": path, "data-kind": "bool", onchange: changed });
+    else if (choices) {
+      input = h("select", { "data-path": path, "data-kind": "string", onchange: changed, disabled: choices.length < 2 },
+        ...choices.map((c) => h("option", { value: c, selected: c === v }, c)));
+    } else {
+      const auto = (sch.anyOf || []).some((a) => a.const === "auto");
+      input = h("input", { type: "text", value: v === null ? "" : String(v), placeholder: v === null ? "(none)" : "",
+        list: auto ? "auto-choice" : null, "data-path": path, "data-kind": typeof v === "number" || v === null ? "number" : "string", oninput: changed });
+    }
+    const unit = unitOf(key);
+    return h("div", { class: "field", "data-field": path, title: sch.description || "" },
+      h("label", { for: path }, labelOf(key), unit ? h("span", { class: "unit" }, ` (${unit})`) : null), input,
+      h("span", { class: "msg" }), sch.description ? h("small", { class: "help" }, sch.description) : null);
   }
   const getPath = (obj, path) => path.split(".").reduce((o, k) => (o == null ? undefined : o[k]), obj);
   function setPath(obj, path, v) {
@@ -137,7 +182,7 @@ async function submitPage(_, params) {
   }
   function values() {
     const spec = structuredClone(base), overrides = {};
-    for (const inp of form.querySelectorAll("input[data-path]")) {
+    for (const inp of form.querySelectorAll("input[data-path], select[data-path]")) {
       const path = inp.dataset.path;
       let v;
       if (inp.dataset.kind === "bool") v = inp.checked;
@@ -173,13 +218,18 @@ async function submitPage(_, params) {
       if (f) { f.classList.add(is.severity === "error" ? "err" : "warn"); f.querySelector(".msg").textContent = is.message; }
       else unplaced.push(is);
     }
-    const est = rep.estimate;
+    const adv = form.querySelector("#advanced");
+    if (adv && adv.querySelector(".field.err")) adv.open = true; // an error must not hide in a closed group
+    // the last estimate stays in view while a field is invalid, marked as such
+    const est = rep.estimate || lastEstimate;
+    if (rep.estimate) lastEstimate = rep.estimate;
     report.replaceChildren(...[
       h("h2", { style: { marginTop: 0 } }, rep.valid ? "✓ valid" : "✗ invalid"),
       ...unplaced.map((is) => h("div", { class: is.severity === "error" ? "err" : "warn" }, `${is.field}: ${is.message}`)),
       rep.warnings.length ? h("div", { class: "warn" }, `${rep.warnings.length} warning(s)`) : null,
       rep.errors.length ? h("div", { class: "err" }, `${rep.errors.length} error(s)`) : null,
-      est ? h("div", { id: "estimate" }, h("h2", {}, "Cost estimate"), h("dl", { class: "kv" },
+      est ? h("div", { id: "estimate" }, h("h2", {}, "Cost estimate"),
+        rep.estimate ? null : h("p", { class: "muted", id: "estimate-stale" }, "from the last valid values"), h("dl", { class: "kv" },
         h("dt", {}, "particles"), h("dd", {}, fmt(est.particles)), h("dt", {}, "bonds"), h("dd", {}, fmt(est.bonds)),
         h("dt", {}, "steps"), h("dd", {}, fmt(est.steps)), h("dt", {}, "ranks"), h("dd", {}, est.ranks),
         h("dt", {}, "particle-steps"), h("dd", {}, fmt(est.particle_steps)),

@@ -55,12 +55,32 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     # --- submit from the form: load a spec, see a field error, fix it, see the estimate, queue it
     page.goto(ui + "#/submit")
     page.wait_for_selector("#estimate")  # the default preset's validation report
+    # the basic fields first, with units; the rest under "advanced", fixed choices as dropdowns
+    basic = page.eval_on_selector_all("#basic .field", "els => els.map(e => e.dataset.field)")
+    assert basic[:3] == ["sheet.length_m", "sheet.width_m", "sheet.thickness_m"] and "numerics.dt_s" in basic
+    assert "(m)" in (page.text_content("#basic .field[data-field='sheet.length_m'] label") or "")
+    criterion = page.locator("#advanced select[data-path='bonds.criterion'] option").all_text_contents()
+    assert criterion == ["abs", "tension"]
+    assert page.locator("#advanced select[data-path='numerics.break_test']").count() == 1
+    help_text = page.text_content("#basic .field[data-field='bonds.sigma_max_pa'] .help") or ""
+    assert "strength" in help_text.lower()  # the field's description from the spec's JSON Schema
+    # a misspelt field in a pasted spec: "did you mean"
+    typo = tiny(1.2)
+    typo["sheet"]["lenght_m"] = typo["sheet"].pop("length_m")
+    page.fill("textarea[name=spec-json]", json.dumps(typo))
+    page.click("#load-spec")
+    page.wait_for_selector("#advanced[open] .field.err[data-field='sheet.lenght_m']")
+    hint = page.text_content(".field.err[data-field='sheet.lenght_m'] .msg") or ""
+    assert "did you mean length_m?" in hint
     page.fill("textarea[name=spec-json]", json.dumps(tiny(1.2)))
     page.click("#load-spec")
     page.fill("input[name=name]", "web-form")
+    page.wait_for_function("() => !document.querySelector('#submit').disabled")
     page.fill("input[data-path='sheet.length_m']", "-3")
     page.wait_for_selector(".field.err[data-field='sheet.length_m'] .msg:not(:empty)")
     assert page.is_disabled("#submit")
+    # the estimate stays in view while a field is invalid, marked as the last valid one
+    page.wait_for_selector("#estimate #estimate-stale")
     shot(page, stack, "submit-invalid")
     page.fill("input[data-path='sheet.length_m']", "14")
     page.wait_for_function(
