@@ -466,15 +466,35 @@ async function comparePage(_, params) {
       onclick: () => { location.hash = `#/compare?ids=${newest(a).id},${newest(b).id}`; } }, `${a} vs ${b}`))));
   const plots = h("div", { class: "plots", id: "plots" });
   const legend = h("div", { class: "row", id: "legend" });
-  app.append(h("h1", {}, "Compare cases"), picker, legend, plots);
+  const diffs = h("div", { class: "card", id: "spec-diff" });
+  app.append(h("h1", {}, "Compare cases"), picker, legend, h("h2", {}, "How their specs differ"), diffs, plots);
   if (!ids.length) return;
   const cases = await Promise.all(ids.map(async (cid) => {
     const c = await api(`/cases/${cid}`);
     const metrics = await api(`/cases/${cid}/metrics`);
-    return { label: `${c.name}${c.preset && c.preset !== c.name ? " (" + c.preset + ")" : ""} ${cid.slice(0, 6)}`, metrics, id: cid };
+    return { label: `${c.name}${c.preset && c.preset !== c.name ? " (" + c.preset + ")" : ""} ${cid.slice(0, 6)}`, metrics, id: cid, spec: c.spec };
   }));
   legend.replaceChildren(...cases.map((c, i) => h("span", {}, h("span", { class: "legend-swatch", style: { background: COLOURS[i % COLOURS.length] } }), h("a", { href: `#/case/${c.id}` }, c.label))));
+  diffs.replaceChildren(specDiff(cases));
   metricPlots(plots, cases);
+}
+
+// The fields whose values differ between the cases' specs, side by side (the name aside).
+function specDiff(cases) {
+  const flat = (o, pre = "", out = {}) => {
+    for (const [k, v] of Object.entries(o || {})) {
+      if (v && typeof v === "object" && !Array.isArray(v)) flat(v, `${pre}${k}.`, out); else out[`${pre}${k}`] = v;
+    }
+    return out;
+  };
+  const specs = cases.map((c) => flat(c.spec));
+  const paths = [...new Set(specs.flatMap((f) => Object.keys(f)))].filter((p) => p !== "name")
+    .filter((p) => new Set(specs.map((f) => JSON.stringify(f[p]))).size > 1).sort();
+  if (!paths.length) return h("p", { class: "muted" }, "The specs are the same but for their names (seeds included).");
+  return h("table", { class: "bounds", id: "spec-diff-table" },
+    h("thead", {}, h("tr", {}, h("th", {}, "field"), ...cases.map((c, i) => h("th", { style: { color: COLOURS[i % COLOURS.length] } }, c.label)))),
+    h("tbody", {}, ...paths.map((p) => h("tr", { "data-path": p }, h("td", {}, p),
+      ...specs.map((f) => h("td", {}, f[p] === undefined ? "–" : typeof f[p] === "number" ? fmt(f[p]) : String(f[p])))))));
 }
 
 // ---------------------------------------------------------------------------------------- sweep

@@ -193,6 +193,10 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
         "#plots .plot[data-metric=z_max] .u-legend .u-series", "els => els.length"
     )
     assert series == 2  # the two cases, no empty "t (s): --" row
+    # and how their specs differ, side by side: here only the simulated time
+    row = page.locator("#spec-diff-table tr[data-path='numerics.duration_s'] td").all_text_contents()
+    assert row == ["numerics.duration_s", "1.2", "0.6"], row
+    assert page.locator("#spec-diff-table tbody tr").count() == 1
     shot(page, stack, "compare")
 
     # --- sweeps: the list (no id to paste), then the grid with each point's status and metric
