@@ -123,8 +123,8 @@ def _rebound(zeta: float) -> float:
 
     back_at_zero.terminal = True  # type: ignore[attr-defined]
     back_at_zero.direction = -1  # type: ignore[attr-defined]
-    # An 8th-order adaptive solver at tight tolerances: e to about 1e-9 relative in ~10 ms (the
-    # former 4th/5th order with max_step = 0.01 took ~60 ms a call, ~1 s per restitution).
+    # An 8th-order adaptive solver at tight tolerances: e to about 1e-9 relative, and several times
+    # cheaper than a 4th/5th-order one held to a small maximum step.
     sol = solve_ivp(
         rhs, (0.0, 200.0), [1e-12, v0], method="DOP853", events=back_at_zero, rtol=1e-12, atol=1e-14
     )

@@ -239,33 +239,33 @@ class Numerics(_Model):
         0.3,
         ge=0.05,
         le=2.0,
-        description="Neighbour-list skin, in particle diameters (docs/performance.md has the measurement).",
+        description="Neighbour-list skin, in particle diameters.",
     )
     lattice_gap_d: float = Field(
         0.0,
         ge=0.0,
         le=1e-4,
         description="Neighbours in the intact sheet start this many particle diameters apart beyond "
-        "touching (bonds form at that length); 0 = touching, as the reference. 1e-6 runs T61 19 % "
-        "faster but changes its result beyond the ensembles' noise (docs/performance.md).",
+        "touching (bonds form at that length); 0 = touching, as the reference. A gap saves neighbour "
+        "work; what it costs in accuracy: docs/timestep.md.",
     )
     bond_precision: BondPrecision = Field(
         "double",
         description="Arithmetic of the bond model: 'double', or 'mixed' (single-precision increments "
-        "and loads added to a double state: the bonds cost about a quarter less; docs/native.md).",
+        "and loads added to a double state: cheaper bonds; cost and accuracy in docs/native.md).",
     )
     bonded_contacts: BondedContacts = Field(
         "native",
         description="Who computes the contacts of bonded (and once bonded) neighbours: 'native' (the "
-        "bond model, next to the bond: the same Hertz-Mindlin forces to round-off, about half the "
-        "cost) or 'liggghts' (its pair style, as for all other pairs; docs/native.md).",
+        "bond model, next to the bond: the same Hertz-Mindlin forces to round-off, for less) or "
+        "'liggghts' (its pair style, as for all other pairs; docs/native.md).",
     )
     break_test: BreakTest = Field(
         "midstep",
         description="When a bond's break test is taken: 'midstep' (on the state half a step on: a bond "
         "is removed in the state nearest to its strength) or 'step' (on the step's state, as the "
-        "reference and its presets: removed in the first state past it). They differ by O(dt); at "
-        "'auto' midstep matched the reference's ensemble best (docs/timestep.md, \"Accuracy\").",
+        "reference and its presets: removed in the first state past it). They differ by O(dt); "
+        "docs/timestep.md (\"Accuracy\") compares them.",
     )
     far_field: FarField = FarField()
 

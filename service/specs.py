@@ -140,10 +140,9 @@ def _issue(i: Issue) -> schemas.Issue:
 
 
 # The checks and the estimate are CPU work under the GIL, and some of it is cached on first use (the
-# contact damping number for a restitution: ~1 s of ODE solving, engine.physics). Without this lock a
-# burst of requests on a fresh API all computed it at once: 50 concurrent submissions took 36-41 s
-# each instead of about 1 s for the first and milliseconds for the rest. One at a time costs nothing
-# more (the GIL allows one at a time anyway).
+# contact damping number for a restitution: an ODE solve, engine.physics). Without this lock a burst of
+# requests on a fresh API all computed it at once, each as slowly as all together (docs/reliability.md);
+# one at a time costs nothing more (the GIL allows one at a time anyway).
 _SPEC_WORK = threading.Lock()
 
 
