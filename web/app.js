@@ -14,6 +14,7 @@ function route() {
   const parts = path.split("/").filter(Boolean);
   document.querySelectorAll("header nav a").forEach((a) => a.classList.toggle("active", a.dataset.nav === parts[0]));
   app.replaceChildren();
+  document.title = `rubble · ${parts[0] || "cases"}`;
   const page = { cases: casesPage, submit: submitPage, case: casePage, compare: comparePage, sweep: sweepPage }[parts[0]];
   (page || casesPage)(parts.slice(1), params).catch((e) => app.append(h("p", { class: "error" }, String(e.message || e))));
 }
@@ -268,6 +269,7 @@ const FILES = {
 };
 async function casePage([id]) {
   let c = await api(`/cases/${id}`);
+  document.title = `rubble · ${c.name}`; // the case's own name, whatever preset it started from
   const head = h("div", { class: "card", id: "case-head" });
   const plots = h("div", { class: "plots", id: "plots" }, h("p", { class: "muted" }, "Plots appear when the case has succeeded."));
   const log = h("pre", { class: "log", id: "log" }, "…");

@@ -142,6 +142,7 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     page.fill("#frame-slider", "0")
     page.wait_for_function("() => document.querySelector('canvas#view3d').dataset.frame === '0'")
     assert page.evaluate("() => window.rubbleView.nonBackgroundFraction()") > 0.02
+    assert page.title() == "rubble · web-form"
     # the downloads say what each file is
     files = page.text_content("#download-list") or ""
     assert "results.h5" in files and "everything the run produced" in files and "the LIGGGHTS deck" in files
