@@ -286,7 +286,14 @@ def _colouring(run: Run, colour: str) -> dict[str, Any]:
         )
     if colour == "bonds":  # scaled to the sheet: at most 6 bonds a particle in one layer, 12 in several
         most = max(1, int(run.bond_count[0].max())) if run.bond_count.size else 1
-        return dict(scalars="bond_count", cmap="plasma", clim=(0, most), title=f"intact bonds (of {most})")
+        return dict(
+            scalars="bond_count",
+            cmap="plasma",
+            clim=(0, most),
+            title=f"intact bonds (of {most})",
+            fmt="%.0f",  # counts: whole numbers, one label each
+            n_labels=most + 1 if most <= 12 else 5,
+        )
     raise ValueError(f"unknown colouring {colour!r}; one of {COLOURINGS}")
 
 
@@ -328,7 +335,8 @@ def frame_image(
             position_y=0.02,
             width=0.4,
             height=0.08,
-            fmt="%.2f",
+            fmt=c.get("fmt", "%.2f"),
+            n_labels=c.get("n_labels", 5),
         )
         if scalar_bar
         else None
