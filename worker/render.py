@@ -25,10 +25,14 @@ RENDER_SOFT_LIMIT_S = 1800
 RENDER_LIMIT_S = 1900
 
 
+# acks_late as the run task: a worker holds one unacknowledged message at a time (prefetch 1), so while
+# it renders, the next case's message stays in the queue; acknowledged at the start, a render let the
+# busy worker take that message early, and a render longer than stale_after_s made it look lost to
+# jobs.recovery (sent again, with a false note). A render is idempotent if it is ever redelivered.
 @shared_task(
     name=RENDER_TASK_NAME,
     ignore_result=True,
-    acks_late=False,
+    acks_late=True,
     soft_time_limit=RENDER_SOFT_LIMIT_S,
     time_limit=RENDER_LIMIT_S,
 )

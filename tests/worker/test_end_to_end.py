@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import time
+from pathlib import Path
 from typing import Any
 
 import h5py
@@ -205,3 +206,23 @@ def test_a_case_whose_cone_reaches_the_far_wall_succeeds_with_a_note(stack: Any)
     assert done["attempts"] == 1
     assert done["final_metrics"]["time_s"] == pytest.approx(4.5663, abs=1e-3)
     assert done["progress"]["sim_time_s"] == pytest.approx(4.5663, abs=1e-3)
+
+
+def test_a_case_queued_behind_a_render_is_not_taken_for_lost(tmp_path: Path, redis_url: str) -> None:
+    """One worker: case A succeeds and queues its render; B, submitted then, waits behind the render.
+    B's message must stay in the queue while the render runs, not be taken early by the busy worker and
+    then look lost to the reaper (stale_after_s is 4 s here; a render that takes longer showed it)."""
+    from tests.worker.conftest import make_stack
+
+    stacks = make_stack(tmp_path / "data", redis_url, None, ["solo"])
+    st = next(stacks)
+    try:
+        a = st.http.post("/cases", json={"spec": tiny(0.3)}).json()["id"]
+        wait_until(st.http, a, lambda c: c["status"] == "succeeded", 120, "case A")
+        b = st.http.post("/cases", json={"spec": tiny(0.31)}).json()["id"]
+        done = wait_until(st.http, b, lambda c: c["status"] == "succeeded", 180, "case B, after A's render")
+        wait_for((st.settings.cases_dir / a / "render.json").is_file, 60, "A's render")
+        assert "lost its task message" not in (done["note"] or ""), done["note"]
+        assert done["attempts"] == 1
+    finally:
+        stacks.close()
