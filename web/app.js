@@ -412,7 +412,8 @@ function showPreviews(el, images) {
       ...names.map((n) => h("option", { value: n }, n)));
     const img = h("img", { id: "preview-img" });
     const label = h("span", { class: "muted" });
-    const slider = h("input", { type: "range", id: "preview-slider", min: 0, max: series.get(names[0]).length - 1, value: 0, oninput: () => showOne() });
+    const last = series.get(names[0]).length - 1; // open on the last frame, as the 3D view
+    const slider = h("input", { type: "range", id: "preview-slider", min: 0, max: last, value: last, oninput: () => showOne() });
     function showOne() { const a = series.get(pick.value)[+slider.value]; img.src = a.href; img.alt = a.name; label.textContent = a.name; }
     parts.push(h("div", { class: "row", style: { marginBottom: "6px" } }, names.length > 1 ? pick : null, "frame", slider, label), img);
     showOne();

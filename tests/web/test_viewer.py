@@ -170,9 +170,12 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     page.reload()
     page.wait_for_selector("#preview-slider")
     assert page.get_attribute("#preview-slider", "max") == "2"
-    page.fill("#preview-slider", "2")
+    # opened on the last frame
     src = page.get_attribute("#preview-img", "src")
     assert src is not None and src.endswith("/previews/oblique_height_0002.png")
+    page.fill("#preview-slider", "0")
+    src = page.get_attribute("#preview-img", "src")
+    assert src is not None and src.endswith("/previews/oblique_height_0000.png")
     page.wait_for_function("() => document.querySelector('#preview-img').naturalWidth === 64")
     page.select_option("#preview-series", "top_fragment")
     assert page.get_attribute("#preview-slider", "max") == "1"
