@@ -22,6 +22,36 @@ ALIASES = {
     "vtk.zip": "the ParaView files (vtk/*.vtp, *.pvd), zipped on first request",
 }
 TYPES = {".h5": "application/x-hdf5", ".stl": "model/stl", ".json": "application/json"}
+FILES = {
+    "results.h5": "everything the run produced, in HDF5: metrics, frames, bonds, loads, pile",
+    "in.case": "the LIGGGHTS deck, commented",
+    "particles.data": "the initial particles (LIGGGHTS data file)",
+    "cone.stl": "the cone's mesh",
+    "spec.json": "the spec the case ran",
+    "spec_hash.txt": "the spec's hash",
+    "summary.json": "the run's summary: steps, wall time, final metrics",
+    "render.json": "what the renderer wrote",
+    "breaks.txt": "the break events: time and position",
+    "bonds.txt": "bond statistics per output step",
+    "bonds_initial.txt": "every bond as formed",
+    "checkpoint.restart": "the last checkpoint (a lost worker's case resumes from it)",
+    "failure.txt": "why the run failed",
+    "STOP": "asks the run to stop at its next checkpoint",
+}
+"""What each file of a run folder is (the artifacts list and the viewer's downloads say it)."""
+
+
+def describe(name: str) -> str:
+    """One line on what the file ``name`` of a run folder holds ('' for one without a description)."""
+    if name in FILES or name in ALIASES:
+        return FILES.get(name) or ALIASES[name]
+    if name.startswith("log."):
+        return "a LIGGGHTS log"
+    if re.fullmatch(r"metrics\.\d+\.txt", name):
+        return "LIGGGHTS' metric output (raw; results.h5 holds it)"
+    if name.endswith(".restart"):
+        return "a checkpoint (resume)"
+    return ""
 CHUNK = 1 << 16
 
 

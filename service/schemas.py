@@ -156,6 +156,7 @@ class Artifact(BaseModel):
     modified: dt.datetime
     etag: str
     href: str
+    description: str = Field("", description="What the file holds.")
 
 
 class ArtifactList(BaseModel):

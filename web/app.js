@@ -257,16 +257,6 @@ async function submitPage(_, params) {
 }
 
 // ---------------------------------------------------------------------------------------- case page
-// What each file of a run folder is, for the downloads list.
-const FILES = {
-  "results.h5": "everything the run produced, in HDF5: metrics, frames, bonds, loads, pile (docs/results.md)",
-  "in.case": "the LIGGGHTS deck, commented", "particles.data": "the initial particles (LIGGGHTS data file)",
-  "cone.stl": "the cone's mesh", "spec.json": "the spec the case ran", "spec_hash.txt": "the spec's hash",
-  "summary.json": "the run's summary: steps, wall time, final metrics", "render.json": "what the renderer wrote",
-  "metrics.0.txt": "LIGGGHTS' metric output (raw; results.h5 holds it)", "breaks.txt": "the break events: time and position",
-  "bonds.txt": "bond statistics per output step", "bonds_initial.txt": "every bond as formed",
-  "checkpoint.restart": "the last checkpoint (a lost worker's case resumes from it)",
-};
 async function casePage([id]) {
   let c = await api(`/cases/${id}`);
   document.title = `rubble · ${c.name}`; // the case's own name, whatever preset it started from
@@ -325,12 +315,11 @@ async function casePage([id]) {
       log.scrollTop = log.scrollHeight;
     } catch { log.textContent = "(no log yet)"; }
     const [arts, prevs] = await Promise.all([api(`/cases/${id}/artifacts`), api(`/cases/${id}/previews`).catch(() => ({ items: [] }))]).then(([a, p]) => [a.items, p.items]);
-    const what = (name) => FILES[name] || (/^log/.test(name) ? "a LIGGGHTS log" : /\.restart$/.test(name) ? "a checkpoint (resume)" : "");
     const rendered = arts.some((a) => a.name === "render.json");
     downloads.replaceChildren(h("ul", { id: "download-list" },
       c.status === "succeeded" ? h("li", {}, h("a", { href: `${API}/cases/${id}/metrics?format=csv` }, "metrics.csv"), h("span", { class: "muted" }, " — the metric series as CSV, with units")) : null,
       rendered ? h("li", {}, h("a", { href: `${API}/cases/${id}/artifacts/vtk.zip`, download: "vtk.zip", id: "vtk-zip" }, "vtk.zip"), h("span", { class: "muted" }, " — particles, bonds and the cone per frame for ParaView (open particles.pvd)")) : null,
-      ...arts.map((a) => h("li", {}, h("a", { href: a.href, download: a.name }, a.name), h("span", { class: "muted" }, ` ${fmt(a.size)} B${what(a.name) ? " — " + what(a.name) : ""}`))),
+      ...arts.map((a) => h("li", {}, h("a", { href: a.href, download: a.name }, a.name), h("span", { class: "muted" }, ` ${fmt(a.size)} B${a.description ? " — " + a.description : ""}`))),
       prevs.length ? h("li", {}, `previews/: ${prevs.length} image(s) — `, ...prevs.filter((a) => !/\d+\.png$/i.test(a.name)).map((a) => h("a", { href: a.href, download: a.name, style: { marginRight: "8px" } }, a.name))) : null));
     showPreviews(previews, [...prevs, ...arts].filter((a) => /\.(png|gif|jpe?g|webp)$/i.test(a.name)));
   }

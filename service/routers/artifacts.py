@@ -37,6 +37,7 @@ def list_artifacts(case: CaseDep, settings: SettingsDep) -> schemas.ArtifactList
             modified=artifacts.modified_of(p),
             etag=artifacts.etag_of(p),
             href=f"{PREFIX}/cases/{case.id}/artifacts/{p.name}",
+            description=artifacts.describe(p.name),
         )
         for p in artifacts.listing(case_folder(settings, case.id))
     ]

@@ -91,7 +91,10 @@ def test_tiny_case_runs_and_serves_metrics_and_hdf5(stack: Any) -> None:
     assert len(an["pile"]["sector_deg"]) == len(an["pile"]["height_profile_last"]) == 24
     assert len(an["slabs"]["count"]) == len(an["pile"]["time_s"]) and isinstance(an["events"], list)
 
-    names = {a["name"] for a in http.get(f"/cases/{cid}/artifacts").json()["items"]}
+    items = http.get(f"/cases/{cid}/artifacts").json()["items"]
+    names = {a["name"] for a in items}
+    said = {a["name"]: a["description"] for a in items}  # each file says what it is
+    assert "HDF5" in said["results.h5"] and "deck" in said["in.case"] and "log" in said["log.in.case"]
     assert {"results.h5", "in.case", "log.in.case", "cone.stl", "spec.json"} <= names
     h5 = http.get(f"/cases/{cid}/artifacts/results.h5")
     assert h5.status_code == 200 and h5.headers["content-type"] == "application/x-hdf5"
