@@ -99,8 +99,8 @@ def proviso(ctx: Ctx, names: Sequence[str], t: float) -> str:
     single = [n for n in names if len(usable(ctx.runs, n)) == 1]
     if single:
         out.append(
-            "single runs (" + ", ".join(single) + "); perturbed repeats of a shortened T61 differ by "
-            "5–46 % on 2 s window statistics (docs/benchmarks/accuracy.md)"
+            "single runs (" + ", ".join(single) + "); one run is one sample of a chaotic fracture (the "
+            "scatter between perturbed repeats: docs/benchmarks/equivalence.md)"
         )
     return "; ".join(out)
 

@@ -237,15 +237,21 @@ def write_report(
         for f in fig_for.get(c.key, []):
             if f in figs:
                 L += [f"![{f}]({figs[f]})", ""]
+    table = runs_table(runs)
     L += [
         "## Runs",
         "",
-        *runs_table(runs),
+        *table,
         "",
-        "† wall time over 1.5x the user CPU time on one rank: the run waited for a core (until 16:10 UTC on "
-        "2026-12-12 OpenMPI bound every run to core 0, so runs side by side shared it; docs/performance.md). "
-        "Its CPU time is the better measure of its cost.",
-        "",
+        *(
+            [
+                "† wall time over 1.5x the user CPU time on one rank: the run waited for a core (other work "
+                "shared the machine); its CPU time is the better measure of its cost.",
+                "",
+            ]
+            if any("†" in row for row in table)
+            else []
+        ),
     ]
     L += [
         f"Machine: the summaries do not record the host; this report was generated on "
@@ -300,16 +306,18 @@ def write_report(
         "## What differs from the reference's protocol",
         "",
         f"- Time step: `numerics.dt_s=auto` ({', '.join(f'{x:.3g}' for x in dts) or 'n/a'} s here) "
-        f"instead of the reference's {REFERENCE_DT_S:g} s. On T61's first 5 s, auto matched dt = 1e-5 s "
-        "within 2.2 % on the window means with the same 80 bonds broken, 17× faster (README); on a "
-        "shortened T61 sheet no setting, auto included, stayed within the spread of two perturbed "
-        "repeats of the reference protocol itself (5–46 %), see `docs/timestep.md` and "
-        "`docs/benchmarks/accuracy.md`.",
+        f"instead of the reference's {REFERENCE_DT_S:g} s: half the scene's smallest critical step and, "
+        "for bonded sheets, at most 32 steps per period of their fastest mode (`docs/timestep.md`). With "
+        "the midstep break test (`numerics.break_test=midstep`) it showed no difference from the "
+        "reference protocol beyond the ensembles' noise: every 95 % interval of 9 statistics contains 0 "
+        "over 32 runs each on a 30 m sheet (`docs/benchmarks/equivalence.md`), 8 of 9 over 8 runs each "
+        "on T61's full sheet to 12 s (`docs/benchmarks/equivalence_t61.md`).",
         "- Durations: runs shorter than Table 2's are marked above; their 'steady state' is the second "
         "half of what was simulated, which may still be the build-up.",
-        "- Single runs: fracture after first contact is chaotic (perturbed repeats differ by 5–46 %), so a "
-        "single run's ratio is one sample. The reference also shows single runs. Pass several folders per "
-        "preset (`--run T61=a,b,c`, e.g. copies with `--set sheet.jitter_m=1e-5 --set sheet.seed=K`) to "
+        "- Single runs: fracture after first contact is chaotic (how far perturbed repeats scatter, per "
+        "statistic: `docs/benchmarks/equivalence.md`), so a single run's ratio is one sample. The "
+        "reference also shows single runs. Pass several folders per preset "
+        "(`--run T61=a,b,c`, e.g. copies with `--set sheet.jitter_m=1e-5 --set sheet.seed=K`) to "
         "report ensemble means.",
         "- Geometry where the reference is open (the 52° cone's 78° knee at 4 m, the 30° cone's flat top at "
         "4.04 m, k_n = E/d where Table 2 prints 2.63e4 and 2e4): `engine/presets.py`, `docs/cases.md`.",
