@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from engine.scene.build import run_end
-from engine.scene.counts import case_counts
 from engine.spec import CaseSpec, Issue, derive, ranks_for
 
 BONDED_RATE = 2.5e6
@@ -45,6 +43,11 @@ def estimate(
     ``valid``: whether engine.validation.validate found no error. Only then is the run's end placed (it
     builds a piece of the sheet and the cone, which a spec with errors may not allow); otherwise the
     steps are the spec's duration's."""
+    # the scene's modules (trimesh) only when an estimate is asked for: the service's settings
+    # import this module for its default rates
+    from engine.scene.build import run_end
+    from engine.scene.counts import case_counts
+
     der = derive(spec)
     # fewer steps than the spec's where the cone reaches the far end of the sheet
     steps = run_end(spec).steps if valid else der.steps
