@@ -10,6 +10,7 @@ the counts are closed forms (engine.scene.counts), whatever the sheet's size.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 from engine.spec import CaseSpec, Issue, derive, ranks_for
 
@@ -67,11 +68,24 @@ def estimate(
     )
 
 
+class Sized(Protocol):
+    """What the warnings read of an estimate: a Cost, or the service's Estimate that extends it."""
+
+    @property
+    def particles(self) -> int: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def ranks(self) -> int: ...
+    @property
+    def wall_s(self) -> float: ...
+
+
 def _duration(s: float) -> str:
     return f"{s / 3600:.1f} h" if s >= 3600 else f"{s / 60:.0f} min"
 
 
-def cost_issues(spec: CaseSpec, cost: Cost, rate_setting: str = "the documented rate") -> list[Issue]:
+def cost_issues(spec: CaseSpec, cost: Sized, rate_setting: str = "the documented rate") -> list[Issue]:
     """Warnings about what a run will cost: a long run, and a fixed step far below 'auto'."""
     der = derive(spec)
     out = []

@@ -81,10 +81,9 @@ def estimate(spec: CaseSpec, settings: Settings, valid: bool = True) -> schemas.
 
 def cost_issues(spec: CaseSpec, est: schemas.Estimate) -> list[Issue]:
     """The warnings of engine.cost (a long run, a fixed step far below auto) at the service's rate."""
-    cost = engine_cost.Cost(**est.model_dump(exclude={"time_limit_s"}))
     env = "RUBBLE_BONDED_RATE" if spec.bonds.enabled else "RUBBLE_UNBONDED_RATE"
     rate = f"{est.rate_particle_steps_per_s_per_rank:.2g} particle-steps/s per rank ({env})"
-    return engine_cost.cost_issues(spec, cost, rate)
+    return engine_cost.cost_issues(spec, est, rate)
 
 
 def limit_issues(spec: CaseSpec, est: schemas.Estimate, settings: Settings) -> list[Issue]:
