@@ -17,7 +17,6 @@ from engine.spec import CaseSpec, spec_hash
 from jobs.celery_app import BrokerError, send_run
 from jobs.db import Case, Database, utcnow
 from jobs.settings import Settings
-from jobs.status import Status
 from jobs.store import CaseStore
 from service import schemas
 from service.specs import checked, resolve_spec
@@ -52,7 +51,6 @@ def submit_spec(
             preset=spec.preset,
             spec=spec.model_dump(mode="json"),
             spec_hash=h,
-            status=Status.QUEUED.value,
             created_at=utcnow(),
             attempts=0,
             cancel_requested=False,
