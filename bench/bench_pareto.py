@@ -117,6 +117,8 @@ class Statistical:
     speedup: float  # reference's mean wall per run / this setting's (nan: not measured side by side)
     speed_from: str  # where the speed-up comes from: "" (the ensembles) or a speed_*.md
     regime: str  # "a / N (p = ...)"
+    pushed_none: int  # runs where no ice was pushed under the sheet
+    pushed_none_ref: int  # the same in the reference protocol's ensemble
     verdicts: dict[str, int]
 
 
@@ -174,6 +176,8 @@ def statistical(path: Path) -> list[Statistical]:
                 speed_from=speed_from,
                 regime=f"no push-under in {worst['pushed_none']} of {worst['n']} runs "
                 f"(reference {worst['pushed_none_ref']}; p = {p:.2g})",
+                pushed_none=int(worst["pushed_none"]),
+                pushed_none_ref=int(worst["pushed_none_ref"]),
                 verdicts=verdicts,
             )
         )
@@ -228,7 +232,7 @@ def readme_lines(stat: list[Statistical]) -> list[str]:
     ice was pushed under, and the speed."""
     out = []
     for s in sorted(stat, key=lambda s: "(the default)" not in s.label):  # the default first
-        pushed = s.regime.split(";")[0] + ")"  # "no push-under in k of N runs (reference r)"
+        pushed = f"no push-under in {s.pushed_none} of {s.n} runs (reference {s.pushed_none_ref})"
         speed = f"{s.speedup:.3g}x faster" if not math.isnan(s.speedup) else "speed not measured"
         out.append(
             f"- **{s.label}** ({s.dt_s:.3g} s): {s.diff_pct:+.1f} % ({s.worst}, 95 % CI "
