@@ -6,7 +6,9 @@ Reads finished run folders (``results.h5``, ``summary.json``), one group per set
 ``--group LABEL=GLOB`` (the first group is the reference protocol), e.g. folders written by
 ``rubble run T61 --set sheet.seed=K ... --out RUNS/LABEL/seed_K``; or a setting's rows of an earlier
 analysis's ``NAME_runs.csv``, as ``--group LABEL=CSV#SETTING`` (runs whose folders are gone: the
-report names the file they came from). Per run, from the first cone
+report names the file they came from). Items with one label join into one ensemble: an earlier
+analysis's runs extended by new seeds (``--group`` of the stored rows and ``--run`` of the same label
+with the new ``--seeds``). Per run, from the first cone
 contact (one metrics row before the first non-zero cone force) to the end:
 
 * ``H``: the highest ice rise, max z_max(t) - z_max(0), m;
@@ -136,6 +138,45 @@ def read_group(source: str) -> tuple[list[Run], tuple[str, str] | None]:
         return read_stored(Path(path), setting), (Path(path).name, setting)
     folders = sorted(Path(p) for p in glob.glob(source) if (Path(p) / "results.h5").is_file())
     return [read_run(f) for f in folders], None
+
+
+def read_groups(
+    items: list[str],
+) -> tuple[list[tuple[str, list[Run]]] | None, dict[str, tuple[str, str]]]:
+    """The ensembles of ``--group`` items, in their first order; items with one label join into one
+    ensemble (an earlier analysis's stored runs extended by new seeds).
+
+    Returns the groups (None where an item matched no runs) and, per label not only run by this call,
+    where its runs came from: (the runs CSV's name, the setting) for one earlier analysis, or
+    ("32 read from X (setting 'S') + 64 run by this call", "") for several sources.
+    """
+    merged: dict[str, list[Run]] = {}
+    wheres: dict[str, list[tuple[str, str] | None]] = {}
+    sources: dict[str, list[str]] = {}
+    for item in items:
+        # LABEL=GLOB, or LABEL=CSV#SETTING (a label and a setting may hold "=" themselves)
+        head, hash_, setting = item.partition(".csv#")
+        label, _, source = head.rpartition("=")
+        source += f".csv#{setting}" if hash_ else ""
+        runs, where = read_group(source)
+        if not runs:
+            print(f"no finished runs match {source!r}", file=sys.stderr)
+            return None, {}
+        merged.setdefault(label, []).extend(runs)
+        wheres.setdefault(label, []).append(where)
+        line = (
+            f"{len(runs)} read from {where[0]} (setting {where[1]!r})"
+            if where
+            else f"{len(runs)} run by this call"
+        )
+        sources.setdefault(label, []).append(line)
+    stored: dict[str, tuple[str, str]] = {}
+    for label, got in wheres.items():
+        if len(got) > 1:  # runs of several sources: their walls are not one call's
+            stored[label] = (" + ".join(sources[label]), "")
+        elif got[0] is not None:
+            stored[label] = got[0]
+    return list(merged.items()), stored
 
 
 def same_source(stored: dict[str, tuple[str, str]], label: str, ref_label: str) -> bool:
@@ -285,20 +326,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.group:
         ap.error("give --run or --group")
 
-    groups: list[tuple[str, list[Run]]] = []
-    args.stored = {}
-    for item in args.group:
-        # LABEL=GLOB, or LABEL=CSV#SETTING (a label and a setting may hold "=" themselves)
-        head, hash_, setting = item.partition(".csv#")
-        label, _, source = head.rpartition("=")
-        source += f".csv#{setting}" if hash_ else ""
-        runs, stored = read_group(source)
-        if not runs:
-            print(f"no finished runs match {source!r}", file=sys.stderr)
-            return 2
-        groups.append((label, runs))
-        if stored:
-            args.stored[label] = stored
+    groups, args.stored = read_groups(args.group)
+    if groups is None:
+        return 2
     rng = np.random.default_rng(1)
     ref_label, ref_runs = groups[0]
     rows = []
@@ -418,8 +448,8 @@ def report(
             f"- {label}: {np.mean([r.wall_s for r in runs]):.1f} s (dt = {runs[0].dt_s:.3g} s)"
             + (
                 f"; runs of an earlier analysis, read from {stored[0]}, setting {stored[1]!r}"
-                if stored
-                else ""
+                if stored and stored[1]
+                else (f"; {stored[0]}" if stored else "")
             )
             + (
                 ""

@@ -66,3 +66,26 @@ def test_stored_runs_of_an_earlier_analysis_are_a_group(tmp_path) -> None:
     assert not eq.same_source({"ref": ("a.csv", "x")}, "new", "ref")  # run now against stored
     assert "read from earlier_runs.csv, setting 'ref: dt = 1e-5'" in (out / "eq.md").read_text()
     assert eq.main(["--group", f"reference={stored}#nothing", "--out", str(out)]) == 2
+
+
+def test_items_with_one_label_join_into_one_ensemble(tmp_path) -> None:
+    # an earlier analysis's 12 runs per setting, extended by 12 new seeds each (here: a second CSV)
+    header = "setting,folder,dt_s,wall_s," + ",".join(eq.STATS)
+    for name, base in (("first_runs.csv", 100.0), ("second_runs.csv", 104.0)):
+        lines = [header]
+        for label, scale in (("ref", 1.0), ("coarse", 1.1)):
+            for k in range(12):
+                vals = ",".join(f"{scale * (base + k % 3):g}" for _ in eq.STATS)
+                lines.append(f"{label},/gone/{label}/seed_{k},1e-05,10,{vals}")
+        (tmp_path / name).write_text("\n".join(lines) + "\n")
+    first, second = tmp_path / "first_runs.csv", tmp_path / "second_runs.csv"
+    out = tmp_path / "out"
+    items = [f"ref={first}#ref", f"coarse={first}#coarse", f"ref={second}#ref", f"coarse={second}#coarse"]
+    argv = [x for item in items for x in ("--group", item)]
+    assert eq.main([*argv, "--boot", "500", "--out", str(out), "--name", "eq"]) == 0
+    rows = list(__import__("csv").DictReader((out / "eq.csv").open()))
+    assert {(r["setting"], r["n"], r["n_ref"]) for r in rows} == {("coarse", "24", "24")}
+    assert all(abs(float(r["diff_pct"]) - 10.0) < 0.01 for r in rows)
+    assert all(r["walls_side_by_side"] == "False" for r in rows)  # two sources: not one call's walls
+    md = (out / "eq.md").read_text()
+    assert "12 read from first_runs.csv (setting 'ref') + 12 read from second_runs.csv (setting 'ref')" in md
