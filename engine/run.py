@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,12 @@ MAX_CHUNK_STEPS = 20_000
 
 
 class RunError(RuntimeError):
-    """A run that failed; the message is one line that says why."""
+    """A run that failed; the message is one line that says why. ``resumable``: the launcher lost the
+    run for a reason of its own (engine.native's docstring), so that a new attempt may resume it."""
+
+    def __init__(self, reason: str, resumable: bool = False) -> None:
+        super().__init__(reason)
+        self.resumable = resumable
 
 
 @dataclass
@@ -182,11 +187,14 @@ def run_case(
     resume: bool = False,
     timeout_s: float | None = None,
     collect: bool = True,
+    launcher: Sequence[str] | None = None,
 ) -> RunSummary:
     """Run ``spec`` in ``folder`` and collect its results (HDF5 and metrics).
 
-    With ``resume`` and a checkpoint in ``folder``, the run continues from it. Raises
-    :class:`RunError` with a one-line reason when the solver fails; what it wrote stays in the folder.
+    With ``resume`` and a checkpoint in ``folder``, the run continues from it. ``launcher``: the
+    command the solver runs under (default ``mpirun -np {ranks}``; :func:`engine.native.launch`).
+    Raises :class:`RunError` with a one-line reason when the solver fails; what it wrote stays in the
+    folder.
     """
     t0 = time.monotonic()
     resumed = resume and can_resume(folder)
@@ -234,12 +242,13 @@ def run_case(
         on_progress=progress,
         should_cancel=cancel,
         timeout_s=timeout_s,
+        launcher=launcher,
     )
     found = monitor.reason if monitor is not None else None
     if found or not result.ok:
         reason = guards.explain(found or native.failure_reason(result), der, scene)
         _collect_partial(folder, scene, reason)
-        raise RunError(reason)
+        raise RunError(reason, resumable=not found and result.resumable)
     results_path = None
     final: dict[str, float] = {}
     if collect and not result.stopped:

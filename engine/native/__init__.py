@@ -4,6 +4,15 @@ The driver (C++, ``engine/native/src``) runs a LIGGGHTS deck on the stock Debian
 Potyondy & Cundall parallel bonds through ``fix external``; see ``src/main.cpp`` for its deck directives.
 :func:`launch` starts it under ``mpirun`` in a session of its own, so that a cancel or a timeout ends
 mpirun and every rank, and reports the progress lines the driver prints.
+
+Another launcher (``launch(..., launcher=[...])``, e.g. the Slurm executor's ``python -m jobs.slurm
+run ...``) is a command prefix; the driver's command line follows it. It must print the driver's output
+on its stdout as it comes (the progress lines are read from there), end the driver and everything it
+started when it gets SIGTERM, and exit with the driver's exit code. When it lost the run for a reason
+of its own (a node failed, the job was preempted), it prints one line ``RUBBLE_LAUNCHER_ERROR: <why>``
+and exits with :data:`LAUNCHER_LOST_RUN`: the run may be resumed from its checkpoint. Any other
+failure of its own (the job was cancelled from outside, its time limit) it reports with the same line
+and exit code 1. The engine knows nothing of the scheduler behind it.
 """
 
 from __future__ import annotations
@@ -16,7 +25,7 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from queue import Empty, Queue
@@ -36,6 +45,10 @@ MPI_ENV = {
     "OMPI_MCA_hwloc_base_binding_policy": "none",
 }
 
+LAUNCHER_LOST_RUN = 75
+"""A launcher's exit code for a run lost for a reason of its own (EX_TEMPFAIL): resumable."""
+
+_LAUNCHER_ERROR = re.compile(r"^RUBBLE_LAUNCHER_ERROR: (.*)$", re.MULTILINE)
 _PROGRESS = re.compile(r"RUBBLE_PROGRESS step=(\d+) start=(\d+) target=(\d+) time=(\S+) wall=(\S+)")
 _ERROR = re.compile(r"^ERROR(?: on proc \d+)?: (.*)$", re.MULTILINE)
 
@@ -103,6 +116,11 @@ class RunResult:
     def ok(self) -> bool:
         return self.returncode == 0
 
+    @property
+    def resumable(self) -> bool:
+        """The launcher lost the run for a reason of its own (a node failed, the job was preempted)."""
+        return self.returncode == LAUNCHER_LOST_RUN
+
 
 def error_reason(text: str) -> str | None:
     """The first LIGGGHTS/driver ERROR line in a log or output, without its source location."""
@@ -137,23 +155,30 @@ def launch(
     should_cancel: Callable[[], bool] | None = None,
     timeout_s: float | None = None,
     driver: Path | None = None,
+    launcher: Sequence[str] | None = None,
 ) -> RunResult:
     """Run ``deck`` with the driver on ``ranks`` MPI ranks in ``cwd`` (default: the deck's folder).
 
     Blocks until the run ends. ``on_progress`` gets every progress report; ``should_cancel`` is polled
     about twice a second and, when it returns True, the run's session is ended (the result then has
     returncode -15 or -9). A run longer than ``timeout_s`` is ended the same way and raises.
+
+    ``launcher`` is the command the driver runs under, ``{ranks}`` standing for the rank count: by
+    default ``mpirun -np {ranks}`` (what another launcher must do: the module's docstring).
     """
     exe = driver or driver_path()
     workdir = cwd or deck.parent
-    mpirun = shutil.which("mpirun")
     # The screen stays on (our stdout): LIGGGHTS 3.8 crashes with `-screen none` when it reads a mesh
     # (InputMeshTri writes to a NULL screen).
     cmd = [str(exe), "-in", str(deck.resolve()), "-echo", "none", "-log", log_name]
-    if ranks > 1 or mpirun:
-        if not mpirun:
-            raise NativeError("mpirun not found: install openmpi-bin (make setup)")
-        cmd = [mpirun, "-np", str(ranks), *cmd]
+    if launcher is not None:
+        cmd = [part.replace("{ranks}", str(ranks)) for part in launcher] + cmd
+    else:
+        mpirun = shutil.which("mpirun")
+        if ranks > 1 or mpirun:
+            if not mpirun:
+                raise NativeError("mpirun not found: install openmpi-bin (make setup)")
+            cmd = [mpirun, "-np", str(ranks), *cmd]
     env = {**os.environ, **MPI_ENV}
     t0 = time.monotonic()
     proc = subprocess.Popen(
@@ -230,7 +255,10 @@ def launch(
 
 
 def failure_reason(result: RunResult) -> str:
-    """One line saying why a run failed, from its log or its output."""
+    """One line saying why a run failed: the launcher's own reason, else from the log or the output."""
+    lost = _LAUNCHER_ERROR.findall(result.stdout)
+    if lost:
+        return str(lost[-1]).strip()
     text = ""
     if result.log_path.is_file():
         text = result.log_path.read_text(errors="replace")
