@@ -93,6 +93,11 @@ def worker_env(settings: Any) -> dict[str, str]:
         "stale_after_s",
         "reap_interval_s",
         "max_attempts",
+        "executor",
+        "slurm_partition",
+        "slurm_account",
+        "slurm_sbatch_args",
+        "slurm_poll_s",
     )
     env = {f"RUBBLE_{n.upper()}": str(getattr(settings, n)) for n in names}
     env["RUBBLE_DATABASE_URL"] = settings.db_url

@@ -15,7 +15,7 @@ import time
 
 from celery import Celery  # type: ignore[import-untyped]
 
-from jobs import broker
+from jobs import broker, slurm
 from jobs.celery_app import BrokerError, send_run
 from jobs.db import Database, aware, utcnow
 from jobs.procs import kill_processes_in
@@ -35,10 +35,14 @@ def reap(db: Database, settings: Settings, celery: Celery, now: dt.datetime | No
     store = CaseStore(db)
     changed = []
     for c in store.stale(now - dt.timedelta(seconds=settings.stale_after_s)):
+        # the Slurm executor's job first (its processes may be on other hosts), then what is left here
+        job = slurm.cancel_recorded(settings.cases_dir / c.id)
         killed = kill_processes_in(settings.cases_dir / c.id)
         last = aware(c.heartbeat_at)
         silent = (now - last).total_seconds() if last else settings.stale_after_s
         lost = f"worker {c.worker} lost (no heartbeat for {silent:.0f} s)"
+        if job:
+            lost += f"; cancelled its Slurm job {job}"
         if killed:
             lost += f"; ended {killed} solver processes it left"
         if c.cancel_requested:

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from pathlib import Path
+from typing import Literal
 from urllib.parse import urlsplit
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError
@@ -84,6 +86,17 @@ class Settings(BaseSettings):
     reap_interval_s: float = Field(5.0, gt=0, description="The API looks for lost cases this often.")
     max_attempts: int = Field(3, ge=1, description="Runs of a case (the first and its resumes) at most.")
 
+    # where a case's solver runs (docs/deploy.md)
+    executor: Literal["local", "slurm"] = Field(
+        "local",
+        description="local: mpirun on the worker's machine; slurm: a Slurm batch job (jobs/slurm.py).",
+    )
+    slurm_partition: str = Field("", description="Slurm partition of the jobs (empty: the default).")
+    slurm_account: str = Field("", description="Slurm account charged (empty: the user's default).")
+    slurm_nodes: int | None = Field(None, ge=1, description="Nodes per job (empty: as Slurm places them).")
+    slurm_sbatch_args: str = Field("", description="More sbatch options for every job, e.g. '--qos=normal'.")
+    slurm_poll_s: float = Field(1.0, gt=0, description="How often a job's state and output are read, s.")
+
     @property
     def db_url(self) -> str:
         """The SQLAlchemy URL (psycopg 3 for PostgreSQL)."""
@@ -129,6 +142,14 @@ class Settings(BaseSettings):
             problems.append("min_run_wall_s exceeds max_run_wall_s")
         if self.read_requires_token and not self.tokens:
             problems.append("RUBBLE_READ_REQUIRES_TOKEN is set but RUBBLE_API_TOKENS is empty")
+        if self.executor == "slurm":
+            missing = [c for c in ("sbatch", "scontrol", "scancel") if shutil.which(c) is None]
+            if missing:
+                problems.append(
+                    f"RUBBLE_EXECUTOR=slurm but {', '.join(missing)} not found on PATH (install slurm-client)"
+                )
+            if "\n" in self.slurm_sbatch_args:
+                problems.append("RUBBLE_SLURM_SBATCH_ARGS: one line of sbatch options")
         short = [t for t in self.tokens if len(t) < 16]
         if short:
             problems.append(f"RUBBLE_API_TOKENS: {len(short)} token(s) shorter than 16 characters")

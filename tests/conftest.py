@@ -28,3 +28,18 @@ def tmp_run_dir(tmp_path: Path) -> Path:
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     return run_dir
+
+
+@pytest.fixture(scope="session")
+def slurm_cluster() -> Iterator[object]:
+    """A real one-node Slurm cluster of the tests' own (jobs.local_slurm), with SLURM_CONF set for the
+    tests and their subprocesses; skips with the reason where Slurm cannot run here."""
+    from jobs import local_slurm
+
+    reason = local_slurm.missing_reason()
+    if reason:
+        pytest.skip(reason)
+    with local_slurm.slurm_cluster() as cluster, pytest.MonkeyPatch.context() as mp:
+        for key, value in cluster.env.items():
+            mp.setenv(key, value)
+        yield cluster

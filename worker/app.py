@@ -36,18 +36,20 @@ def database() -> Database:
 @app.task(name=TASK_NAME, bind=True)
 def run_case_task(self: Any, case_id: str, token: int) -> str:
     hostname = self.request.hostname or socket.gethostname()
-    return tasks.run(database(), settings, case_id, int(token), hostname, self.request.id)
+    return tasks.run(database(), settings, case_id, int(token), hostname, self.request.id, app)
 
 
 @task_revoked.connect
 def _on_revoked(request: Any = None, terminated: bool = False, signum: Any = None, **_: Any) -> None:
     """Runs in the worker's main process: mark the case cancelled and end its solver session."""
     from jobs.procs import kill_processes_in
+    from jobs.slurm import cancel_recorded
 
     args = list(getattr(request, "args", None) or [])
     if not args:
         return
     case_id = str(args[0])
+    cancel_recorded(settings.cases_dir / case_id)  # the Slurm executor's job, if it has one
     killed = kill_processes_in(settings.cases_dir / case_id)
     how = f"revoked (signal {signum})" if terminated else "revoked"
     CaseStore(database()).revoked(case_id, f"task {how}; ended {killed} solver processes")

@@ -108,10 +108,29 @@ def heartbeat(store: CaseStore, case_id: str, attempt: int, beat: Beat, every_s:
             log.exception("heartbeat of case %s", case_id)
 
 
+def launcher_for(settings: Settings, case_id: str, time_limit_s: float | None) -> list[str] | None:
+    """The command the solver runs under: None for the local executor (engine's mpirun), else the
+    Slurm executor's (jobs/slurm.py)."""
+    if settings.executor == "slurm":
+        from jobs import slurm
+
+        return slurm.launcher(settings, case_id, time_limit_s)
+    return None
+
+
 def run(
-    db: Database, settings: Settings, case_id: str, token: int, hostname: str, task_id: str | None
+    db: Database,
+    settings: Settings,
+    case_id: str,
+    token: int,
+    hostname: str,
+    task_id: str | None,
+    celery: Any = None,
 ) -> str:
-    """Run case ``case_id`` if it is queued with ``attempts == token``; returns what became of it."""
+    """Run case ``case_id`` if it is queued with ``attempts == token``; returns what became of it.
+
+    ``celery`` (the worker's app) sends the case again when the launcher lost its run for a reason of
+    its own (a Slurm node failed): the next attempt resumes it from its checkpoint."""
     from engine import native
     from engine.run import RunError, run_case
     from engine.spec import SpecError, parse_spec
@@ -148,13 +167,16 @@ def run(
         if full:  # before the run writes anything
             raise RunError(full)
         spec = parse_spec(case.spec)
+        launcher = launcher_for(settings, case_id, case.time_limit_s)
         summary = run_case(
             spec,
             folder,
             on_progress=on_progress,
             should_cancel=should_cancel,
             resume=resume,
-            timeout_s=case.time_limit_s,
+            # a batch job's limit is the scheduler's (it also waits in the queue, which is not run time)
+            timeout_s=case.time_limit_s if launcher is None else None,
+            launcher=launcher,
         )
         if summary.stopped:
             values = {
@@ -183,6 +205,8 @@ def run(
     except (RunError, native.NativeError, SpecError) as exc:
         if beat.cancel.is_set():
             values = {"status": Status.CANCELLED, "note": "cancelled on request; the solver was ended"}
+        elif isinstance(exc, RunError) and exc.resumable:
+            values = {"status": Status.QUEUED, "note": one_line(exc)}
         else:
             values = {"status": Status.FAILED, "error": disk_full(folder, exc) or one_line(exc)}
     except BaseException as exc:  # SoftTimeLimitExceeded, a bug: record it, end what the run left
@@ -200,6 +224,8 @@ def run(
         return "lost"
     values.setdefault("wall_s", time.monotonic() - t0)
     status = Status(values.pop("status"))
+    if status == Status.QUEUED:
+        return resume_later(store, settings, celery, case, attempt, str(values["note"]))
     store.finish(case_id, attempt, status, **values)
     log.info("case %s: %s", case_id, status)
     if status == Status.SUCCEEDED:
@@ -208,3 +234,20 @@ def run(
         except Exception:
             log.exception("case %s: render not queued", case_id)
     return status.value
+
+
+def resume_later(store: CaseStore, settings: Settings, celery: Any, case: Any, attempt: int, why: str) -> str:
+    """A run its launcher lost (a node failed, the job was preempted): back to the queue under a new
+    attempt, to resume from its checkpoint, or failed with the reason when no attempts are left."""
+    from jobs.recovery import send_again
+
+    if attempt >= settings.max_attempts or celery is None:
+        reason = f"{why}; gave up after {attempt} attempts" if celery is not None else why
+        store.finish(case.id, attempt, Status.FAILED, error=reason)
+        log.info("case %s: %s", case.id, reason)
+        return Status.FAILED.value
+    note = f"{why}; resuming from its checkpoint (attempt {attempt + 1})"
+    if store.requeue(case.id, attempt, note):
+        send_again(store, settings, celery, case.id, attempt, case.time_limit_s)
+        log.warning("case %s: %s", case.id, note)
+    return Status.QUEUED.value

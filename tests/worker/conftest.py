@@ -44,14 +44,19 @@ def redis_url() -> Iterator[str]:
 
 
 def make_stack(
-    data_dir: Path, redis_url: str, database_url: str | None, workers: list[str]
+    data_dir: Path, redis_url: str, database_url: str | None, workers: list[str], **settings_: Any
 ) -> Iterator[Stack]:
     from jobs.db import migrate
     from service.app import create_app
 
     queue = f"rubble-test-{uuid.uuid4().hex[:8]}"
     settings = load_settings(
-        data_dir=data_dir, database_url=database_url, redis_url=redis_url, queue=queue, **LIVENESS
+        data_dir=data_dir,
+        database_url=database_url,
+        redis_url=redis_url,
+        queue=queue,
+        **LIVENESS,
+        **settings_,
     )
     migrate(settings.db_url)
     app = create_app(settings)
