@@ -7,9 +7,10 @@ Three parts (``--parts``, default all), each a real run of the engine (``engine.
   the first fractures), run with the reference protocol (dt = 1e-5 s, nothing skipped, one rank) and
   with the speed options one by one and together (auto dt; + ranks auto; + far-field freezing).
   For each: wall time, speed-up over the reference, and the window's mean of z_max, z_min, sum|dz|
-  and the horizontal cone force against the reference's (relative differences; fracture is chaotic,
-  docs/benchmarks/accuracy.md has the noise floor).
-* ``t61``: T61 to its full 100 s with every speed option on; wall time against the 10-minute target.
+  and the horizontal cone force against the reference's (relative differences of single runs;
+  fracture is chaotic, so they measure no accuracy: docs/benchmarks/equivalence.md compares ensembles).
+* ``t61``: T61 to ``--t61-duration-s`` (default 100 s) at auto dt on ranks auto; wall time against
+  the 10-minute target.
 * ``sizes``: cost against size: 1-layer sheets (d = 1 m, T61's material) of about 5k, 20k, 50k and 100k
   particles at auto dt, 1 and 2 ranks, ``--size-window-s`` of simulated time; wall time per simulated
   second (set-up excluded: from the progress reports), peak memory per rank, memory per particle; and
@@ -64,8 +65,9 @@ SETTINGS: dict[str, list[str]] = {
     "reference (dt 1e-5, 1 rank)": ["numerics.dt_s=1e-5", "numerics.ranks=1"],
     "auto dt, 1 rank": ["numerics.dt_s=auto", "numerics.ranks=1"],
     "auto dt, ranks auto": ["numerics.dt_s=auto", "numerics.ranks=auto"],
-    # The largest dt the ensemble accuracy benchmark found within its noise floor
-    # (docs/benchmarks/accuracy.md).
+    # The largest dt that the 3-run ensembles of docs/benchmarks/history/accuracy.md found within
+    # their noise floor; coarser than the earlier auto (1.30e-4 s), which 32-run ensembles show
+    # changes the failure mode (docs/benchmarks/equivalence.md): a step to time, not to use.
     "dt 2e-4, ranks auto": ["numerics.dt_s=2e-4", "numerics.ranks=auto"],
     # The far field held in place (before the rigid one; "far field" in the runs of 2026-12-12).
     "auto dt, held far field, 1 rank": [
