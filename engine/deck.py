@@ -167,7 +167,6 @@ def contact_model(
     return ii
 
 
-
 def case_contacts(deck: Deck, spec: CaseSpec, der: Derived) -> physics.HertzStiffness:
     """The contacts of a case: its ice and cone materials, its particles, damped for its cone speed."""
     material = ContactMaterial(

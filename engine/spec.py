@@ -265,7 +265,7 @@ class Numerics(_Model):
         description="When a bond's break test is taken: 'midstep' (on the state half a step on: a bond "
         "is removed in the state nearest to its strength) or 'step' (on the step's state, as the "
         "reference and its presets: removed in the first state past it). They differ by O(dt); "
-        "docs/timestep.md (\"Accuracy\") compares them.",
+        'docs/timestep.md ("Accuracy") compares them.',
     )
     far_field: FarField = FarField()
 
@@ -517,6 +517,7 @@ class SpecError(ValueError):
 
 def field_names_at(keys: list[str]) -> list[str]:
     """The field names of the spec's section at ``keys`` (``[]``: the top; ``["sheet"]``: Sheet's)."""
+
     def is_model(m: Any) -> bool:
         return isinstance(m, type) and issubclass(m, BaseModel)
 
