@@ -1,5 +1,5 @@
 # rubble image: LIGGGHTS + OpenMPI + the rubble package and its native bond model.
-# Used by docker-compose.yml for the api and worker services.
+# Used by docker-compose.yml for the api and worker services (slurm-client and munge: for worker-slurm).
 FROM debian:12
 
 ENV DEBIAN_FRONTEND=noninteractive \
@@ -15,6 +15,7 @@ RUN apt-get update \
         liggghts libliggghts-dev libopenmpi-dev openmpi-bin \
         cmake g++ make redis-server libegl1 libegl-mesa0 \
         python3 python3-venv python3-dev ca-certificates nodejs npm \
+        slurm-client munge \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app

@@ -53,6 +53,23 @@ if ((${#missing[@]})); then
     done
 fi
 
+# Optional: a Slurm of the tests' own (tests -k slurm) and docker-compose's config check. Installed where
+# the machine allows; where not, those tests skip and say why.
+OPTIONAL_PACKAGES=(slurm-wlm munge docker-compose)
+optional=()
+for pkg in "${OPTIONAL_PACKAGES[@]}"; do
+    apt_installed "$pkg" || optional+=("$pkg")
+done
+if ((${#optional[@]})) && { [[ $EUID -eq 0 ]] || command -v sudo >/dev/null 2>&1; }; then
+    SUDO=()
+    [[ $EUID -ne 0 ]] && SUDO=(sudo -n)
+    log "installing optional apt packages: ${optional[*]}"
+    "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null 2>&1 || true
+    "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive NEEDRESTART_SUSPEND=1 \
+        apt-get install -y -qq --no-install-recommends "${optional[@]}" >/dev/null 2>&1 \
+        || log "warning: could not install ${optional[*]}; the Slurm and docker-compose tests will skip"
+fi
+
 # ------------------------------------------------------------------ 2. virtualenv
 if [[ ! -x "$VENV/bin/python" ]]; then
     "$PYTHON" -c 'import sys; sys.exit(sys.version_info < (3, 11))' \

@@ -25,6 +25,16 @@ def test_defaults_put_sqlite_under_the_data_dir(tmp_path: Path, monkeypatch: pyt
     assert s.db_url == "postgresql+psycopg://u@h/db" and s.redis_url == "redis://r:6379/1"
 
 
+def test_the_slurm_executor_needs_slurms_commands(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))  # no sbatch, scontrol or scancel here
+    with pytest.raises(SettingsError) as err:
+        load_settings(data_dir=tmp_path / "d", executor="slurm")
+    assert "RUBBLE_EXECUTOR=slurm but sbatch, scontrol, scancel not found on PATH" in str(err.value)
+    with pytest.raises(SettingsError) as err:
+        load_settings(data_dir=tmp_path / "d", executor="pbs")
+    assert str(err.value).startswith("RUBBLE_EXECUTOR: Input should be 'local' or 'slurm'")
+
+
 def test_bad_settings_say_what_is_wrong(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("")
