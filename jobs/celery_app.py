@@ -45,8 +45,10 @@ def make_celery(settings: Settings) -> Celery:
         task_ignore_result=True,
         task_store_errors_even_if_ignored=False,
         task_default_queue=settings.queue,
-        task_time_limit=int(settings.max_run_wall_s + 300),
-        task_soft_time_limit=int(settings.max_run_wall_s + 240),
+        # a backstop above every case's own limit; none under Slurm, whose --time is the limit and
+        # which does not count the time a job waits in its queue (worker/app.py's RunRequest)
+        task_time_limit=None if settings.executor == "slurm" else int(settings.max_run_wall_s + 300),
+        task_soft_time_limit=None if settings.executor == "slurm" else int(settings.max_run_wall_s + 240),
         worker_hijack_root_logger=False,
         worker_send_task_events=False,
         accept_content=["json"],

@@ -12,6 +12,7 @@ import socket
 from typing import Any
 
 from celery.signals import task_revoked  # type: ignore[import-untyped]
+from celery.worker.request import Request  # type: ignore[import-untyped]
 
 from jobs.celery_app import TASK_NAME, make_celery
 from jobs.db import Database
@@ -33,7 +34,18 @@ def database() -> Database:
     return _db
 
 
-@app.task(name=TASK_NAME, bind=True)
+class RunRequest(Request):
+    """The run task's request. Under the Slurm executor the case's time limit is the job's (``sbatch
+    --time``), which starts when the job does; Celery's limit in the message, counted from when the task
+    starts, would also count the time the job waits in Slurm's queue, and so is dropped."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if settings.executor == "slurm":
+            self.time_limits = (None, None)
+
+
+@app.task(name=TASK_NAME, bind=True, Request=RunRequest)
 def run_case_task(self: Any, case_id: str, token: int) -> str:
     hostname = self.request.hostname or socket.gethostname()
     return tasks.run(database(), settings, case_id, int(token), hostname, self.request.id, app)

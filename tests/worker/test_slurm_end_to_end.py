@@ -5,6 +5,7 @@ failed node and a killed worker behave as the local executor's do (docs/deploy.m
 from __future__ import annotations
 
 import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,10 @@ def slurm_stack(
     tmp_path_factory: pytest.TempPathFactory, redis_url: str, slurm_cluster: Any, stack_factory: Any
 ) -> Iterator[Any]:
     data = tmp_path_factory.mktemp("slurm-stack")
-    yield from stack_factory(data, redis_url, None, ["s1"], executor="slurm", slurm_poll_s=0.2)
+    # min_run_wall_s = 1 s: the tiny cases get time limits of seconds (test_slurm_a_job_may_wait...)
+    yield from stack_factory(
+        data, redis_url, None, ["s1"], executor="slurm", slurm_poll_s=0.2, min_run_wall_s=1.0
+    )
 
 
 def submit(stack: Any, spec: dict[str, Any]) -> tuple[str, Path]:
@@ -141,3 +145,27 @@ def test_slurm_worker_killed_while_its_job_runs_does_not_lose_the_case(slurm_sta
     assert info is not None and info.state == "CANCELLED"  # no second copy of the run went on
     assert done["final_metrics"]["time_s"] == pytest.approx(21.0, abs=0.02)
     assert not processes_in(folder)
+
+
+def test_slurm_a_job_may_wait_in_the_queue_longer_than_the_cases_time_limit(
+    slurm_stack: Any, slurm_cluster: Any
+) -> None:
+    # Celery's limit (the case's limit + 60 s, from when the task starts) would end the task of a job
+    # still waiting in Slurm's queue; Slurm's own --time starts with the job
+    partition = slurm_cluster.partition
+    slurm_cluster.scontrol("update", f"partitionname={partition}", "state=down")
+    try:
+        cid, folder = submit(slurm_stack, tiny(3.0))
+        limit = slurm_stack.http.get(f"/cases/{cid}").json()["estimate"]["time_limit_s"]
+        assert limit < 30  # min_run_wall_s = 1: the limit is the tiny case's estimate x the budget
+        wait_for(lambda: slurm.recorded_job(folder), 60, "the job submitted")
+        job_id = slurm.recorded_job(folder)
+        assert job_id is not None
+        time.sleep(limit + 75)  # past Celery's soft and hard limits for this case
+        c = slurm_stack.http.get(f"/cases/{cid}").json()
+        info = slurm.job_info(job_id)
+        assert c["status"] == "running" and info is not None and info.state == "PENDING", (c, info)
+    finally:
+        slurm_cluster.scontrol("update", f"partitionname={partition}", "state=up")
+    done = wait_until(slurm_stack.http, cid, lambda c: c["status"] in ENDED, 120, "the case")
+    assert done["status"] == "succeeded", done
