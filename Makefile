@@ -16,7 +16,7 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 clean
+.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 bench-deploy clean
 
 EQ_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-32 (the same seeds in every setting), outputs.bond_frames = false; runs two at a time on one host.
 
@@ -29,6 +29,7 @@ help:
 	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
 	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md and speed_*.md (~2 h)"
 	@echo "make bench-equivalence-t61  the same on T61's full sheet to 12 s, 8 seeds (~1 h)"
+	@echo "make bench-deploy      a sweep of 8 small cases, local and on a one-node Slurm (~2 min, root)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -118,3 +119,8 @@ bench-full: bench
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache *.egg-info
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# A sweep of 8 small cases through the service, local executor and a one-node Slurm cluster (issue 27)
+bench-deploy: setup
+	$(BIN)/python bench/bench_deploy.py --cases 8 --duration 5
+	@echo "bench: deploy -> docs/benchmarks/deploy.{md,csv,png}"
