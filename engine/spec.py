@@ -480,7 +480,8 @@ def derive(spec: CaseSpec) -> Derived:
 
 
 PARTICLES_PER_RANK = 2_500
-"""numerics.ranks = 'auto' gives a rank this many particles at least (docs/benchmarks/scaling.md)."""
+"""numerics.ranks = 'auto' gives a rank this many particles at least (docs/benchmarks/performance.md,
+"Cost against size")."""
 
 
 def ranks_for(spec: CaseSpec, n_particles: int, cores: int | None = None) -> int:
