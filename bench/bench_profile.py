@@ -92,6 +92,15 @@ def perf_shares(perf_data: Path) -> tuple[dict[str, float], list[str]]:
     return dict(shares), top
 
 
+def broken_bonds(folder: Path) -> int:
+    """Bonds broken so far: the lines of the run's break log (engine.guards reads the same file)."""
+    try:
+        with (folder / "breaks.txt").open() as f:
+            return max(0, sum(1 for _ in f) - 1)  # less its header
+    except OSError:
+        return 0
+
+
 def rank_pids(folder: Path) -> list[int]:
     from jobs.procs import processes_in
 
@@ -128,14 +137,15 @@ def profile_run(
             pids = rank_pids(folder)
             if not pids:
                 break
-            t0 = state["t"]
+            t0, broken0 = state["t"], broken_bonds(folder)
             data = tmp / f"perf-{ranks}-{label}.data"
             cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", "499", "-o", str(data),
                    "-p", ",".join(map(str, pids)), "--", "sleep", f"{args.window:g}"]  # fmt: skip
             subprocess.run(cmd, capture_output=True, check=True)
             shares, top = perf_shares(data)
-            results.append((f"{label} (t = {t0:.2f}-{state['t']:.2f} s)", shares, top))
-            print(f"bench_profile: {ranks} rank(s), {label}, t = {t0:.2f}-{state['t']:.2f} s", flush=True)
+            where = f"t = {t0:.2f}-{state['t']:.2f} s, {broken0}-{broken_bonds(folder)} bonds broken"
+            results.append((f"{label} ({where})", shares, top))
+            print(f"bench_profile: {ranks} rank(s), {label}, {where}", flush=True)
         state["stop"] = True
 
     thread = threading.Thread(target=sampler, daemon=True)
