@@ -363,9 +363,11 @@ function showAnalysis(el, an) {
       xlabel: "angle from the direction of travel (deg; 0 = ahead)", gaps: true,
       x: around.map((p) => p[0]), series: [{ label: "height (m)", values: around.map((p) => p[1]) }] });
     xyPlot(plotsEl, { id: "ride-up", title: "ride-up on the cone (m)", xlabel: "time (s)",
-      x: P.time_s, series: [{ label: "ride-up (m)", values: P.ride_up }] });
+      x: P.time_s, series: [{ label: "ride-up (m)", values: P.ride_up }],
+      empty: "no ice on the cone's face yet" });
     xyPlot(plotsEl, { id: "porosity", title: "porosity of the pile (–)", xlabel: "time (s)",
-      x: P.time_s, series: [{ label: "porosity", values: P.porosity }] });
+      x: P.time_s, series: [{ label: "porosity", values: P.porosity }],
+      empty: "no pile yet: porosity is measured once ice has piled against the cone" });
   }
   const S = an.slabs || {};
   if (S.size_bins) {

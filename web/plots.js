@@ -49,6 +49,14 @@ export function metricPlots(container, cases, keys = Object.keys(METRICS)) {
 export function xyPlot(container, spec, width) {
   const wrap = h("div", { class: "plot", "data-plot": spec.id });
   container.append(wrap);
+  const finite = (v) => v != null && Number.isFinite(v);
+  if (!spec.series.some((s) => (s.values || []).some(finite))) {
+    // an empty frame looks broken: say why there is nothing to draw
+    wrap.dataset.points = "0";
+    wrap.append(h("div", { class: "u-title" }, spec.title),
+      h("p", { class: "muted plot-empty" }, spec.empty || "no values in this run"));
+    return null;
+  }
   const w = width || Math.max(360, wrap.clientWidth - 12);
   const opts = {
     title: spec.title, width: w, height: 220,

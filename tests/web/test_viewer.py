@@ -123,6 +123,9 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     # ride-up (m) and porosity (-) on plots of their own
     assert page.locator("#analysis .plot[data-plot=ride-up]").count() == 1
     assert page.locator("#analysis .plot[data-plot=porosity]").count() == 1
+    # a plot with nothing to draw says why instead of showing empty axes (the tiny case has no pile)
+    porosity = page.locator("#analysis .plot[data-plot=porosity]")
+    assert porosity.locator("canvas").count() == 0 and "no pile yet" in porosity.inner_text()
     assert "Formation events" in (page.text_content("#events") or "")
     final = page.text_content("#final-metrics") or ""
     assert "z_max (m):" in final and "peak F_x (N):" in final and "_m " not in final  # labelled, with units
