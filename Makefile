@@ -16,7 +16,7 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 bench-deploy clean
+.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 bench-equivalence-n160 bench-deploy clean
 
 EQ_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-32 (the same seeds in every setting), outputs.bond_frames = false; runs two at a time on one host.
 
@@ -29,6 +29,7 @@ help:
 	@echo "make bench-full  also convergence (both break tests, the options) and the 500-scene stability sweep (~1.5 h)"
 	@echo "make bench-equivalence  the ensembles of docs/benchmarks/equivalence.md and speed_*.md (~2 h)"
 	@echo "make bench-equivalence-t61  the same on T61's full sheet to 12 s, 8 seeds (~1 h)"
+	@echo "make bench-equivalence-n160  the default against the reference protocol at N = 160 (~1.5 h)"
 	@echo "make bench-deploy      a sweep of 8 small cases, local and on a one-node Slurm (~2 min, root)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
@@ -87,6 +88,18 @@ bench-equivalence: setup
 	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_gap --a "$(GAP)::$(AUTO_MID) numerics.lattice_gap_d=1e-6" --b "$(REF)"
 	$(BIN)/python bench/bench_speed.py --pairs 3 --name speed_far --a "$(FAR)::$(AUTO_MID) numerics.far_field.enabled=true numerics.far_field.margin_m=10" --b "$(REF)"
 	@echo "bench: speed side by side -> docs/benchmarks/speed_{auto,mixed,gap,far}.{md,csv}"
+
+# The default against the reference protocol at N = 160: equivalence.md's 32 runs of each, extended by
+# seeds 33-160 (docs/timestep.md, "The evidence at N = 160"); about 1.5 h on 2 cores
+EQ_N160_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, outputs.bond_frames = false; seeds 1-32 read from equivalence.md's runs CSVs, seeds 33-160 run by this call seed by seed, both settings in turn.
+
+bench-equivalence-n160: setup
+	$(BIN)/python bench/bench_equivalence.py --seeds 33-160 --jobs 2 --runs build/equivalence-n160 \
+	    --group "reference: dt = 1e-5, step=docs/benchmarks/equivalence_20steps_runs.csv#reference: dt = 1e-5, step" \
+	    --group "auto, midstep (the default)=docs/benchmarks/equivalence_runs.csv#auto, midstep (the default)" \
+	    --run "$(REF)" --run "auto, midstep (the default)::$(AUTO_MID)" \
+	    --scene "$(EQ_N160_SCENE)" --name equivalence_n160
+	@echo "bench: equivalence at N = 160 -> docs/benchmarks/equivalence_n160.{md,csv,png}"
 
 # T61's full sheet (100 m x 50 m) to 12 s, 8 seeds per setting: about an hour on 2 cores
 EQ_T61_SCENE = Scene: T61 (100 m x 50 m, 1 layer) to 12 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-8 (the same seeds in both settings), outputs.bond_frames = false; runs two at a time on one host, seed by seed.
