@@ -11,7 +11,7 @@ Three parts (``--parts``, default all), each a real run of the engine (``engine.
   fracture is chaotic, so they measure no accuracy: docs/benchmarks/equivalence.md compares ensembles).
 * ``t61``: T61 to ``--t61-duration-s`` (default 100 s) at auto dt on ranks auto; wall time against
   the 10-minute target.
-* ``sizes``: cost against size: 1-layer sheets (d = 1 m, T61's material) of about 5k, 20k, 50k and 100k
+* ``sizes``: cost against size: 1-layer sheets (d = 1 m, T61's material) of about 5k, 20k, 50k, 100k and 200k
   particles at auto dt, 1 and 2 ranks, ``--size-window-s`` of simulated time; wall time per simulated
   second (set-up excluded: from the progress reports), peak memory per rank, memory per particle; and
   T63 (3 layers, 48,048 particles) timed the same way, extrapolated to its 50 s.
@@ -260,6 +260,7 @@ SIZES = {  # (length, width) of 1-layer d = 1 m sheets
     "20k": (200.0, 100.0),
     "50k": (320.0, 160.0),
     "100k": (450.0, 225.0),
+    "200k": (600.0, 300.0),
 }
 
 
