@@ -92,16 +92,32 @@ def _largest_divisor_at_most(n: int, limit: int) -> int:
     return best
 
 
+def frame_cadence(frame_every: int) -> tuple[int, int]:
+    """The frame interval and the progress chunk, in steps: the chunk divides the frame interval and is
+    at most MAX_CHUNK_STEPS.
+
+    A chunk ends with progress, bond statistics and break events, so a small one costs every step: a
+    frame interval with no divisor of a useful size (a prime number of steps above MAX_CHUNK_STEPS, as
+    10 s at T63's auto step is) would be run one step at a time. Such an interval is rounded to a whole
+    number of full chunks instead (by less than half a chunk: under 1 % of the interval)."""
+    if frame_every <= MAX_CHUNK_STEPS:
+        return frame_every, frame_every
+    chunk = _largest_divisor_at_most(frame_every, MAX_CHUNK_STEPS)
+    if chunk >= MAX_CHUNK_STEPS // 8:
+        return frame_every, chunk
+    return max(1, round(frame_every / MAX_CHUNK_STEPS)) * MAX_CHUNK_STEPS, MAX_CHUNK_STEPS
+
+
 def plan_for(scene: Scene, resume: bool = False, segment: int = 0) -> dk.RunPlan:
     """Output cadence in steps: frames, metrics, and progress chunks that divide the frame interval."""
     spec, der = scene.spec, scene.derived
-    frame_every = max(1, round(spec.numerics.output_interval_s / der.dt_s))
+    frame_every, chunk_every = frame_cadence(max(1, round(spec.numerics.output_interval_s / der.dt_s)))
     metrics_every = max(1, round(spec.numerics.force_interval_s / der.dt_s))
     return dk.RunPlan(
         total_steps=der.steps,
         frame_every=frame_every,
         metrics_every=metrics_every,
-        chunk_every=_largest_divisor_at_most(frame_every, MAX_CHUNK_STEPS),
+        chunk_every=chunk_every,
         checkpoint_wall_s=spec.numerics.checkpoint_wall_s,
         resume=resume,
         segment=segment,

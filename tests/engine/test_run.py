@@ -263,3 +263,16 @@ def test_midstep_break_test_removes_bonds_at_their_strength_not_past_it(tiny_spe
     assert step.min() >= 1.0 - 1e-12  # never removed before its strength
     assert 0.2 < float(np.mean(mid < 1.0)) < 0.8  # nearest: on either side (measured: 65 % below)
     assert abs(float(np.mean(mid)) - 1.0) < 0.5 * (float(np.mean(step)) - 1.0)
+
+
+def test_a_frame_interval_without_a_useful_divisor_is_not_run_one_step_at_a_time() -> None:
+    from engine.run import MAX_CHUNK_STEPS, frame_cadence
+
+    # 1,258,658 steps (10 s at T63's auto step) has no divisor between 2,500 and 20,000: the chunk was 1
+    for frame_every in (1_258_658, 1_000_003, 62_933, 50_000, 19_632, 20_001, 7):
+        frames, chunk = frame_cadence(frame_every)
+        assert frames % chunk == 0 and chunk <= MAX_CHUNK_STEPS
+        assert chunk >= min(frames, MAX_CHUNK_STEPS // 8)
+        assert abs(frames - frame_every) <= MAX_CHUNK_STEPS // 2
+    assert frame_cadence(62_933) == (62_933, 4_841)  # a divisor of a useful size: the interval is kept
+    assert frame_cadence(1_000_003) == (1_000_000, MAX_CHUNK_STEPS)  # a prime: whole chunks instead
