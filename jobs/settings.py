@@ -75,6 +75,8 @@ class Settings(BaseSettings):
     read_requires_token: bool = Field(False, description="Reads need a token too (when tokens are set).")
 
     # rates for the estimate
+    # set, they are used as given; left unset, the estimate learns them from the deployment's finished
+    # cases once there are enough (service/rates.py) and uses these defaults until then
     bonded_rate: float = Field(BONDED_RATE, gt=0, description="Bonded particle-steps/s per rank.")
     unbonded_rate: float = Field(UNBONDED_RATE, gt=0, description="Unbonded particle-steps/s per rank.")
 

@@ -97,6 +97,18 @@ class CaseStore:
         with self.db.session() as s:
             return _find_existing(s, spec_hash)
 
+    def finished_runs(self, last: int = 200) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+        """The spec and the run summary of the newest succeeded cases, newest first (for the rates the
+        estimate learns, service/rates.py)."""
+        with self.db.session() as s:
+            q = (
+                select(Case.spec, Case.summary)
+                .where(Case.status == Status.SUCCEEDED.value, Case.summary.is_not(None))
+                .order_by(Case.finished_at.desc())
+                .limit(last)
+            )
+            return [(dict(spec or {}), dict(summary or {})) for spec, summary in s.execute(q)]
+
     def stale(self, cutoff: dt.datetime) -> list[Stale]:
         """Running cases whose last heartbeat is before ``cutoff``."""
         with self.db.session() as s:

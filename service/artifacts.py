@@ -52,6 +52,8 @@ def describe(name: str) -> str:
     if name.endswith(".restart"):
         return "a checkpoint (resume)"
     return ""
+
+
 CHUNK = 1 << 16
 
 

@@ -18,7 +18,7 @@ from jobs.celery_app import BrokerError, send_run
 from jobs.db import Case, Database, utcnow
 from jobs.settings import Settings
 from jobs.store import CaseStore
-from service import schemas
+from service import rates, schemas
 from service.specs import checked, resolve_spec
 
 log = logging.getLogger("rubble.service")
@@ -41,7 +41,7 @@ def submit_spec(
     db: Database, settings: Settings, celery: Celery, spec: CaseSpec, force: bool, owner: str | None = None
 ) -> Submitted:
     """Queue ``spec`` (or find an identical case); ``owner`` is the hash of the submitter's token."""
-    est = checked(spec, settings)
+    est = checked(spec, rates.effective(settings, db))
     h = spec_hash(spec)
 
     def new_case() -> Case:

@@ -12,7 +12,7 @@ from engine.spec import CaseSpec, Issue, SpecError, parse_spec
 from jobs.db import Case, Database, Sweep, SweepPoint, aware, utcnow
 from jobs.settings import Settings
 from jobs.status import ACTIVE, TERMINAL, Status
-from service import schemas
+from service import rates, schemas
 from service.cases import new_id, submit_spec
 from service.problems import not_found
 from service.specs import checked, resolve_spec
@@ -97,7 +97,7 @@ def submit_sweep(
             label = point.get("preset", req.name)
             name = (f"{label}-{i}" if extra or not req.matrix else label)[:80]
             spec = parse_spec({**spec.model_dump(mode="json"), "name": name})
-            checked(spec, settings)
+            checked(spec, rates.effective(settings, db))
             specs.append(spec)
         except SpecError as exc:
             issues += [

@@ -13,7 +13,7 @@ from sqlalchemy import func, select
 
 from jobs.db import Case, SweepPoint
 from jobs.status import TERMINAL, Status
-from service import cases, schemas, specs
+from service import cases, rates, schemas, specs
 from service.deps import (
     CaseDep,
     CaseId,
@@ -82,8 +82,10 @@ def create_case(
     responses={**INVALID, **TOO_LARGE},
     summary="Validate a case and estimate its cost, without running it",
 )
-def validate_case(body: schemas.CaseRequest, settings: SettingsDep) -> schemas.ValidationReport:
-    report = specs.validation_report(body, settings)
+def validate_case(
+    body: schemas.CaseRequest, settings: SettingsDep, db: DatabaseDep
+) -> schemas.ValidationReport:
+    report = specs.validation_report(body, rates.effective(settings, db))
     for issue in report.errors + report.warnings:
         issue.field = clean_field(issue.field)
     return report
