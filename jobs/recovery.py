@@ -47,19 +47,38 @@ def reap(db: Database, settings: Settings, celery: Celery, now: dt.datetime | No
             lost += f"; ended {killed} solver processes it left"
         if c.cancel_requested:
             status, done = Status.CANCELLED, store.lost(c.id, c.attempts, Status.CANCELLED, lost, now)
-        elif c.attempts < settings.max_attempts:
-            note = f"{lost}; resuming from its checkpoint (attempt {c.attempts + 1})"
-            status, done = Status.QUEUED, store.requeue(c.id, c.attempts, note)
-            if done:
-                send_again(store, settings, celery, c.id, c.attempts, c.time_limit_s)
         else:
-            reason = f"{lost}; gave up after {c.attempts} attempts"
-            status, done = Status.FAILED, store.lost(c.id, c.attempts, Status.FAILED, reason, now)
+            status, done = resume_or_give_up(
+                store, settings, celery, c.id, c.attempts, c.time_limit_s, lost, now
+            )
         if done:
             log.warning("case %s: %s -> %s", c.id, lost, status)
             changed.append(c.id)
     changed += requeue_lost_messages(db, settings, celery, now)
     return changed
+
+
+def resume_or_give_up(
+    store: CaseStore,
+    settings: Settings,
+    celery: Celery,
+    case_id: str,
+    attempt: int,
+    time_limit_s: float,
+    why: str,
+    now: dt.datetime | None = None,
+) -> tuple[Status, bool]:
+    """A running attempt that was lost (its worker, or its launcher's node): back to the queue to resume
+    from its checkpoint under the next attempt, or failed with ``why`` once ``max_attempts`` are used.
+    Returns the status it went to and whether this call moved it (the attempt was still held)."""
+    if attempt < settings.max_attempts:
+        note = f"{why}; resuming from its checkpoint (attempt {attempt + 1})"
+        done = store.requeue(case_id, attempt, note)
+        if done:
+            send_again(store, settings, celery, case_id, attempt, time_limit_s)
+        return Status.QUEUED, done
+    reason = f"{why}; gave up after {attempt} attempts"
+    return Status.FAILED, store.lost(case_id, attempt, Status.FAILED, reason, now or utcnow())
 
 
 def send_again(

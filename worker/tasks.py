@@ -224,8 +224,15 @@ def run(
         return "lost"
     values.setdefault("wall_s", time.monotonic() - t0)
     status = Status(values.pop("status"))
-    if status == Status.QUEUED:
-        return resume_later(store, settings, celery, case, attempt, str(values["note"]))
+    if status == Status.QUEUED and celery is not None:
+        from jobs.recovery import resume_or_give_up
+
+        why = str(values["note"])
+        status, _ = resume_or_give_up(store, settings, celery, case_id, attempt, case.time_limit_s, why)
+        log.warning("case %s: %s -> %s", case_id, why, status)
+        return status.value
+    if status == Status.QUEUED:  # no app to send it again with (a direct call): it fails with the reason
+        status, values = Status.FAILED, {"error": values["note"], "wall_s": values["wall_s"]}
     store.finish(case_id, attempt, status, **values)
     log.info("case %s: %s", case_id, status)
     if status == Status.SUCCEEDED:
@@ -234,20 +241,3 @@ def run(
         except Exception:
             log.exception("case %s: render not queued", case_id)
     return status.value
-
-
-def resume_later(store: CaseStore, settings: Settings, celery: Any, case: Any, attempt: int, why: str) -> str:
-    """A run its launcher lost (a node failed, the job was preempted): back to the queue under a new
-    attempt, to resume from its checkpoint, or failed with the reason when no attempts are left."""
-    from jobs.recovery import send_again
-
-    if attempt >= settings.max_attempts or celery is None:
-        reason = f"{why}; gave up after {attempt} attempts" if celery is not None else why
-        store.finish(case.id, attempt, Status.FAILED, error=reason)
-        log.info("case %s: %s", case.id, reason)
-        return Status.FAILED.value
-    note = f"{why}; resuming from its checkpoint (attempt {attempt + 1})"
-    if store.requeue(case.id, attempt, note):
-        send_again(store, settings, celery, case.id, attempt, case.time_limit_s)
-        log.warning("case %s: %s", case.id, note)
-    return Status.QUEUED.value
