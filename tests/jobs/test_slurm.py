@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,22 +22,14 @@ pytestmark = pytest.mark.timeout(240)
 
 
 def start(folder: Path, *command: str, ntasks: int = 1) -> subprocess.Popen[str]:
-    """The launcher as the engine starts it: in the case folder, in a session of its own."""
-    cmd = [
-        sys.executable,
-        "-m",
-        "jobs.slurm",
-        "run",
-        "--ntasks",
-        str(ntasks),
-        "--poll-s",
-        "0.2",
-        "--",
-        *command,
-    ]
+    """The launcher as the worker builds it and the engine starts it: in the case folder, in a session
+    of its own."""
+    settings = load_settings(data_dir=folder / "data", executor="slurm", slurm_poll_s=0.2)
+    cmd = [part.replace("{ranks}", str(ntasks)) for part in slurm.launcher(settings, "test", None)]
     return subprocess.Popen(
-        cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True
-    )
+        [*cmd, *command], cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True,
+    )  # fmt: skip
 
 
 def running_job(folder: Path) -> str:

@@ -51,6 +51,17 @@ def submit(stack: Any, spec: dict[str, Any]) -> tuple[str, Path]:
     return cid, stack.settings.cases_dir / cid
 
 
+def checkpointed(stack: Any, cid: str, folder: Path) -> dict[str, Any]:
+    """The case once it runs and has written its first checkpoint."""
+    return wait_until(
+        stack.http,
+        cid,
+        lambda c: c["status"] == "running" and (folder / "checkpoint.restart").is_file(),
+        120,
+        "a checkpoint",
+    )
+
+
 def running_job(stack: Any, cid: str, folder: Path, fraction: float = 0.05) -> tuple[dict[str, Any], str]:
     c = wait_until(
         stack.http,
@@ -101,13 +112,7 @@ def test_slurm_job_cancelled_from_outside_fails_the_case_with_the_reason(slurm_s
 
 def test_slurm_failed_node_resumes_the_case_from_its_checkpoint(slurm_stack: Any, slurm_cluster: Any) -> None:
     cid, folder = submit(slurm_stack, tiny(20.0, checkpoint_wall_s=1.0))
-    wait_until(
-        slurm_stack.http,
-        cid,
-        lambda c: c["status"] == "running" and (folder / "checkpoint.restart").is_file(),
-        120,
-        "a checkpoint",
-    )
+    checkpointed(slurm_stack, cid, folder)
     first = slurm.recorded_job(folder)
     node = slurm_cluster.node
     slurm_cluster.scontrol("update", f"nodename={node}", "state=down", "reason=rubble-test")
@@ -125,13 +130,7 @@ def test_slurm_failed_node_resumes_the_case_from_its_checkpoint(slurm_stack: Any
 def test_slurm_worker_killed_while_its_job_runs_does_not_lose_the_case(slurm_stack: Any) -> None:
     # 21 s, not the 20 s of the test before: the same physics would be answered from the cache
     cid, folder = submit(slurm_stack, tiny(21.0, checkpoint_wall_s=1.0))
-    running = wait_until(
-        slurm_stack.http,
-        cid,
-        lambda c: c["status"] == "running" and (folder / "checkpoint.restart").is_file(),
-        120,
-        "a checkpoint",
-    )
+    running = checkpointed(slurm_stack, cid, folder)
     first = slurm.recorded_job(folder)
     victim = next(w for w in slurm_stack.workers if w.name == running["worker"])
     victim.kill()  # the worker's main process and pool child; the launcher and the job are elsewhere
