@@ -35,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.lib.provenance import git_commit, machine  # noqa: E402
+from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
@@ -209,13 +209,9 @@ def plot(sweeps: list[Row], rows: list[Row], args: argparse.Namespace) -> None:
 
 
 def report(sweeps: list[Row], rows: list[Row], args: argparse.Namespace, commit: str, started: str) -> str:
+    cmd = f".venv/bin/python bench/bench_deploy.py --cases {args.cases} --duration {args.duration:g}"
     L = [
-        "# A sweep through the service: local executor and Slurm (deploy)",
-        "",
-        "Command: `.venv/bin/python bench/bench_deploy.py "
-        f"--cases {args.cases} --duration {args.duration:g}`  ",
-        f"Commit {commit}; {machine()}; run {started}.",
-        "",
+        *report_head("A sweep through the service: local executor and Slurm (deploy)", cmd, commit, started),
         f"Each sweep: {args.cases} tiny cases ({args.duration:g} s simulated, one rank each, bond strength "
         "varied) submitted as one `POST /sweeps`, on a fresh stack (Redis, SQLite, the API, 1 or 2 "
         "workers of one case each); the Slurm rows on a one-node cluster of this host (jobs/local_slurm.py, "

@@ -33,7 +33,7 @@ import psutil
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.lib.provenance import git_commit, machine  # noqa: E402
+from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 MB = 1024.0 * 1024.0
@@ -147,11 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 def report(rows: list[dict[str, Any]], args: argparse.Namespace, commit: str, started: str) -> str:
     cmd = shlex.join([".venv/bin/python", "bench/bench_memory.py", *sys.argv[1:]])
     L = [
-        f"# Peak memory of set-up and first steps ({args.name})",
-        "",
-        f"Command: `{cmd}`  ",
-        f"Commit {commit}; {machine()}; run {started}.",
-        "",
+        *report_head(f"Peak memory of set-up and first steps ({args.name})", cmd, commit, started),
         f"`rubble run` of {args.case} and of its physics on a sheet scaled to about {args.particles:,} "
         f"particles, at auto dt for {args.steps} steps (or 1 ms, the least a spec runs) after the set-up; "
         "peak resident set (VmHWM) of the "

@@ -40,7 +40,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.lib.provenance import git_commit, machine  # noqa: E402
+from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 PARTS: list[tuple[str, str]] = [
@@ -203,11 +203,7 @@ def report(rows: list[dict[str, Any]], args: argparse.Namespace, commit: str, st
     )
     cmd = shlex.join([".venv/bin/python", "bench/bench_profile.py", *sys.argv[1:]])
     L = [
-        f"# Where a step's time goes ({args.name})",
-        "",
-        f"Command: `{cmd}`  ",
-        f"Commit {commit}; {machine()}; run {started}.",
-        "",
+        *report_head(f"Where a step's time goes ({args.name})", cmd, commit, started),
         f"{args.case}'s physics on a {args.length:g} m x {args.width:g} m sheet, "
         f"the cone {args.gap:g} m away, "
         f"auto dt; `perf record -e cpu-clock` on every rank for {args.window:g} s of wall time at "

@@ -86,3 +86,8 @@ def git_commit(*paths: str) -> str:
         return head_s + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def report_head(title: str, command: str, commit: str, started: str) -> list[str]:
+    """A report's first lines: its title, the command that made it, the commit, the machine and when."""
+    return [f"# {title}", "", f"Command: `{command}`  ", f"Commit {commit}; {machine()}; run {started}.", ""]
