@@ -1,8 +1,9 @@
 """Ice loads on the cone: statistics of the simulated load, and the analytic design loads.
 
-Simulated: :func:`load_statistics` of the horizontal and vertical force series (``/metrics/force_x``,
-``force_z`` of results.h5, the ice's force on the cone): mean, peak, standard deviation and the dominant
-frequency of the fluctuation (the largest peak of the periodogram, mean removed).
+Simulated: :func:`series_statistics` of the horizontal and vertical force series (``/metrics/force_x``,
+``force_z`` of results.h5, the ice's force on the cone) and of the ride-up height and rubble volume per
+frame: mean, peak, the peak of the 1 s moving mean, standard deviation and the dominant frequency of the
+fluctuation (the largest peak of the periodogram, mean removed).
 
 Analytic, for the same geometry (formulas as gathered in shared/reference/facts.md, after the ISO 19906
 Croasdale method and Ralston's, both as implemented in OpenFAST IceFloe):
@@ -28,18 +29,36 @@ from scipy.special import ellipe, ellipk
 
 from engine import physics
 
+PEAK_WINDOW_S = 1.0
+"""Length of the moving window, s, whose largest mean is the windowed peak: design practice reads a
+peak load over about a second, not the largest single sample of a series sampled every few ms."""
+
 
 @dataclass(frozen=True)
-class LoadStatistics:
-    """Statistics of one load component, N (and Hz)."""
+class SeriesStatistics:
+    """Statistics of one series from first contact on, in the series' own unit (N, m or m^3; Hz).
 
-    mean_n: float
-    peak_n: float
-    std_n: float
+    ``peak`` is the largest magnitude with its sign; ``peak_window`` the same of the series' moving mean
+    over :data:`PEAK_WINDOW_S` (NaN when the series spans less than one window)."""
+
+    mean: float
+    peak: float
+    peak_window: float
+    std: float
     dominant_frequency_hz: float
 
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
+    def as_dict(self, unit: str) -> dict[str, float]:
+        """Keys with the unit's suffix, as results.h5 and the API name them: ``mean_<unit>``,
+        ``peak_<unit>``, ``peak_1s_<unit>`` (for the default window), ``std_<unit>`` and
+        ``dominant_frequency_hz``."""
+        window = f"{PEAK_WINDOW_S:g}".replace(".", "p")
+        return {
+            f"mean_{unit}": self.mean,
+            f"peak_{unit}": self.peak,
+            f"peak_{window}s_{unit}": self.peak_window,
+            f"std_{unit}": self.std,
+            "dominant_frequency_hz": self.dominant_frequency_hz,
+        }
 
 
 def in_contact(force_n: ArrayLike) -> NDArray[np.bool_]:
@@ -63,19 +82,41 @@ def first_contact_s(time_s: ArrayLike, force_n: ArrayLike) -> float:
     return math.inf if k is None else float(np.asarray(time_s)[k])
 
 
-def load_statistics(time_s: ArrayLike, force_n: ArrayLike, t_from_s: float = 0.0) -> LoadStatistics:
-    """Mean, peak (largest magnitude, signed), standard deviation and dominant frequency of a force
-    series from ``t_from_s`` on. The series must be evenly sampled (the metrics interval); the dominant
-    frequency is that of the largest periodogram peak above the lowest resolvable frequency (NaN with
-    fewer than 8 samples)."""
+def _signed_peak(x: NDArray[np.float64]) -> float:
+    return float(x[np.argmax(np.abs(x))]) if x.size else float("nan")
+
+
+def windowed_peak(time_s: ArrayLike, values: ArrayLike, window_s: float = PEAK_WINDOW_S) -> float:
+    """Largest magnitude (signed) of the moving mean of ``values`` ``(K,)`` over ``window_s``, for an
+    evenly sampled series at ``time_s`` ``(K,)``; NaN when the series spans less than one window.
+
+    A window holds round(window_s / sample interval) samples (at least one)."""
     t = np.asarray(time_s, dtype=np.float64)
-    f = np.asarray(force_n, dtype=np.float64)
+    y = np.asarray(values, dtype=np.float64)
+    if y.size == 0:
+        return float("nan")
+    dt = float(np.median(np.diff(t))) if t.size > 1 else math.inf
+    if not (t[-1] - t[0] + dt >= window_s * (1.0 - 1e-9)):
+        return float("nan")
+    w = max(1, int(round(window_s / dt)))
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    return _signed_peak((c[w:] - c[:-w]) / w)
+
+
+def series_statistics(
+    time_s: ArrayLike, values: ArrayLike, t_from_s: float = 0.0, window_s: float = PEAK_WINDOW_S
+) -> SeriesStatistics:
+    """Mean, peak (largest magnitude, signed), peak of the moving mean over ``window_s``, standard
+    deviation and dominant frequency of a series from ``t_from_s`` on. The series must be evenly sampled
+    (the metrics or frame interval); non-finite samples are dropped. The dominant frequency is that of
+    the largest periodogram peak above the lowest resolvable frequency (NaN with fewer than 8 samples)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    f = np.asarray(values, dtype=np.float64)
     sel = (t >= t_from_s) & np.isfinite(f)
     t, f = t[sel], f[sel]
     if f.size == 0:
         nan = float("nan")
-        return LoadStatistics(nan, nan, nan, nan)
-    peak = float(f[np.argmax(np.abs(f))])
+        return SeriesStatistics(nan, nan, nan, nan, nan)
     freq = float("nan")
     if f.size >= 8:
         dt = float(np.median(np.diff(t)))
@@ -84,7 +125,15 @@ def load_statistics(time_s: ArrayLike, force_n: ArrayLike, t_from_s: float = 0.0
         if spec.size > 1:
             k = 1 + int(np.argmax(spec[1:]))
             freq = float(nu[k])
-    return LoadStatistics(float(f.mean()), peak, float(f.std()), freq)
+    return SeriesStatistics(
+        float(f.mean()), _signed_peak(f), windowed_peak(t, f, window_s), float(f.std()), freq
+    )
+
+
+def load_statistics(time_s: ArrayLike, force_n: ArrayLike, t_from_s: float = 0.0) -> SeriesStatistics:
+    """:func:`series_statistics` of a force series, N (keys ``mean_n``, ``peak_n``, ``peak_1s_n``, ...
+    with ``as_dict("n")``)."""
+    return series_statistics(time_s, force_n, t_from_s)
 
 
 @dataclass(frozen=True)

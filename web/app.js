@@ -342,13 +342,15 @@ async function casePage([id]) {
 function showAnalysis(el, an) {
   const parts = [];
   const L = an.loads || {};
-  const row = (name, s) => h("tr", {}, h("td", {}, name), h("td", {}, fmt(s?.mean_n)), h("td", {}, fmt(s?.peak_n)),
-    h("td", {}, fmt(s?.std_n)), h("td", {}, fmt(s?.dominant_frequency_hz)));
+  // one row per series; u: the unit suffix of its keys (mean_n, peak_1s_m3, ...)
+  const row = (name, s, u) => h("tr", {}, h("td", {}, name), ...["mean", "peak", "peak_1s", "std"].map((k) => h("td", {}, fmt(s?.[`${k}_${u}`]))),
+    h("td", {}, fmt(s?.dominant_frequency_hz)));
   const analytic = Object.values(L.analytic || {});
   parts.push(h("table", { class: "bounds", id: "loads-table" },
-    h("thead", {}, h("tr", {}, ...["load on the cone", "mean, N", "peak, N", "std, N", "dominant frequency, Hz"].map((t) => h("th", {}, t)))),
-    h("tbody", {}, row("horizontal (simulated)", L.horizontal), row("vertical (simulated)", L.vertical),
-      ...analytic.map((a) => h("tr", { class: "analytic" }, h("td", {}, `horizontal, ${a.method}`), h("td", {}, "–"), h("td", {}, fmt(a.horizontal_n)), h("td", {}, "–"), h("td", {}, "–"))))));
+    h("thead", {}, h("tr", {}, ...["from first contact", "mean", "peak", "peak of the 1 s mean", "std", "dominant frequency, Hz"].map((t) => h("th", {}, t)))),
+    h("tbody", {}, row("horizontal load, N (simulated)", L.horizontal, "n"), row("vertical load, N (simulated)", L.vertical, "n"),
+      row("ride-up height, m", L.ride_up, "m"), row("rubble volume (solid), m³", L.rubble_volume, "m3"),
+      ...analytic.map((a) => h("tr", { class: "analytic" }, h("td", {}, `horizontal load, N, ${a.method}`), h("td", {}, "–"), h("td", {}, fmt(a.horizontal_n)), h("td", {}, "–"), h("td", {}, "–"), h("td", {}, "–"))))));
   parts.push(h("p", { class: "muted" }, `From the first contact at ${fmt(L.first_contact_s)} s.` +
     (analytic.length ? ` Analytic loads with rubble height ${fmt(analytic[0].rubble_height_m)} m.` : " Give analysis.flexural_strength_pa for the ISO 19906 and Ralston loads.")));
   const P = an.pile || {};

@@ -130,8 +130,14 @@ class Events:
 class Loads:
     GROUP = "loads"
     FIRST_CONTACT = "first_contact_s"  # attribute of /loads; inf if the ice never touched the cone
-    HORIZONTAL = "horizontal"  # subgroup; its attributes are engine.loads.LoadStatistics'
-    VERTICAL = "vertical"
+    # subgroups, each with engine.loads.SeriesStatistics' attributes from first contact on, named with
+    # the series' unit: mean_n, peak_n, peak_1s_n, std_n, dominant_frequency_hz (N for the loads, m
+    # for the ride-up height, m3 for the rubble volume)
+    HORIZONTAL = "horizontal"  # the cone's horizontal load (force_x)
+    VERTICAL = "vertical"  # force_z
+    RIDE_UP = "ride_up"  # /pile/ride_up per frame, m
+    RUBBLE_VOLUME = "rubble_volume"  # /pile/solid_volume per frame, m^3
+    SERIES = (HORIZONTAL, VERTICAL, RIDE_UP, RUBBLE_VOLUME)
     ANALYTIC = "analytic"  # subgroups iso19906, ralston (only with a flexural strength)
 
 

@@ -181,10 +181,15 @@ class Loads:
     first_contact_s: float
     """When the ice first touched the cone, s (engine.loads.in_contact); inf if it never did."""
     horizontal: dict[str, float]
-    """engine.loads.LoadStatistics of force_x (mean_n, peak_n, std_n, dominant_frequency_hz);
-    empty without contact."""
+    """engine.loads.SeriesStatistics of force_x (mean_n, peak_n, peak_1s_n, std_n,
+    dominant_frequency_hz); empty without contact."""
     vertical: dict[str, float]
     """The same of force_z."""
+    ride_up: dict[str, float]
+    """The same of the ride-up height per frame (mean_m, peak_m, ...); empty without contact or in a
+    file written before it."""
+    rubble_volume: dict[str, float]
+    """The same of the pile's solid rubble volume per frame (mean_m3, ...)."""
     analytic: dict[str, dict[str, float | str]]
     """Per method (``iso19906``, ``ralston``): method, horizontal_n, rubble_height_m and its terms
     (N); empty unless the spec gave a flexural strength."""
@@ -422,10 +427,16 @@ class Results:
                     analytic[name] = {
                         k: (v if isinstance(v, str) else float(v)) for k, v in sub.attrs.items()
                     }
+            stats = {
+                name: ({k: float(v) for k, v in g[name].attrs.items()} if name in g else {})
+                for name in G.SERIES
+            }
             return Loads(
                 first_contact_s=float(g.attrs[G.FIRST_CONTACT]),
-                horizontal={k: float(v) for k, v in g[G.HORIZONTAL].attrs.items()},
-                vertical={k: float(v) for k, v in g[G.VERTICAL].attrs.items()},
+                horizontal=stats[G.HORIZONTAL],
+                vertical=stats[G.VERTICAL],
+                ride_up=stats[G.RIDE_UP],
+                rubble_volume=stats[G.RUBBLE_VOLUME],
                 analytic=analytic,
             )
 
@@ -476,9 +487,10 @@ class Results:
     def analysis(self) -> dict[str, Any]:
         """Loads, pile, slabs and events as plain JSON-able values (NaN as None), for the API.
 
-        Keys: ``loads`` (first_contact_s; horizontal/vertical statistics; analytic methods when
-        computed), ``pile`` (time_s, sector_deg, height_profile of the last frame, ride_up, porosity,
-        solid and bulk volume, cleared per frame), ``slabs`` (time_s, count, largest_size,
+        Keys: ``loads`` (first_contact_s; statistics of the horizontal and vertical loads, the ride-up
+        height and the rubble volume; analytic methods when computed), ``pile`` (time_s, sector_deg,
+        height_profile of the last frame, ride_up, porosity, solid and bulk volume, cleared per
+        frame), ``slabs`` (time_s, count, largest_size,
         largest_tilt_deg, size_bins, size_distribution of the last frame) and ``events``. Files written
         before these groups existed give empty sections.
         """
@@ -491,8 +503,7 @@ class Results:
         if loads is not None:
             out["loads"] = {
                 "first_contact_s": _finite(loads.first_contact_s),
-                "horizontal": {k: _finite(v) for k, v in loads.horizontal.items()},
-                "vertical": {k: _finite(v) for k, v in loads.vertical.items()},
+                **{name: {k: _finite(v) for k, v in getattr(loads, name).items()} for name in L.Loads.SERIES},
             }
             if loads.analytic:
                 out["loads"]["analytic"] = {

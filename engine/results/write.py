@@ -298,7 +298,16 @@ def collect(folder: Path, scene: Scene) -> Path:
         g[E.KIND] = np.array([e.kind for e in events], dtype=h5py.string_dtype())
         g[E.VALUE] = np.array([e.value for e in events], dtype=np.float64)
         g[E.DETAIL] = np.array([e.detail for e in events], dtype=h5py.string_dtype())
-        _write_loads(h, scene, t_metrics, force, pile)
+        _write_loads(
+            h,
+            scene,
+            t_metrics,
+            force,
+            pile,
+            times,
+            np.array([x.ride_up_m for x in geometry]),
+            np.array([x.solid_volume_m3 for x in geometry]),
+        )
     tmp.replace(out)
     return out
 
@@ -399,17 +408,28 @@ def _write_loads(
     t: NDArray[np.floating[Any]],
     force: NDArray[np.floating[Any]],
     pile_height: NDArray[np.floating[Any]],
+    frame_t: NDArray[np.floating[Any]],
+    ride_up: NDArray[np.floating[Any]],
+    rubble_volume: NDArray[np.floating[Any]],
 ) -> None:
-    """/loads: statistics of the simulated loads (``force`` ``(K, 3)``, the ice's on the cone, N, at
-    the times ``t`` ``(K,)``) from first contact on, and the analytic ones."""
+    """/loads: statistics from first contact on of the simulated loads (``force`` ``(K, 3)``, the ice's
+    on the cone, N, at the times ``t`` ``(K,)``), of the ride-up height (m) and of the pile's rubble
+    volume (solid, m^3) at the frame times ``frame_t`` ``(F,)``; and the analytic loads."""
     spec = scene.spec
     g = h.create_group(L.Loads.GROUP)
     t0 = ld.first_contact_s(t, force)
     g.attrs[L.Loads.FIRST_CONTACT] = t0
-    for name, f in ((L.Loads.HORIZONTAL, force[:, 0]), (L.Loads.VERTICAL, force[:, 2])):
+    G = L.Loads
+    series = (
+        (G.HORIZONTAL, t, force[:, 0], "n"),
+        (G.VERTICAL, t, force[:, 2], "n"),
+        (G.RIDE_UP, frame_t, ride_up, "m"),
+        (G.RUBBLE_VOLUME, frame_t, rubble_volume, "m3"),
+    )
+    for name, ts, values, unit in series:
         sub = g.create_group(name)
         if np.isfinite(t0):
-            for key, val in ld.load_statistics(t, f, t_from_s=t0).as_dict().items():
+            for key, val in ld.series_statistics(ts, values, t_from_s=t0).as_dict(unit).items():
                 sub.attrs[key] = val
     a = spec.analysis
     if a.flexural_strength_pa is None:

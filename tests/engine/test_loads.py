@@ -12,14 +12,31 @@ def test_statistics_of_a_known_signal() -> None:
     t = np.arange(0.0, 20.0, 0.01)
     f = 3e5 + 1e5 * np.sin(2 * math.pi * 0.7 * t)
     s = loads.load_statistics(t, f)
-    assert s.mean_n == pytest.approx(3e5, rel=1e-6)
-    assert s.peak_n == pytest.approx(4e5, rel=1e-4)
-    assert s.std_n == pytest.approx(1e5 / math.sqrt(2), rel=1e-3)
+    assert s.mean == pytest.approx(3e5, rel=1e-6)
+    assert s.peak == pytest.approx(4e5, rel=1e-4)
+    assert s.std == pytest.approx(1e5 / math.sqrt(2), rel=1e-3)
     assert s.dominant_frequency_hz == pytest.approx(0.7, abs=0.05)
+    # the 1 s moving mean of a 0.7 Hz sine: 3e5 + 1e5 * max over phase of sin averaged over 0.7 periods
+    # = 3e5 + 1e5 * sin(pi * 0.7) / (pi * 0.7)
+    assert s.peak_window == pytest.approx(3e5 + 1e5 * math.sin(0.7 * math.pi) / (0.7 * math.pi), rel=1e-3)
     # a window from t_from on, and a signed peak (pushing the cone back is negative x)
     later = loads.load_statistics(t, -f, t_from_s=10.0)
-    assert later.peak_n == pytest.approx(-4e5, rel=1e-4)
+    assert later.peak == pytest.approx(-4e5, rel=1e-4)
+    assert later.peak_window < -3e5
     assert math.isnan(loads.load_statistics([0.0], [1.0]).dominant_frequency_hz)
+    assert loads.load_statistics(t, f).as_dict("n")["peak_1s_n"] == s.peak_window
+
+
+def test_windowed_peak_sees_a_sustained_load_not_a_spike() -> None:
+    t = np.arange(0.0, 10.0, 0.01)
+    spike = np.where(np.abs(t - 3.0) < 0.005, 1e6, 1e5)  # one sample of 1 MN on 0.1 MN
+    block = np.where((t >= 5.0) & (t < 6.5), 4e5, 1e5)  # 1.5 s of 0.4 MN
+    assert loads.windowed_peak(t, spike) == pytest.approx(1e5 + 9e5 / 100, rel=1e-9)
+    assert loads.windowed_peak(t, block) == pytest.approx(4e5, rel=1e-9)
+    # a series shorter than the window has no windowed peak; per-frame series (0.5 s) take 2 samples
+    assert math.isnan(loads.windowed_peak(t[:50], block[:50]))
+    frames = np.arange(0.0, 5.0, 0.5)
+    assert loads.windowed_peak(frames, [0, 0, 1, 3, 0, 0, 0, 0, 0, 0]) == pytest.approx(2.0)
 
 
 CASE = loads.IceCase(14.0, 6.0, 52.0, 1.0, 5e5, 1e9, 0.3, 900.0, 1010.0, 0.3, 0.3, rubble_height_m=5.0)

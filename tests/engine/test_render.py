@@ -219,9 +219,7 @@ def test_enqueue_render_sends_on_the_run_queue(tmp_path: Path) -> None:
         msg = json.loads(messages[0])
         assert msg["headers"]["task"] == RENDER_TASK_NAME and msg["headers"]["id"] == task_id
     # no broker: logged and None, never raised
-    settings = load_settings(
-        data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{local.free_port()}/0"
-    )
+    settings = load_settings(data_dir=tmp_path / "data", redis_url=f"redis://127.0.0.1:{local.free_port()}/0")
     assert enqueue_render(settings, "c1") is None
 
 

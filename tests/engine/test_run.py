@@ -217,10 +217,24 @@ def test_pile_slabs_events_and_loads_in_the_results(bonded_run) -> None:
         loads = r.loads()
         assert loads is not None
         assert loads.horizontal["peak_n"] == pytest.approx(np.max(np.abs(r.metrics()["force_x"])))
+        # the 1 s moving mean's peak is below the single sample's, and of the same sign
+        assert 0 < loads.horizontal["peak_1s_n"] / loads.horizontal["peak_n"] < 1
+        # ride-up and rubble volume get the same statistics, from the per-frame pile series
+        up = pile["ride_up"][pile["time_s"] >= loads.first_contact_s]
+        up = up[np.isfinite(up)]
+        assert loads.ride_up["peak_m"] == pytest.approx(up[np.argmax(np.abs(up))])
+        assert loads.rubble_volume["mean_m3"] >= 0 and set(loads.rubble_volume) == {
+            "mean_m3",
+            "peak_m3",
+            "peak_1s_m3",
+            "std_m3",
+            "dominant_frequency_hz",
+        }
         assert loads.first_contact_s > 0 and r.first_contact_s == loads.first_contact_s
         assert loads.analytic == {}  # no flexural strength given
         an = r.analysis()
         assert an["loads"]["first_contact_s"] == loads.first_contact_s and "analytic" not in an["loads"]
+        assert set(an["loads"]) >= {"horizontal", "vertical", "ride_up", "rubble_volume"}
         assert an["slabs"]["size_distribution_last"] == [int(v) for v in sizes]
 
 

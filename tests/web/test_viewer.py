@@ -118,7 +118,8 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     # loads, pile profile and events of the finished case
     page.wait_for_selector("#analysis .plot[data-plot=pile-profile] canvas", timeout=TIMEOUT_MS)
     loads = page.text_content("#loads-table")
-    assert loads is not None and "horizontal (simulated)" in loads and "vertical (simulated)" in loads
+    assert loads is not None and "horizontal load, N (simulated)" in loads and "vertical load, N" in loads
+    assert "ride-up height, m" in loads and "rubble volume" in loads and "peak of the 1 s mean" in loads
     assert page.eval_on_selector("#analysis .plot[data-plot=pile-profile]", "e => +e.dataset.points") == 24
     # ride-up (m) and porosity (-) on plots of their own
     assert page.locator("#analysis .plot[data-plot=ride-up]").count() == 1
