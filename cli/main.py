@@ -34,18 +34,20 @@ def _build_native(argv: Sequence[str]) -> int:
 
 
 def _presets(argv: Sequence[str]) -> int:
-    from engine import presets
+    from engine import field_cases, presets
     from engine.spec import derive
 
-    argparse.ArgumentParser(prog="rubble presets", description="The reference's cases (Table 2).").parse_args(
-        argv
-    )
+    argparse.ArgumentParser(
+        prog="rubble presets",
+        description="The reference's cases (Table 2) and the field cases (CB-..., engine.field_cases).",
+    ).parse_args(argv)
     cols = [("case", 5, "<"), ("L x W (m)", 10, ">"), ("h (m)", 6, ">"), ("w", 2, ">"), ("d (m)", 7, ">")]
     cols += [("bonds", 8, ">"), ("cone", 6, ">"), ("t (s)", 6, ">")]
     head = " ".join(f"{n:{a}{w}}" for n, w, a in cols) + "  note"
+    print("Reference cases (Table 2; dt = 1e-5 s, step break test)")
     print(head)
     print("-" * len(head))
-    for name in presets.preset_names():
+    for name in presets.reference_names():
         s = presets.preset(name)
         der = derive(s)
         bonds = f"{s.bonds.sigma_max_pa:.0e}" if s.bonds.enabled else "none"
@@ -54,6 +56,22 @@ def _presets(argv: Sequence[str]) -> int:
         print(
             f"{name:5} {size:>10} {s.sheet.thickness_m:>6g} {s.sheet.layers:>2} {der.diameter_m:>7.4g} "
             f"{bonds:>8} {cone:>6} {s.numerics.duration_s:>6g}  {presets.note(name)}"
+        )
+    print()
+    print(
+        "Field cases (Confederation Bridge cone 52/78 deg, one layer, auto dt; sigma_max calibrated: "
+        f"sigma_f = {field_cases.SIGMA_F_PER_SIGMA_MAX} sigma_max)"
+    )
+    head = f"{'case':13} {'L x W (m)':>10} {'h (m)':>6} {'sigma_f':>10} {'sigma_max':>12} {'v (m/s)':>8}"
+    head += f" {'t (s)':>6}"
+    print(head)
+    print("-" * len(head))
+    for name in presets.field_names():
+        c = field_cases.FIELD_CASES[name]
+        size = f"{field_cases.SHEET_LENGTH_M:g}x{field_cases.SHEET_WIDTH_M:g}"
+        print(
+            f"{name:13} {size:>10} {c.thickness_m:>6g} {c.flexural_strength_pa / 1e6:>6g} MPa "
+            f"{c.sigma_max_pa / 1e3:>8.1f} kPa {c.cone_speed_m_s:>8g} {c.duration_s:>6g}"
         )
     return 0
 
@@ -504,7 +522,10 @@ def _calibrate(argv: Sequence[str]) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"strip: {res.particles} particles, {args.layers} layer(s), span {args.span:g} m")
+    print(
+        f"strip: {res.particles} particles, {args.layers} layer(s), span {args.span:g} m, "
+        f"{res.width_m:.3g} m of rows across"
+    )
     print(
         f"flexural strength  {res.flexural_strength_pa:.4g} Pa  "
         f"({res.flexural_strength_pa / args.sigma_max:.3f} x sigma_max)"
@@ -520,7 +541,7 @@ def _calibrate(argv: Sequence[str]) -> int:
 
 
 COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int], str]] = {
-    "presets": (_presets, "list the reference's cases"),
+    "presets": (_presets, "list the reference's cases and the field cases"),
     "show": (_show, "print a case's resolved spec and derived values"),
     "run": (_run, "run a case from a preset or a spec file"),
     "verify": (_verify, "run the verification cases of the bond and contact models"),

@@ -1,7 +1,9 @@
-"""The reference's test matrix (Table 2) and the sensitivity cases of its text, as case specs.
+"""The presets: the reference's test matrix (Table 2) and the sensitivity cases of its text, and the
+field cases (engine.field_cases: CB-... names), as case specs.
 
-Every preset keeps the reference's protocol: dt = 1e-5 s and the simulated time of Table 2. Values the
-table leaves implicit follow Table 1 (the spec's defaults). Interpretations where the reference is open:
+Every reference preset keeps the reference's protocol: dt = 1e-5 s and the simulated time of Table 2.
+Values the table leaves implicit follow Table 1 (the spec's defaults). Interpretations where the
+reference is open:
 
 - "~1 m" three-layer sheets: h = 1 m, so d = h / (1 + 2 sqrt(2/3)) = 0.3798 m (Table 2 prints 0.38).
 - 52 deg cones: the Confederation Bridge profile, 78 deg above 4 m over the waterline (the knee height is
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from engine.field_cases import FIELD_CASES, SHEET_LENGTH_M, SHEET_WIDTH_M
 from engine.spec import CaseSpec, parse_spec
 from engine.table2 import REFERENCE_BREAK_TEST, REFERENCE_DT_S, TABLE_2
 
@@ -33,15 +36,33 @@ def _cone(slope_deg: float) -> dict[str, Any]:
     }
 
 
-def preset_names() -> list[str]:
+def reference_names() -> list[str]:
+    """The reference's cases (Table 2 and the sensitivity cases), in Table 2's order."""
     return list(TABLE_2)
 
 
+def field_names() -> list[str]:
+    """The field cases (engine.field_cases), thinnest, weakest and slowest first."""
+    return list(FIELD_CASES)
+
+
+def preset_names() -> list[str]:
+    """Every preset: the reference's cases, then the field cases."""
+    return reference_names() + field_names()
+
+
+def kind(name: str) -> str:
+    """``"reference"`` or ``"field"``."""
+    return "field" if name.upper() in FIELD_CASES else "reference"
+
+
 def preset(name: str) -> CaseSpec:
-    """The spec of a reference case, e.g. ``preset("T61")``."""
+    """The spec of a preset, e.g. ``preset("T61")`` or ``preset("CB100-F05-V05")``."""
     key = name.upper()
+    if key in FIELD_CASES:
+        return _field(key)
     if key not in TABLE_2:
-        raise KeyError(f"unknown preset {name!r}; known: {', '.join(TABLE_2)}")
+        raise KeyError(f"unknown preset {name!r}; known: {', '.join(preset_names())}")
     row = TABLE_2[key]
     data: dict[str, Any] = {
         "name": key,
@@ -63,14 +84,43 @@ def preset(name: str) -> CaseSpec:
     return parse_spec(data)
 
 
+def _field(key: str) -> CaseSpec:
+    """A field case's spec: the default numerics (auto dt, midstep), and its flexural strength for the
+    analytic loads."""
+    c = FIELD_CASES[key]
+    data: dict[str, Any] = {
+        "name": key,
+        "preset": key,
+        "sheet": {
+            "length_m": SHEET_LENGTH_M,
+            "width_m": SHEET_WIDTH_M,
+            "thickness_m": c.thickness_m,
+            "layers": c.layers,
+        },
+        "bonds": {"enabled": True, "sigma_max_pa": c.sigma_max_pa},
+        "cone": _cone(52),
+        "motion": {"cone_speed_m_s": c.cone_speed_m_s},
+        "numerics": {"duration_s": c.duration_s},
+        "analysis": {"flexural_strength_pa": c.flexural_strength_pa},
+    }
+    return parse_spec(data)
+
+
 def note(name: str) -> str:
-    """What sets a sensitivity case apart ("" for the cases of Table 2)."""
-    return TABLE_2[name.upper()].note
+    """What sets a case apart: a sensitivity case's note, a field case's calibration ("" for the cases
+    of Table 2)."""
+    key = name.upper()
+    if key in FIELD_CASES:
+        c = FIELD_CASES[key]
+        return f"field: sigma_f = {c.flexural_strength_pa / 1e6:g} MPa, {c.cone_speed_m_s:g} m/s"
+    return TABLE_2[key].note
 
 
 def describe(name: str) -> str:
     """One line on the case: its sheet, bonds, cone and simulated time (and its note, if any)."""
     key = name.upper()
+    if key in FIELD_CASES:
+        return FIELD_CASES[key].describe()
     row = TABLE_2[key]
     layers = f"{row.layers} layer" + ("s" if row.layers > 1 else "")
     bonds = f"bonded, sigma_max = {row.sigma_max_pa:.3g} Pa" if row.sigma_max_pa else "unbonded"

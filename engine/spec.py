@@ -29,6 +29,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from engine import __version__, physics, timestep
+from engine.field_cases import FIELD_CASES
 from engine.table2 import TABLE_2
 
 SPEC_VERSION = 1
@@ -333,8 +334,11 @@ class CaseSpec(_Model):
         # it is written into the deck's first line: no line breaks, no deck syntax
         if v is not None and not PRESET_PATTERN.match(v):
             raise ValueError(f"{v!r} is not allowed: a preset is 1 to 16 of A-Z a-z 0-9 _ . -")
-        if v is not None and v not in TABLE_2:
-            raise ValueError(f"unknown preset {v!r}; known: {', '.join(TABLE_2)}")
+        if v is not None and v not in TABLE_2 and v not in FIELD_CASES:
+            raise ValueError(
+                f"unknown preset {v!r}; known: {', '.join(TABLE_2)} and the field cases "
+                f"{', '.join(list(FIELD_CASES)[:2])}, ... (rubble presets)"
+            )
         return v
 
 

@@ -248,6 +248,10 @@ class SweepList(BaseModel):
 
 class Preset(BaseModel):
     name: str
+    kind: Literal["reference", "field"] = Field(
+        description="reference: a case of the reference's Table 2 (its protocol); field: a field case "
+        "(Confederation Bridge cone, calibrated field strength; docs/loads.md)."
+    )
     description: str
     spec: dict[str, Any]
 

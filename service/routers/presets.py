@@ -22,7 +22,10 @@ router = APIRouter(prefix=PREFIX, tags=["presets"])
 def list_presets() -> list[schemas.Preset]:
     return [
         schemas.Preset(
-            name=n, description=presets.describe(n), spec=presets.preset(n).model_dump(mode="json")
+            name=n,
+            kind=presets.kind(n),
+            description=presets.describe(n),
+            spec=presets.preset(n).model_dump(mode="json"),
         )
         for n in presets.preset_names()
     ]

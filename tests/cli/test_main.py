@@ -19,13 +19,21 @@ def rubble(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[s
     return subprocess.run([sys.executable, "-m", "cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
-def test_presets_table_lists_table_2() -> None:
+def test_presets_table_lists_table_2_and_the_field_cases() -> None:
     out = rubble("presets")
     assert out.returncode == 0
-    rows = [ln.split()[0] for ln in out.stdout.splitlines()[2:]]
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("Reference cases")
+    rows = [ln.split()[0] for ln in lines[3:] if ln.strip()]
     assert rows[:3] == ["T52", "T53", "T54"] and "T71" in rows and "T47" in rows
-    t63 = next(ln for ln in out.stdout.splitlines() if ln.startswith("T63"))
+    t63 = next(ln for ln in lines if ln.startswith("T63"))
     assert "0.3798" in t63 and "1e+05" in t63
+    # the field cases in a table of their own, below a heading that says so
+    field = lines.index(next(ln for ln in lines if ln.startswith("Field cases")))
+    assert field > lines.index(t63)
+    cb = next(ln for ln in lines if ln.startswith("CB075-F07-V01")).split()
+    assert cb[1:4] == ["40x40", "0.75", "0.7"] and cb[-2:] == ["0.1", "151"]
+    assert sum(ln.startswith("CB") for ln in lines) == 18
 
 
 def test_show_resolves_derived_values() -> None:

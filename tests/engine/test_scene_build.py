@@ -13,7 +13,10 @@ from engine.scene.cone import signed_distance_cone
 from engine.spec import apply_overrides
 
 
-@pytest.mark.parametrize("name", presets.preset_names())
+# every reference preset, and one field case per thickness (the field cases differ in little else)
+@pytest.mark.parametrize(
+    "name", presets.reference_names() + ["CB050-F05-V05", "CB075-F07-V10", "CB100-F05-V01"]
+)
 def test_preset_scene_and_deck(name: str, tmp_path: Path) -> None:
     spec = presets.preset(name)
     scene = build_scene(spec)
@@ -27,8 +30,8 @@ def test_preset_scene_and_deck(name: str, tmp_path: Path) -> None:
     files = write_scene(scene, tmp_path)
     text = dk.case_deck(scene, files, plan_for(scene)).text()
     assert ("rubble_bonds" in text) == spec.bonds.enabled
-    assert "timestep 1e-05" in text
-    assert f"upto {round(spec.numerics.duration_s / 1e-5)}" in text
+    assert f"timestep {dk.num(scene.derived.dt_s)}" in text
+    assert f"upto {scene.derived.steps}" in text
 
 
 @pytest.mark.parametrize("name", ["T61", "T63"])

@@ -38,7 +38,32 @@ def test_every_preset_is_valid(name: str) -> None:
     s = presets.preset(name)
     errors = [i for i in validate(s) if i.severity == "error"]
     assert errors == []
-    assert s.numerics.dt_s == 1e-5
+    if presets.kind(name) == "reference":
+        assert s.numerics.dt_s == 1e-5  # the reference's protocol
+    else:
+        assert s.numerics.dt_s == "auto" and s.numerics.break_test == "midstep"  # the defaults
+
+
+def test_field_cases_are_calibrated_and_reach_their_travel() -> None:
+    from engine import field_cases as fc
+
+    assert len(presets.field_names()) == 18 and set(presets.field_names()).isdisjoint(
+        presets.reference_names()
+    )
+    s = presets.preset("cb075-f07-v01")  # names are case-insensitive, like the reference's
+    assert s.name == "CB075-F07-V01" and s.preset == "CB075-F07-V01"
+    assert (s.sheet.thickness_m, s.sheet.layers, s.motion.cone_speed_m_s) == (0.75, 1, 0.1)
+    # sigma_max from the calibration's ratio, the flexural strength for ISO 19906 / Ralston
+    assert s.analysis.flexural_strength_pa == 7e5
+    assert s.bonds.sigma_max_pa == pytest.approx(7e5 / fc.SIGMA_F_PER_SIGMA_MAX, abs=50)
+    # the cone travels TRAVEL_M into the sheet after the approach
+    assert s.numerics.duration_s * s.motion.cone_speed_m_s == pytest.approx(fc.TRAVEL_M + 0.1 * fc.APPROACH_S)
+    assert s.cone.slope_deg == 52 and s.cone.upper_slope_deg == 78 and s.cone.waterline_diameter_m == 14
+    assert "field case" in presets.describe(s.name) and presets.note(s.name).startswith("field:")
+    # a spec naming a field preset is accepted; a name that is neither is refused with the known ones
+    assert sp.CaseSpec.model_validate({"preset": "CB100-F05-V05"}).preset == "CB100-F05-V05"
+    with pytest.raises(ValueError, match="unknown preset 'CB100-F09-V05'.*field cases"):
+        sp.CaseSpec.model_validate({"preset": "CB100-F09-V05"})
 
 
 def test_presets_match_table_2() -> None:

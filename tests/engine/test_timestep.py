@@ -95,7 +95,7 @@ def test_water_bounds_hand_values() -> None:
     assert timestep.drag_timestep(1.0, 471.2, 0.0) == math.inf
 
 
-@pytest.mark.parametrize("name", presets.preset_names())
+@pytest.mark.parametrize("name", presets.reference_names())
 def test_auto_is_below_every_bound_of_every_preset(name: str) -> None:
     preset = presets.preset(name)
     assert preset.numerics.dt_s == 1e-5  # presets keep the reference's protocol

@@ -229,7 +229,10 @@ def test_vtk_zip_is_made_on_first_request(client: TestClient, settings: Settings
 
 def test_presets_and_health(client: TestClient) -> None:
     presets = client.get(f"{API}/presets").json()
-    assert [p["name"] for p in presets][:2] == ["T52", "T53"] and len(presets) == 16
+    assert [p["name"] for p in presets][:2] == ["T52", "T53"] and len(presets) == 16 + 18
+    assert {p["kind"] for p in presets[:16]} == {"reference"} and {p["kind"] for p in presets[16:]} == {
+        "field"
+    }
     h = client.get(f"{API}/health")
     assert h.status_code == 200
     assert h.json()["database"] == "ok" and h.json()["broker"] == "ok"

@@ -174,7 +174,7 @@ def test_artifacts_answer_head_and_ranges_of_any_length(http: httpx.Client, tmp_
 
 def test_every_preset_has_a_description(http: httpx.Client) -> None:
     items = http.get("/presets").json()
-    assert len(items) == 16
+    assert len(items) == 16 + 18
     for p in items:
         assert p["description"].startswith(p["name"] + ": ") and " m sheet" in p["description"], p
     assert "sigma_max = 8e+04 Pa" in json.dumps([p for p in items if p["name"] == "T40"])

@@ -1,0 +1,98 @@
+"""Field cases: level ice of field strength on the Confederation Bridge cone (the CB-... presets).
+
+The reference's ice is weak (sigma_max = 90 kPa) so that it rubbles; design loads come from ice of field
+strength. These cases put level ice of flexural strength 0.5 and 0.7 MPa (a range reported for the
+Northumberland Strait's first-year ice; docs/loads.md) and thickness 0.5, 0.75 and 1.0 m on the
+Confederation Bridge pier's cone (the 52/78 degree profile, 14 m at the waterline, as the reference's
+52 degree cases) at 0.1, 0.5 and 1 m/s.
+
+- Name: ``CB<h in cm>-F<sigma_f in 0.1 MPa>-V<speed in 0.1 m/s>``, e.g. ``CB100-F05-V05`` is 1.0 m of
+  0.5 MPa ice at 0.5 m/s.
+- One layer of d = h for every thickness (one layer is what the reference's 1 m cases use; more layers
+  at the same h cost (w)^3 to (w)^4 as much, and the convergence in d is issue 28's item 4).
+- The bond strength sigma_max of each (thickness, sigma_f) is calibrated by ``rubble calibrate``'s
+  three-point bending test (engine.calibration): sigma_max = sigma_f / :data:`SIGMA_F_PER_SIGMA_MAX`
+  (rounded to 100 Pa); bench/bench_calibration.py measures the ratio at every thickness and the sigma_f
+  each case's sigma_max gives (docs/benchmarks/calibration.md). tau_max = sigma_max, as in the
+  reference.
+- The sheet: 40 m across (2.9 cone diameters) and 40 m along the travel. The cone travels
+  :data:`TRAVEL_M` into it (so the run lasts TRAVEL_M / speed plus the approach), leaving 25 m of
+  intact sheet to the far wall at the end: a shortened sheet (the reference's are 50-100 m) to keep the
+  cost of thin ice and slow speeds within reach; docs/loads.md says what that does.
+- The rest is the reference's Table 1 (E = 1 GPa, the frictions, water), the time step auto with the
+  midstep break test (the default, shown equivalent to the reference's protocol on a 30 m sheet),
+  and ``analysis.flexural_strength_pa`` = sigma_f, so every run also has the ISO 19906 and Ralston
+  loads for its geometry.
+
+Data only (no engine imports above engine.table2's level): engine.spec checks preset names against
+:data:`FIELD_CASES`, engine.presets builds their specs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+THICKNESSES_M = (0.5, 0.75, 1.0)
+FLEXURAL_STRENGTHS_PA = (5e5, 7e5)
+SPEEDS_M_S = (0.1, 0.5, 1.0)
+TRAVEL_M = 15.0
+"""How far the cone travels into the sheet, m: about 1.5 flexural lengths of 1 m ice beyond its own
+waterline radius."""
+APPROACH_S = 1.0
+"""Simulated time before the travel counts (the cone starts 0.5 m from the sheet), s."""
+SHEET_LENGTH_M = 40.0
+SHEET_WIDTH_M = 40.0
+
+SIGMA_F_PER_SIGMA_MAX = 1.6217
+"""sigma_f / sigma_max of one bonded layer, measured by the three-point bending test (engine.calibration)
+on a strip 12 h wide with a span of 12 h (h = d, E = 1 GPa, kn = kt = E/d; docs/benchmarks/calibration.md).
+With the strip scaled with the thickness the test is the same at every h (kn = E/d makes the lattice
+scale-free, and the loading stays quasi-static by the same margin), so one ratio serves all three."""
+
+
+def calibration_strip_m(thickness_m: float) -> tuple[float, float]:
+    """(span, width), m, of the bending strip that calibrates a field case of this thickness."""
+    return 12.0 * thickness_m, 12.0 * thickness_m
+
+
+@dataclass(frozen=True)
+class FieldCase:
+    """One field case (SI)."""
+
+    thickness_m: float
+    flexural_strength_pa: float
+    cone_speed_m_s: float
+
+    @property
+    def name(self) -> str:
+        return (
+            f"CB{round(self.thickness_m * 100):03d}-F{round(self.flexural_strength_pa / 1e5):02d}"
+            f"-V{round(self.cone_speed_m_s * 10):02d}"
+        )
+
+    @property
+    def layers(self) -> int:
+        return 1
+
+    @property
+    def sigma_max_pa(self) -> float:
+        """The bond strength that gives :attr:`flexural_strength_pa` (the calibration's ratio)."""
+        return round(self.flexural_strength_pa / SIGMA_F_PER_SIGMA_MAX, -2)
+
+    @property
+    def duration_s(self) -> float:
+        return APPROACH_S + TRAVEL_M / self.cone_speed_m_s
+
+    def describe(self) -> str:
+        return (
+            f"{self.name}: field case, {SHEET_LENGTH_M:g} x {SHEET_WIDTH_M:g} m sheet, h = "
+            f"{self.thickness_m:g} m in 1 layer, sigma_f = {self.flexural_strength_pa / 1e6:g} MPa "
+            f"(sigma_max = {self.sigma_max_pa:.4g} Pa, calibrated); 52/78 deg (Confederation Bridge) cone "
+            f"at {self.cone_speed_m_s:g} m/s; {self.duration_s:g} s"
+        )
+
+
+FIELD_CASES: dict[str, FieldCase] = {
+    c.name: c
+    for c in (FieldCase(h, sf, v) for h in THICKNESSES_M for sf in FLEXURAL_STRENGTHS_PA for v in SPEEDS_M_S)
+}
