@@ -23,9 +23,7 @@ import argparse
 import sys
 import tempfile
 import time
-import uuid
-from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -36,38 +34,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
+from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
-
-
-@contextmanager
-def stack(data: Path, redis_url: str, executor: str, workers: int) -> Iterator[Any]:
-    """The API over HTTP and ``workers`` Celery workers (one case each) with the given executor."""
-    import httpx
-
-    from jobs import local
-    from jobs.db import migrate
-    from jobs.settings import load_settings
-    from service.app import create_app
-    from service.local import ApiServer
-
-    settings = load_settings(
-        data_dir=data, redis_url=redis_url, queue=f"rubble-bench-{uuid.uuid4().hex[:8]}", executor=executor
-    )
-    migrate(settings.db_url)
-    app = create_app(settings)
-    procs = []
-    with ApiServer(app) as api, httpx.Client(base_url=api.url + "/api/v1", timeout=30) as http:
-        try:
-            for k in range(workers):
-                w = local.WorkerProcess(local.worker_env(settings), f"b{k}", data / f"worker{k}.log")
-                procs.append(w)
-                w.wait_ready(app.state.celery)
-            yield http
-        finally:
-            for w in procs:
-                w.stop()
 
 
 def slurm_times(folder: Path) -> tuple[datetime | None, datetime | None]:
