@@ -16,7 +16,7 @@ export OMPI_MCA_hwloc_base_binding_policy := none
 # Redis of its own on loopback, on embedded defaults (SQLite under ./data). It prints the URL.
 RUN_CMD ?= $(BIN)/rubble serve --redis --worker
 
-.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 bench-equivalence-n160 bench-deploy clean
+.PHONY: help setup test lint run bench bench-full bench-equivalence bench-equivalence-t61 bench-equivalence-n160 bench-deploy bench-calibration bench-loads clean
 
 EQ_SCENE = Scene: T61 physics on a 30 m x 30 m sheet, cone gap 0.5 m, 6 s, one rank, sheet.jitter_m = 1e-5 m, seeds 1-32 (the same seeds in every setting), outputs.bond_frames = false; runs two at a time on one host.
 
@@ -31,6 +31,8 @@ help:
 	@echo "make bench-equivalence-t61  the same on T61's full sheet to 12 s, 8 seeds (~1 h)"
 	@echo "make bench-equivalence-n160  the default against the reference protocol at N = 160 (~1.5 h)"
 	@echo "make bench-deploy      a sweep of 8 small cases, local and on a one-node Slurm (~2 min, root)"
+	@echo "make bench-calibration  the bending calibration of the lattices, reference and field (~15 min)"
+	@echo "make bench-loads  the field cases through the service, 3 runs per point -> docs/loads.md (~1.5 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -137,3 +139,14 @@ clean:
 bench-deploy: setup
 	$(BIN)/python bench/bench_deploy.py --cases 8 --duration 5
 	@echo "bench: deploy -> docs/benchmarks/deploy.{md,csv,png}"
+
+# The bending calibration of the reference's and the field cases' lattices (issue 28)
+bench-calibration: setup
+	$(BIN)/python bench/bench_calibration.py --jobs 2
+	@echo "bench: calibration -> docs/benchmarks/calibration.{md,csv}"
+
+# The field cases as one sweep through the service, and the loads report (issue 28)
+bench-loads: setup
+	$(BIN)/python bench/bench_loads.py --seeds 3 --workers 2 --points CB100-F05-V05 CB075-F05-V05 \
+	    CB100-F07-V05 CB100-F05-V10 CB100-F07-V10
+	@echo "bench: field loads -> docs/loads.md, docs/benchmarks/loads_{runs.csv,thickness.png,speed.png}"

@@ -1,0 +1,583 @@
+#!/usr/bin/env python3
+"""Field loads (issue 28): the CB-... field cases run as one sweep through the service, their load
+statistics beside ISO 19906 (with and without the 1.6 over-prediction found on the Confederation
+Bridge) and Ralston, and the report docs/loads.md.
+
+1. ``--points`` (field presets, engine.field_cases) x ``--seeds`` perturbed sheets (``sheet.seed``,
+   ``sheet.jitter_m`` = 1e-5 m) are submitted as one ``POST /sweeps`` to a fresh stack (Redis, SQLite,
+   the API, ``--workers`` Celery workers of one case each) whose data folder is ``--data`` (default
+   ``runs/loads``, git-ignored). A point already run there (same spec) is not run again: the service
+   returns the stored case, so the sweep can be extended point by point.
+2. For every case: the statistics of ``/loads`` (results.h5) from first contact on (horizontal and
+   vertical load, ride-up, rubble volume), the analytic loads for its geometry and ice, the mean
+   horizontal load over the middle and the last third of the contact (the steady-state check) and the
+   run's wall time; one row each in ``OUT/loads_runs.csv``.
+3. ``docs/loads.md`` (``--doc``) from those rows, docs/benchmarks/calibration.csv, and plots
+   ``OUT/loads_thickness.png``, ``OUT/loads_speed.png`` and ``OUT/loads_series.png``.
+
+``--report-only`` skips 1 and 2 and writes 3 from ``OUT/loads_runs.csv``.
+
+Usage::
+
+    .venv/bin/python bench/bench_loads.py [--points CB100-F05-V05 ...] [--seeds 3] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from contextlib import ExitStack
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench.lib.provenance import git_commit, report_head  # noqa: E402
+from bench.lib.stack import stack  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
+
+Row = dict[str, Any]
+DEFAULT_POINTS = ["CB100-F05-V05", "CB075-F05-V05", "CB100-F07-V05", "CB100-F05-V10", "CB100-F07-V10"]
+"""The points `make bench-loads` runs: the thickness trend at 0.5 MPa, the strength at 1 m, the speed at
+1 m (the 0.5 m and 0.1 m/s cases cost 8 to 40 times as much: docs/loads.md, "Not run yet")."""
+JITTER_M = 1e-5
+ISO_FIELD_FACTOR = 1.6
+"""ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
+factor across 50+ events (Croasdale et al., OTC-27385, 2016)."""
+FIELD_ENVELOPE_N = (2.0e6, 4.3e6)
+"""Measured peak loads per pier: about 2 MN (4 April 2003, warm ~1 m ice) to 4.3 MN (pier P24, 2008-10)."""
+
+
+# --- running -------------------------------------------------------------------------------------
+
+
+def run_sweep(
+    data: Path, points: list[str], seeds: list[int], workers: int, duration_s: float | None = None
+) -> list[Row]:
+    from jobs import local
+
+    rows: list[Row] = []
+    with ExitStack() as es:
+        redis_url = es.enter_context(local.redis_server())
+        http = es.enter_context(stack(data, redis_url, workers=workers))
+        grid: dict[str, list[Any]] = {"preset": points, "sheet.seed": seeds, "sheet.jitter_m": [JITTER_M]}
+        if duration_s is not None:  # a short trial of the whole chain
+            grid["numerics.duration_s"] = [duration_s]
+        body = {"name": "field loads", "base": {"preset": points[0]}, "grid": grid}
+        r = http.post("/sweeps", json=body)
+        if r.status_code >= 400:
+            raise SystemExit(f"bench_loads: the sweep was refused: {r.text}")
+        sweep_id = r.json()["id"]
+        last = 0.0
+        while True:
+            sweep = http.get(f"/sweeps/{sweep_id}").json()
+            if sweep["done"]:
+                break
+            if time.monotonic() - last > 60:
+                eta = sweep.get("eta_s")
+                print(
+                    f"bench_loads: {100 * sweep['fraction']:.0f} % {sweep['counts']}"
+                    + (f", about {eta / 60:.0f} min left" if eta else ""),
+                    flush=True,
+                )
+                last = time.monotonic()
+            time.sleep(2)
+        for p in sweep["points"]:
+            case = http.get(f"/cases/{p['case_id']}").json()
+            rows.append(collect(case, data / "cases" / case["id"] / "results.h5", p["point"]))
+    return rows
+
+
+def contact_thirds(t: np.ndarray, f: np.ndarray, t0: float) -> tuple[float, float]:
+    """Mean of ``f`` over the middle and the last third of [t0, t_end] (the steady-state check)."""
+    if not math.isfinite(t0):
+        return math.nan, math.nan
+    span = t[-1] - t0
+    mid = (t >= t0 + span / 3) & (t < t0 + 2 * span / 3)
+    last = t >= t0 + 2 * span / 3
+    return float(f[mid].mean()), float(f[last].mean())
+
+
+def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
+    """One case's row: what ran, its load statistics and the analytic loads."""
+    from engine import field_cases
+    from engine.results import Results
+
+    row: Row = {
+        "case": case["id"],
+        "preset": case["preset"],
+        "seed": point.get("sheet.seed"),
+        "status": case["status"],
+    }
+    if case["status"] != "succeeded":
+        row["error"] = case.get("error")
+        return row
+    started = datetime.fromisoformat(case["started_at"].replace("Z", "+00:00"))
+    finished = datetime.fromisoformat(case["finished_at"].replace("Z", "+00:00"))
+    fc = field_cases.FIELD_CASES[case["preset"]]
+    row.update(
+        thickness_m=fc.thickness_m,
+        sigma_f_pa=fc.flexural_strength_pa,
+        speed_m_s=fc.cone_speed_m_s,
+        wall_s=(finished - started).total_seconds(),
+    )
+    with Results(path) as r:
+        info, loads, m = r.info, r.loads(), r.metrics()
+        assert loads is not None
+        row.update(particles=info.particles, dt_s=info.dt_s, first_contact_s=loads.first_contact_s)
+        for name in ("horizontal", "vertical", "ride_up", "rubble_volume"):
+            for k, v in getattr(loads, name).items():
+                row[f"{name}.{k}"] = v
+        for method, sub in loads.analytic.items():
+            row[f"{method}_n"] = sub["horizontal_n"]
+            row["rubble_height_m"] = sub["rubble_height_m"]
+        mid, last = contact_thirds(m.time, m["force_x"], loads.first_contact_s)
+        row.update(fx_mid_third_n=mid, fx_last_third_n=last)
+    return row
+
+
+# --- reading back --------------------------------------------------------------------------------
+
+
+def read_rows(path: Path) -> list[Row]:
+    out: list[Row] = []
+    with path.open() as fh:
+        for raw in csv.DictReader(fh):
+            row: Row = {}
+            for k, v in raw.items():
+                try:
+                    row[k] = float(v) if v not in ("", None) else None
+                except ValueError:
+                    row[k] = v
+            out.append(row)
+    return out
+
+
+def by_point(rows: list[Row]) -> dict[str, list[Row]]:
+    out: dict[str, list[Row]] = {}
+    for r in rows:
+        if r.get("status") == "succeeded":
+            out.setdefault(str(r["preset"]), []).append(r)
+    return dict(sorted(out.items()))
+
+
+def mean_ci(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % interval (Student's t; NaN for one value)."""
+    from scipy import stats
+
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan
+    if x.size == 1:
+        return float(x[0]), math.nan
+    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return float(x.mean()), half
+
+
+def col(rs: list[Row], key: str, sign: float = 1.0) -> list[float]:
+    return [sign * float(r[key]) for r in rs if r.get(key) is not None]
+
+
+# --- the report ----------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--points", nargs="+", default=DEFAULT_POINTS)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--data", type=Path, default=Path("runs/loads"), help="the stack's data folder")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    ap.add_argument("--doc", type=Path, default=REPO / "docs" / "loads.md")
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--duration", type=float, help="simulated s of every run (a trial; default the presets')")
+    args = ap.parse_args(argv)
+    commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    runs_csv = args.out / "loads_runs.csv"
+    if not args.report_only:
+        from engine import field_cases
+
+        unknown = [p for p in args.points if p.upper() not in field_cases.FIELD_CASES]
+        if unknown:
+            ap.error(f"--points: not field cases: {', '.join(unknown)} (rubble presets)")
+        points = [p.upper() for p in args.points]
+        rows = run_sweep(
+            args.data.resolve(), points, list(range(1, args.seeds + 1)), args.workers, args.duration
+        )
+        stamp = {"commit": commit, "run": started}
+        old = [r for r in read_rows(runs_csv)] if runs_csv.is_file() else []
+        keep = [r for r in old if (r["preset"], r["seed"]) not in {(x["preset"], x["seed"]) for x in rows}]
+        args.out.mkdir(parents=True, exist_ok=True)
+        allrows = keep + [{**r, **stamp} for r in rows]
+        keys = sorted({k for r in allrows for k in r}, key=lambda k: (k not in ("case", "preset", "seed"), k))
+        write_csv(runs_csv, allrows, fieldnames=keys, float_format=".6g")
+    rows = read_rows(runs_csv)
+    plots(rows, args.out)
+    args.doc.write_text(report(rows, args, commit, started))
+    print(f"bench_loads: {len(rows)} runs -> {runs_csv}, {args.doc}")
+    return 0
+
+
+def plots(rows: list[Row], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = by_point(rows)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, sf in zip(axes, (5e5, 7e5), strict=True):
+        vals = sorted(
+            (v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == 0.5),
+            key=lambda v: v[0]["thickness_m"],
+        )
+        h = np.asarray([v[0]["thickness_m"] for v in vals])
+
+        def series(
+            key: str, sign: float = 1.0, vals: list[list[Row]] = vals
+        ) -> tuple[np.ndarray, np.ndarray]:
+            m = [mean_ci(col(v, key, sign)) for v in vals]
+            return np.array([a for a, _ in m]) / 1e6, np.array([b for _, b in m]) / 1e6
+
+        for key, label, mk in (
+            ("horizontal.peak_n", "simulated peak", "o"),
+            ("horizontal.peak_1s_n", "simulated peak of the 1 s mean", "s"),
+            ("horizontal.mean_n", "simulated mean", "^"),
+        ):
+            y, e = series(key)
+            if len(h):
+                ax.errorbar(h, y, yerr=np.nan_to_num(e), marker=mk, capsize=3, label=label)
+        if len(h):
+            iso, _ = series("iso19906_n", 1.0)
+            ral, _ = series("ralston_n", 1.0)
+            ax.plot(h, iso, "k--", label="ISO 19906 (Croasdale)")
+            ax.plot(h, iso / ISO_FIELD_FACTOR, "k:", label=f"ISO 19906 / {ISO_FIELD_FACTOR:g}")
+            ax.plot(h, ral, "g-.", label="Ralston")
+        ax.axhspan(
+            FIELD_ENVELOPE_N[0] / 1e6,
+            FIELD_ENVELOPE_N[1] / 1e6,
+            color="0.85",
+            zorder=0,
+            label="Confederation Bridge, measured peaks",
+        )
+        ax.set_title(f"sigma_f = {sf / 1e6:g} MPa, 0.5 m/s")
+        ax.set_xlabel("ice thickness h (m)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("horizontal load on the cone (MN)")
+    axes[1].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(out / "loads_thickness.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for sf, c in ((5e5, "C0"), (7e5, "C3")):
+        groups = sorted(
+            (v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["thickness_m"] == 1.0),
+            key=lambda v: v[0]["speed_m_s"],
+        )
+        if not groups:
+            continue
+        speeds = [g[0]["speed_m_s"] for g in groups]
+        for key, mk, ls in (("horizontal.peak_n", "o", "-"), ("horizontal.mean_n", "^", "--")):
+            m = [mean_ci(col(g, key)) for g in groups]
+            ax.errorbar(
+                speeds,
+                [a / 1e6 for a, _ in m],
+                yerr=[np.nan_to_num(b) / 1e6 for _, b in m],
+                marker=mk,
+                ls=ls,
+                color=c,
+                capsize=3,
+                label=f"{sf / 1e6:g} MPa, {key.split('.')[1][:-2]}",
+            )
+    ax.set_xlabel("cone speed (m/s)")
+    ax.set_ylabel("horizontal load (MN)")
+    ax.set_title("h = 1 m: load against speed")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "loads_speed.png", dpi=110)
+    plt.close(fig)
+
+
+def exponent(pts: dict[str, list[Row]], sf: float, key: str, sign: float) -> tuple[float, float, int]:
+    """Least-squares slope of log(load) on log(h) at 0.5 m/s over the run means, its standard error
+    from the runs' scatter (NaN with two thicknesses and no scatter), and the number of thicknesses."""
+    sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == 0.5]
+    if len(sel) < 2:
+        return math.nan, math.nan, len(sel)
+    x, y, w = [], [], []
+    for v in sel:
+        vals = np.asarray(col(v, key, sign))
+        if vals.size == 0 or vals.mean() <= 0:
+            continue
+        x.append(math.log(v[0]["thickness_m"]))
+        y.append(math.log(vals.mean()))
+        w.append(vals.std(ddof=1) / vals.mean() / math.sqrt(vals.size) if vals.size > 1 else math.nan)
+    if len(x) < 2:
+        return math.nan, math.nan, len(x)
+    xa, ya = np.array(x), np.array(y)
+    slope = float(np.polyfit(xa, ya, 1)[0])
+    # error of the slope from the relative errors of the means (linear propagation)
+    sx = ((xa - xa.mean()) ** 2).sum()
+    se = float(math.sqrt(sum(((xi - xa.mean()) / sx) ** 2 * wi**2 for xi, wi in zip(xa, w, strict=True))))
+    return slope, se, len(sel)
+
+
+def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str) -> str:
+    from engine import field_cases as fc
+
+    pts = by_point(rows)
+    commits = sorted({str(r.get("commit")) for r in rows if r.get("commit")})
+    lines = report_head(
+        "Ice loads on the cone",
+        f"make bench-loads (.venv/bin/python bench/bench_loads.py --seeds {int(args.seeds)} --workers "
+        f"{int(args.workers)} --points {' '.join(sorted(pts))})",
+        ", ".join(commits) or commit,
+        started,
+    )
+    lines += METHOD.splitlines()
+    lines += calibration_section()
+    lines += [
+        "## The field cases",
+        "",
+        f"`rubble presets` lists 18 field cases (engine.field_cases): level ice of thickness "
+        f"{', '.join(f'{h:g}' for h in fc.THICKNESSES_M)} m (one layer, d = h), flexural strength 0.5 and "
+        f"0.7 MPa (sigma_max = sigma_f / {fc.SIGMA_F_PER_SIGMA_MAX}, tau_max = sigma_max), cone speed "
+        f"{', '.join(f'{v:g}' for v in fc.SPEEDS_M_S)} m/s, on the Confederation Bridge cone (52 deg to "
+        f"4 m above the waterline, 78 deg above, 14 m across at the waterline). Named "
+        f"`CB<h in cm>-F<sigma_f in 0.1 MPa>-V<speed in 0.1 m/s>`: `CB100-F05-V05` is 1 m of 0.5 MPa ice at "
+        f"0.5 m/s. The sheet is {fc.SHEET_LENGTH_M:g} m x {fc.SHEET_WIDTH_M:g} m (2.9 cone diameters "
+        f"across), bounded by walls on three sides as the reference's; the cone travels {fc.TRAVEL_M:g} m "
+        f"into it after {fc.APPROACH_S:g} s of approach, which leaves 25 m of intact ice to the far wall "
+        f"(2.6 flexural lengths of 1 m ice, 4.3 of 0.5 m). A shortened sheet: the reference's are 50 to "
+        f"100 m long. E = 1 GPa and the rest of Table 1; auto dt with the midstep break test.",
+        "",
+        "## Results",
+        "",
+        f"Ensembles of {int(args.seeds)} runs per point (sheets perturbed by up to {JITTER_M:g} m, "
+        f"seeds 1-{int(args.seeds)}), submitted as one sweep (`POST /sweeps`, grid over `preset` and "
+        f"`sheet.seed`) to a stack of {int(args.workers)} workers; run folders in `{args.data}`, one "
+        f"row per run in [benchmarks/loads_runs.csv](benchmarks/loads_runs.csv). Loads are the ice's on "
+        f"the cone, horizontal along the travel, in MN, from first contact to the end; each cell is the "
+        f"ensemble's mean +- the half-width of its 95 % interval (t distribution).",
+        "",
+        "| point | runs | mean F_x | peak F_x | peak of 1 s mean | std F_x | f_dom (Hz) | mean F_z "
+        "| ride-up peak (m) | rubble volume, mean (m3) | ISO 19906 | ISO / 1.6 | Ralston "
+        "| peak / (ISO / 1.6) | last / middle third | wall per run (min) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def cell(v: list[Row], key: str, sign: float = 1.0, scale: float = 1e-6, f: str = ".2f") -> str:
+        m, e = mean_ci(col(v, key, sign))
+        if not math.isfinite(m):
+            return "-"
+        return f"{m * scale:{f}}" + (f" +- {e * scale:{f}}" if math.isfinite(e) else "")
+
+    for name, v in pts.items():
+        peak = mean_ci(col(v, "horizontal.peak_n"))[0]
+        iso = mean_ci(col(v, "iso19906_n"))[0]
+        steady = [r["fx_last_third_n"] / r["fx_mid_third_n"] for r in v if r.get("fx_mid_third_n")]
+        lines.append(
+            f"| {name} | {len(v)} | {cell(v, 'horizontal.mean_n')} | {cell(v, 'horizontal.peak_n')} | "
+            f"{cell(v, 'horizontal.peak_1s_n')} | {cell(v, 'horizontal.std_n', 1.0)} | "
+            f"{cell(v, 'horizontal.dominant_frequency_hz', 1.0, 1.0)} | {cell(v, 'vertical.mean_n', 1.0)} | "
+            f"{cell(v, 'ride_up.peak_m', 1.0, 1.0)} | {cell(v, 'rubble_volume.mean_m3', 1.0, 1.0, '.1f')} | "
+            f"{cell(v, 'iso19906_n', 1.0)} | {iso / ISO_FIELD_FACTOR / 1e6:.2f} | "
+            f"{cell(v, 'ralston_n', 1.0)} | "
+            f"{peak / (iso / ISO_FIELD_FACTOR):.2f} | {mean_ci(steady)[0]:.2f} | "
+            f"{mean_ci(col(v, 'wall_s'))[0] / 60:.1f} |"
+        )
+    not_run = [n for n in fc.FIELD_CASES if n not in pts]
+    lines += [
+        "",
+        "Signs as results.h5 stores the loads: both positive when the ice resists the cone's travel and "
+        "presses down on its face. The ISO and Ralston columns use each run's own mean pile height as "
+        "ISO's rubble height h_r.",
+        "",
+        "![Horizontal load against thickness](benchmarks/loads_thickness.png)",
+        "",
+        "![Horizontal load against speed](benchmarks/loads_speed.png)",
+        "",
+    ]
+    lines += scaling_section(pts)
+    lines += agreement_section(pts)
+    lines += [
+        "## Not run yet",
+        "",
+        f"{len(not_run)} of the 18 field cases have no ensemble here: {', '.join(not_run) or 'none'}. "
+        "Their cost on a 2-core machine, one run at a time per core, from the runs above and the cost "
+        "model (particles x steps; one layer of d = h has 1/h^2 the particles and 1/h the step): 0.75 m "
+        "costs about 2.4 times 1 m, 0.5 m about 8 times, and 0.1 m/s 5 times 0.5 m/s (150 s of ice "
+        "instead of 30 s), so the 0.5 m cases at 0.1 m/s are about 40 times CB100-F05-V05's run. The "
+        "particle-size convergence (issue 28 item 4: d = 1, 0.7, 0.5 m at one field point, i.e. two or "
+        "three layers at h = 1 m, 12 to 50 times the one-layer run) is not run either.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
+    out = ["## Load against thickness: the exponent", ""]
+    any_fit = False
+    for sf in (5e5, 7e5):
+        for key, sign, label in (
+            ("horizontal.peak_n", 1.0, "simulated peak"),
+            ("horizontal.mean_n", 1.0, "simulated mean"),
+            ("iso19906_n", 1.0, "ISO 19906"),
+            ("ralston_n", 1.0, "Ralston"),
+        ):
+            b, se, n = exponent(pts, sf, key, sign)
+            if n < 2:
+                continue
+            any_fit = True
+            err = f" +- {1.96 * se:.2f}" if math.isfinite(se) else ""
+            out.append(f"- sigma_f = {sf / 1e6:g} MPa, {label}: F ~ h^{b:.2f}{err} ({n} thicknesses)")
+    if not any_fit:
+        out.append("No two thicknesses at one strength and speed have run yet.")
+    out += [
+        "",
+        "The exponent of a power law through the ensemble means at 0.5 m/s (with the 95 % interval from "
+        "the runs' scatter). ISO 19906's breaking term goes as sigma_f h^(5/4) l_c with l_c = D + "
+        "pi^2/4 L_c and L_c ~ h^(3/4), so its exponent lies between 1.25 (a narrow cone) and 2 (a wide "
+        "one); the ride-up and rubble terms add h_r-dependent parts.",
+        "",
+    ]
+    return out
+
+
+def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
+    ratios = []
+    for v in pts.values():
+        peak = mean_ci(col(v, "horizontal.peak_n"))[0]
+        iso = mean_ci(col(v, "iso19906_n"))[0]
+        ratios.append((v[0]["preset"], peak / iso, mean_ci(col(v, "horizontal.mean_n"))[0] / iso, peak))
+    out = ["## Where the model agrees with practice, and where not", ""]
+    if not ratios:
+        return out + ["No runs yet.", ""]
+    lo, hi = min(r[1] for r in ratios), max(r[1] for r in ratios)
+    mlo, mhi = min(r[2] for r in ratios), max(r[2] for r in ratios)
+    in_env = [r[0] for r in ratios if FIELD_ENVELOPE_N[0] <= r[3] <= FIELD_ENVELOPE_N[1]]
+    out += [
+        f"- The simulated peak horizontal load is {lo:.2f} to {hi:.2f} times ISO 19906's for the same "
+        f"geometry and ice (the field found ISO about {ISO_FIELD_FACTOR:g} times the measured, i.e. a "
+        f"measured/ISO ratio of about {1 / ISO_FIELD_FACTOR:.2f}); the mean is {mlo:.2f} to {mhi:.2f} "
+        f"times ISO's.",
+        f"- Peaks inside the measured envelope ({FIELD_ENVELOPE_N[0] / 1e6:g}-{FIELD_ENVELOPE_N[1] / 1e6:g} "
+        f"MN): {', '.join(in_env) or 'none of the points run'}.",
+    ]
+    out += DISCUSSION.splitlines()
+    return out
+
+
+def calibration_section() -> list[str]:
+    path = REPO / "docs" / "benchmarks" / "calibration.csv"
+    out = ["## Calibration: the flexural strength of the bonded lattice", ""]
+    out += CALIBRATION_METHOD.splitlines()
+    if not path.is_file():
+        return out + ["", "(docs/benchmarks/calibration.csv is missing: run `make bench-calibration`.)", ""]
+    rows = read_rows(path)
+    out += [
+        "",
+        "Measured ([benchmarks/calibration.md](benchmarks/calibration.md), `make bench-calibration`):",
+        "",
+        "| sheet | layers | h (m) | sigma_max (kPa) | sigma_f (kPa) | sigma_f / sigma_max | E_eff (GPa) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        what = {
+            "reference": "reference (h = 1 m)",
+            "field ratio": "field, at 90 kPa",
+            "field case": "field case",
+        }
+        out.append(
+            f"| {what.get(str(r['part']), r['part'])} | {int(r['layers'])} | {r['thickness_m']:g} | "
+            f"{r['sigma_max_pa'] / 1e3:.1f} | {r['sigma_f_pa'] / 1e3:.1f} | {r['ratio']:.3f} | "
+            f"{r['e_eff_pa'] / 1e9:.3f} |"
+        )
+    return out + [""]
+
+
+METHOD = """\
+What rubble reports of the ice's load on the cone, how it compares with the design methods, and what
+the field cases (the `CB-...` presets) give against the Confederation Bridge's measured loads. Made by
+`bench/bench_loads.py`; the numbers below are from the runs it lists.
+
+## Load statistics
+
+The cone is a LIGGGHTS `mesh/surface/stress` mesh; the force the ice puts on it is recorded every
+`force_interval_s` (`/metrics/force_x`, `force_y`, `force_z` in results.h5). `engine.loads.series_statistics`
+reduces each of four series, from the first contact to the end of the run, to its mean, its peak (the
+largest magnitude, signed), the peak of its 1 s moving mean (design practice reads a peak over about a
+second rather than one sample of a series taken every few milliseconds), its standard deviation and its
+dominant frequency (the largest periodogram peak, mean removed):
+
+- the horizontal load (along the travel) and the vertical load, N;
+- the ride-up height on the cone's face (`/pile/ride_up`, per frame), m;
+- the rubble volume: the solid volume of ice displaced from the level sheet near the cone
+  (`/pile/solid_volume`, per frame), m3.
+
+They are in results.h5 (`/loads/horizontal`, `vertical`, `ride_up`, `rubble_volume`, attributes
+`mean_n`, `peak_n`, `peak_1s_n`, `std_n`, `dominant_frequency_hz`, the suffix being the series' unit),
+in `GET /cases/{id}/analysis`, and in the viewer's loads table.
+
+## Analytic loads: ISO 19906 (Croasdale) and Ralston
+
+With `analysis.flexural_strength_pa` in the spec (every field case has it), the engine computes both
+methods' horizontal load for the case's own geometry (waterline diameter, slope, the top diameter of
+the mesh) and ice (thickness, E, nu, densities, both frictions), after the formulas gathered in the
+project's reference facts (ISO 19906 A.8.2.4.4.3 and IEC 61400-3 as OpenFAST IceFloe implements them):
+
+- ISO 19906: breaking H_B, push-through H_P, rubble ride-up H_R, lifting H_L and turning H_T,
+  F_H = (H_B + H_P + H_R + H_L + H_T) / (1 - H_B / (sigma_f l_c h)), l_c = D + pi^2/4 L_c. The rubble
+  height h_r is `analysis.rubble_height_m`, or else the run's mean pile height; porosity 0.3, rubble
+  angle 30 deg, friction angle 45 deg, no cohesion.
+- Ralston: the plastic-limit breaking term plus the ride-up of a sheet of thickness h up to the top
+  diameter (K and E_k the complete elliptic integrals of modulus sin alpha).
+
+Both are in `/loads/analytic/iso19906` and `/loads/analytic/ralston`, with their terms.
+"""
+
+CALIBRATION_METHOD = """\
+`rubble calibrate` (`engine.calibration`) simulates a three-point bending test of a bonded strip of
+the sheet's layers and diameter: no gravity, no water, the case's contacts, 5 % of critical damping of
+the first mode, the load line moving down at 2.5e-4 m/s. The strip's close-packed rows run across it,
+so each roller and the load line is one whole row of particles. sigma_f = 3 F L / (2 b h^2) from the
+peak load F, with b the width of the rows (particles per row x d), and E_eff = k L^3 / (48 I) from the
+initial slope. The bonds are linear elastic and brittle, so sigma_f is proportional to sigma_max at a
+given geometry: `--target SIGMA_F` prints the sigma_max for a flexural strength.
+
+What else the ratio depends on: the span against the thickness (one layer of d = 1 m: 1.34 sigma_max
+at L/h = 24, 1.62 at L/h = 12: the load line's local stresses add to the bending stress) and, a little,
+the width (free edges are weaker: +2.7 % from 7.5 to 11.5 m). The field cases are calibrated on strips
+12 h long and 12 h wide, which makes the test the same at every thickness (kn = E/d scales the lattice
+with d). An earlier version of the test put its lines through every other row only (the rows are offset
+by d/2 along the span) and divided by the nominal width; it read 1.03 sigma_max for one layer (the
+reference's T61 ice: 93 kPa) where the whole-row test reads 1.62 (146 kPa).
+"""
+
+DISCUSSION = """\
+- Why they differ. (1) ISO 19906 and Ralston are 2D, plane-strain idealisations of a sheet that fails
+  in one circumferential crack per cycle at a breaking length set by L_c; the simulated sheet is 3D and
+  breaks in radial and circumferential cracks around the cone, whose pattern sets the load. (2) The
+  rubble: ISO's ride-up and push-through terms grow with h_r^2, and h_r here is the simulation's own
+  mean pile height, so the analytic columns already carry the model's rubble; a field rubble pile
+  built over hours is higher than 15 m of travel makes. (3) The particle size: one layer of d = h
+  resolves neither the through-thickness stress profile nor a breaking length shorter than a few d;
+  the calibration fixes sigma_f in bending, not the crack pattern's resolution (the convergence in d is
+  issue 28's item 4, not run). (4) The far wall 25 m ahead and the side walls 13 m from the cone
+  bound the sheet: its far failure (docs/performance.md) can set the peak.
+- The steady state: the last-third/middle-third column is the mean horizontal load over the last third
+  of the contact against the middle third; near 1 means the load no longer grows with the travel.
+"""
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
