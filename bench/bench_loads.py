@@ -106,9 +106,8 @@ def contact_thirds(t: np.ndarray, f: np.ndarray, t0: float) -> tuple[float, floa
 
 
 def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
-    """One case's row: what ran, its load statistics and the analytic loads."""
+    """One case's row: what ran, how long it took, and :func:`results_row` of its results.h5."""
     from engine import field_cases
-    from engine.results import Results
 
     row: Row = {
         "case": case["id"],
@@ -128,6 +127,20 @@ def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
         speed_m_s=fc.cone_speed_m_s,
         wall_s=(finished - started).total_seconds(),
     )
+    row.update(results_row(path))
+    return row
+
+
+FAR_BREAK_M = 10.0
+"""Breaks farther than this from the cone's waterline circle count as far failure (m)."""
+
+
+def results_row(path: Path) -> Row:
+    """Load statistics, analytic loads, the steady-state thirds and where the bonds broke, of one
+    results.h5."""
+    from engine.results import Results
+
+    row: Row = {}
     with Results(path) as r:
         info, loads, m = r.info, r.loads(), r.metrics()
         assert loads is not None
@@ -140,6 +153,19 @@ def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
             row["rubble_height_m"] = sub["rubble_height_m"]
         mid, last = contact_thirds(m.time, m["force_x"], loads.first_contact_s)
         row.update(fx_mid_third_n=mid, fx_last_third_n=last)
+        # where the sheet broke: distance of each break from the cone's waterline circle at its time
+        bonds, cone = r.bonds(), r.cone()
+        gone = bonds.broken_step >= 0
+        radius = 0.5 * float(info.spec["cone"]["waterline_diameter_m"])
+        if gone.any():
+            t, p = bonds.broken_time_s[gone], bonds.break_position_m[gone]
+            axis = np.interp(t, cone.time_s, cone.position_m[:, 0])
+            rho = np.hypot(p[:, 0] - axis, p[:, 1]) - radius
+            row.update(
+                breaks=int(gone.sum()),
+                break_distance_median_m=float(np.median(rho)),
+                far_break_share=float(np.mean(rho > FAR_BREAK_M)),
+            )
     return row
 
 
@@ -197,11 +223,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
     ap.add_argument("--doc", type=Path, default=REPO / "docs" / "loads.md")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument(
+        "--recollect",
+        action="store_true",
+        help="read every run of OUT/loads_runs.csv again from --data (the results, not the wall times)",
+    )
     ap.add_argument("--duration", type=float, help="simulated s of every run (a trial; default the presets')")
     args = ap.parse_args(argv)
     commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     runs_csv = args.out / "loads_runs.csv"
-    if not args.report_only:
+    if args.recollect:
+        rows = read_rows(runs_csv)
+        for r in rows:
+            if r.get("status") == "succeeded":
+                r.update(results_row(args.data / "cases" / str(r["case"]) / "results.h5"))
+        keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("case", "preset", "seed"), k))
+        write_csv(runs_csv, rows, fieldnames=keys, float_format=".6g")
+    elif not args.report_only:
         from engine import field_cases
 
         unknown = [p for p in args.points if p.upper() not in field_cases.FIELD_CASES]
@@ -463,6 +501,10 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
     if not ratios:
         return out + ["No runs yet.", ""]
     lo, hi = min(r[1] for r in ratios), max(r[1] for r in ratios)
+    breaks = [
+        (n, mean_ci(col(v, "break_distance_median_m"))[0], mean_ci(col(v, "far_break_share"))[0])
+        for n, v in pts.items()
+    ]
     mlo, mhi = min(r[2] for r in ratios), max(r[2] for r in ratios)
     in_env = [r[0] for r in ratios if FIELD_ENVELOPE_N[0] <= r[3] <= FIELD_ENVELOPE_N[1]]
     out += [
@@ -472,6 +514,10 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         f"times ISO's.",
         f"- Peaks inside the measured envelope ({FIELD_ENVELOPE_N[0] / 1e6:g}-{FIELD_ENVELOPE_N[1] / 1e6:g} "
         f"MN): {', '.join(in_env) or 'none of the points run'}.",
+        "- Where the sheet broke (median distance of the breaks from the cone's waterline circle; share of "
+        f"breaks more than {FAR_BREAK_M:g} m from it): "
+        + "; ".join(f"{n} {d:.1f} m, {100 * f:.0f} %" for n, d, f in breaks if math.isfinite(d))
+        + ".",
     ]
     out += DISCUSSION.splitlines()
     return out

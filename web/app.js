@@ -79,7 +79,7 @@ async function casesPage(_, params) {
 function presetSummary(sp) {
   const upper = sp.cone.upper_slope_deg ? `/${sp.cone.upper_slope_deg}°` : "";
   return `${sp.bonds.enabled ? "bonded" : "unbonded"}, ${sp.sheet.thickness_m} m × ${sp.sheet.layers} layer(s), ` +
-    `${sp.sheet.length_m}×${sp.sheet.width_m} m, cone ${sp.cone.slope_deg}°${upper}, ${sp.numerics.duration_s} s`;
+    `${sp.sheet.length_m}×${sp.sheet.width_m} m, cone ${sp.cone.slope_deg}°${upper} at ${sp.motion.cone_speed_m_s} m/s, ${sp.numerics.duration_s} s`;
 }
 
 // ---------------------------------------------------------------------------------------- submit
@@ -108,8 +108,12 @@ async function submitPage(_, params) {
   const form = h("div", { class: "fields", id: "fields" });
   const report = h("div", { class: "card report", id: "report" }, h("span", { class: "muted" }, "Validating…"));
   const nameIn = h("input", { type: "text", name: "name", placeholder: "(the preset's name)", size: 30 });
+  // the reference's cases and the field cases (calibrated field strength) in groups of their own
+  const option = (p) => h("option", { value: p.name, selected: p.name === basePreset }, `${p.name} — ${p.description || presetSummary(p.spec)}`);
+  const group = (kind, label) => h("optgroup", { label, "data-kind": kind }, ...presets.filter((p) => (p.kind || "reference") === kind).map(option));
   const presetSel = h("select", { name: "preset", onchange: () => usePreset(presetSel.value) },
-    ...presets.map((p) => h("option", { value: p.name, selected: p.name === basePreset }, `${p.name} — ${p.description || presetSummary(p.spec)}`)));
+    group("reference", "Reference cases (Table 2, the reference's protocol)"),
+    group("field", "Field cases (Confederation Bridge cone, calibrated strength; docs/loads.md)"));
   const specText = h("textarea", { name: "spec-json", rows: 4, cols: 60, placeholder: "…or paste a whole spec (JSON) and press Load" });
   const submitBtn = h("button", { class: "primary", id: "submit", onclick: submit }, "Queue the case");
   const result = h("div", { id: "submit-result" });

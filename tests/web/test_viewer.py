@@ -55,6 +55,12 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     # --- submit from the form: load a spec, see a field error, fix it, see the estimate, queue it
     page.goto(ui + "#/submit")
     page.wait_for_selector("#estimate")  # the default preset's validation report
+    # the presets in two groups: the reference's cases, then the field cases
+    groups = page.eval_on_selector_all(
+        "select[name=preset] optgroup", "els => els.map(e => [e.dataset.kind, e.children.length])"
+    )
+    assert groups == [["reference", 16], ["field", 18]]
+    assert "0.5 m/s" in (page.text_content("select[name=preset] option[value='CB100-F05-V05']") or "")
     # the basic fields first, with units; the rest under "advanced", fixed choices as dropdowns
     basic = page.eval_on_selector_all("#basic .field", "els => els.map(e => e.dataset.field)")
     assert basic[:3] == ["sheet.length_m", "sheet.width_m", "sheet.thickness_m"] and "numerics.dt_s" in basic
