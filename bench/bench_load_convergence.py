@@ -1,0 +1,145 @@
+#!/usr/bin/env python3
+"""Does the field load converge in particle size? (issue 28 item 4)
+
+One field point (``--case``, default CB100-F05-V05: 1 m of 0.5 MPa ice at 0.5 m/s) run with 1, 2, ...
+``--layers`` layers at the same thickness (d = 1, 0.55, 0.38 m for h = 1 m), ``--seeds`` perturbed
+sheets each, to ``--duration`` simulated seconds (default 11 s: 5 m of travel), two runs at a time on
+one rank each. Every layer count keeps the case's flexural strength: sigma_max is scaled by the
+calibration's ratio for that many layers (``--ratio W=R``, sigma_f / sigma_max from
+docs/benchmarks/calibration.md; one layer: engine.field_cases.SIGMA_F_PER_SIGMA_MAX).
+
+Per run: the horizontal load's mean, peak and peak of the 1 s mean from first contact on (results.h5
+/loads), and the wall time. Writes ``NAME.csv`` and ``NAME.md`` into ``--out`` (default
+docs/benchmarks, NAME ``loads_convergence``); run folders under ``--runs`` (default runs/convergence).
+
+Usage::
+
+    .venv/bin/python bench/bench_load_convergence.py [--layers 1 2] [--seeds 2] [--ratio 2=1.9]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench.lib.provenance import git_commit, report_head  # noqa: E402
+from bench.lib.runs import rubble_run  # noqa: E402
+from bench.lib.tables import write_csv  # noqa: E402
+
+Row = dict[str, Any]
+
+
+def run_one(job: tuple[str, int, float, int, float, Path]) -> Row:
+    from engine import physics
+    from engine.results import Results
+
+    case, layers, sigma_max, seed, duration, folder = job
+    sets = [f"sheet.layers={layers}", f"bonds.sigma_max_pa={sigma_max:.6g}", "sheet.jitter_m=1e-05"]
+    t0 = time.monotonic()
+    out = subprocess.run(rubble_run(case, duration, sets, seed, folder), capture_output=True, text=True)
+    wall = time.monotonic() - t0
+    if out.returncode != 0:
+        raise SystemExit(f"bench_load_convergence: {folder}: {out.stderr.strip()[-500:]}")
+    with Results(folder / "results.h5") as r:
+        loads = r.loads()
+        assert loads is not None
+        h = float(r.info.spec["sheet"]["thickness_m"])
+        return {
+            "layers": layers,
+            "diameter_m": physics.particle_diameter(h, layers),
+            "seed": seed,
+            "sigma_max_pa": sigma_max,
+            "particles": r.info.particles,
+            "dt_s": r.info.dt_s,
+            "mean_fx_n": loads.horizontal["mean_n"],
+            "peak_fx_n": loads.horizontal["peak_n"],
+            "peak_1s_fx_n": loads.horizontal["peak_1s_n"],
+            "wall_s": wall,
+        }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from engine import field_cases
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--case", default="CB100-F05-V05")
+    ap.add_argument("--layers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--duration", type=float, default=11.0)
+    ap.add_argument("--ratio", action="append", default=[], help="W=R: sigma_f / sigma_max of W layers")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--runs", type=Path, default=Path("runs/convergence"))
+    ap.add_argument("--name", default="loads_convergence")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    args = ap.parse_args(argv)
+    commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    ratios = {1: field_cases.SIGMA_F_PER_SIGMA_MAX}
+    for item in args.ratio:
+        w, _, r = item.partition("=")
+        ratios[int(w)] = float(r)
+    missing = [w for w in args.layers if w not in ratios]
+    if missing:
+        ap.error(f"--ratio: give sigma_f / sigma_max for {missing} layers (docs/benchmarks/calibration.md)")
+    sigma_f = field_cases.FIELD_CASES[args.case.upper()].flexural_strength_pa
+    jobs = [
+        (args.case.upper(), w, sigma_f / ratios[w], s, args.duration, args.runs / f"w{w}-s{s}")
+        for w in sorted(args.layers, reverse=True)  # the longest first
+        for s in range(1, args.seeds + 1)
+    ]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = sorted(pool.map(run_one, jobs), key=lambda r: (r["layers"], r["seed"]))
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
+    md = report(rows, args, commit, started, sigma_f)
+    (args.out / f"{args.name}.md").write_text(md)
+    print(md)
+    return 0
+
+
+def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str, sigma_f: float) -> str:
+    import numpy as np
+
+    cmd = (
+        f".venv/bin/python bench/bench_load_convergence.py --case {args.case} --layers "
+        f"{' '.join(map(str, args.layers))} --seeds {args.seeds} --duration {args.duration:g} "
+        + " ".join(f"--ratio {r}" for r in args.ratio)
+    )
+    lines = report_head("Field load against particle size", cmd.strip(), commit, started)
+    lines += [
+        f"{args.case} (h = 1 m, sigma_f = {sigma_f / 1e6:g} MPa at every layer count: sigma_max = sigma_f / "
+        f"the calibrated ratio) to {args.duration:g} s, the horizontal load from first contact on, MN; "
+        f"one row per run, then the mean over the seeds.",
+        "",
+        "| layers | d (m) | seed | particles | sigma_max (kPa) | mean F_x | peak F_x | peak of 1 s mean "
+        "| wall (min) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['layers']} | {r['diameter_m']:.3g} | {r['seed']} | {r['particles']} | "
+            f"{r['sigma_max_pa'] / 1e3:.1f} | {r['mean_fx_n'] / 1e6:.3f} | {r['peak_fx_n'] / 1e6:.3f} | "
+            f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} |"
+        )
+    lines.append("")
+    for w in sorted({r["layers"] for r in rows}):
+        sel = [r for r in rows if r["layers"] == w]
+        lines.append(
+            f"- {w} layer(s): mean F_x {np.mean([r['mean_fx_n'] for r in sel]) / 1e6:.3f} MN, peak "
+            f"{np.mean([r['peak_fx_n'] for r in sel]) / 1e6:.3f} MN, peak of the 1 s mean "
+            f"{np.mean([r['peak_1s_fx_n'] for r in sel]) / 1e6:.3f} MN ({len(sel)} runs)"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
