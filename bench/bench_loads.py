@@ -378,10 +378,10 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "Ice loads on the cone",
         f"make bench-loads (.venv/bin/python bench/bench_loads.py --seeds {int(args.seeds)} --workers "
         f"{int(args.workers)} --points {' '.join(sorted(pts))})",
-        ", ".join(commits) or commit,
+        f"{', '.join(commits)} (the runs), {commit} (this report)" if commits else commit,
         started,
     )
-    lines += METHOD.splitlines()
+    lines += METHOD.splitlines() + [""]
     lines += calibration_section()
     lines += [
         "## The field cases",
@@ -606,7 +606,9 @@ the width (free edges are weaker: +2.7 % from 7.5 to 11.5 m). The field cases ar
 12 h long and 12 h wide, which makes the test the same at every thickness (kn = E/d scales the lattice
 with d). An earlier version of the test put its lines through every other row only (the rows are offset
 by d/2 along the span) and divided by the nominal width; it read 1.03 sigma_max for one layer (the
-reference's T61 ice: 93 kPa) where the whole-row test reads 1.62 (146 kPa).
+reference's T61 ice: 93 kPa) where the whole-row test reads 1.62 (146 kPa). More layers make the same
+bonds stronger and stiffer in bending (the bonds between layers carry the moment as couples across the
+thickness): T63's three layers at 100 kPa have sigma_f of about 186 kPa and E_eff of 1.5 GPa.
 """
 
 DISCUSSION = """\
