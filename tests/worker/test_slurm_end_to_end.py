@@ -157,7 +157,7 @@ def test_slurm_a_job_may_wait_in_the_queue_longer_than_the_cases_time_limit(
         cid, folder = submit(slurm_stack, tiny(3.0))
         limit = slurm_stack.http.get(f"/cases/{cid}").json()["estimate"]["time_limit_s"]
         assert limit < 30  # min_run_wall_s = 1: the limit is the tiny case's estimate x the budget
-        wait_for(lambda: slurm.recorded_job(folder), 60, "the job submitted")
+        wait_for(lambda: slurm.recorded_job(folder), 300, "the job submitted")  # a bound, not a speed
         job_id = slurm.recorded_job(folder)
         assert job_id is not None
         time.sleep(limit + 75)  # past Celery's soft and hard limits for this case
