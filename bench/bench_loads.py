@@ -434,6 +434,14 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
             f"{mean_ci(col(v, 'wall_s'))[0] / 60:.1f} |"
         )
     not_run = [n for n in fc.FIELD_CASES if n not in pts]
+    failed = [r for r in rows if r.get("status") == "failed"]
+    if failed:
+        lines += [
+            "",
+            "Runs that did not finish (not in the table; a point with fewer runs says so in 'runs'):",
+            "",
+        ]
+        lines += [f"- {r['preset']}, seed {int(r['seed'])}: {r.get('error')}" for r in failed]
     lines += [
         "",
         "Signs as results.h5 stores the loads: both positive when the ice resists the cone's travel and "
@@ -519,8 +527,37 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         + "; ".join(f"{n} {d:.1f} m, {100 * f:.0f} %" for n, d, f in breaks if math.isfinite(d))
         + ".",
     ]
+    steady = [
+        r["fx_last_third_n"] / r["fx_mid_third_n"] for v in pts.values() for r in v if r.get("fx_mid_third_n")
+    ]
+    far = [f for v in pts.values() for f in col(v, "far_break_share")]
+    if steady:
+        lo_s, hi_s, med = min(steady), max(steady), float(np.median(steady))
+        verdict = (
+            "steady within +-25 %"
+            if lo_s >= 0.8 and hi_s <= 1.25
+            else "still set by a few large events, not steady, so the means and peaks here are those of "
+            "this travel, not of a steady state"
+        )
+        out.append(
+            f"- Steady state: the mean horizontal load over the last third of the contact is {lo_s:.2f} "
+            f"to {hi_s:.2f} times the middle third's across the {len(steady)} runs (median {med:.2f}): "
+            f"after {fc_travel():g} m of travel the load is {verdict}."
+        )
+    if far:
+        out.append(
+            f"- Far failure: {100 * min(far):.0f} to {100 * max(far):.0f} % of a run's breaks lie more "
+            f"than {FAR_BREAK_M:g} m from the cone's waterline circle: the bounded 40 m sheet also fails "
+            "away from the cone (towards its walls), which a sheet of field extent would not."
+        )
     out += DISCUSSION.splitlines()
     return out
+
+
+def fc_travel() -> float:
+    from engine import field_cases
+
+    return field_cases.TRAVEL_M
 
 
 def calibration_section() -> list[str]:
@@ -618,12 +655,14 @@ DISCUSSION = """\
   rubble: ISO's ride-up and push-through terms grow with h_r^2, and h_r here is the simulation's own
   mean pile height, so the analytic columns already carry the model's rubble; a field rubble pile
   built over hours is higher than 15 m of travel makes. (3) The particle size: one layer of d = h
-  resolves neither the through-thickness stress profile nor a breaking length shorter than a few d;
-  the calibration fixes sigma_f in bending, not the crack pattern's resolution (the convergence in d is
-  issue 28's item 4, not run). (4) The far wall 25 m ahead and the side walls 13 m from the cone
-  bound the sheet: its far failure (docs/performance.md) can set the peak.
-- The steady state: the last-third/middle-third column is the mean horizontal load over the last third
-  of the contact against the middle third; near 1 means the load no longer grows with the travel.
+  resolves neither the through-thickness stress profile nor a breaking length of a few d; the
+  calibration fixes sigma_f in bending, not the crack pattern's resolution (docs/benchmarks/
+  loads_convergence.md has the first look at two layers). (4) The bounded sheet: walls 13 m beside the
+  cone and 25 m ahead of it at the end, so part of the load goes into failing the sheet far from the
+  cone (the far-failure line above).
+- So: use these cases for trends and for the load's make-up (its statistics, the ride-up and rubble
+  volume that go with it), not as design loads; the design load stays ISO 19906's, which the field data
+  show conservative by about 1.6.
 """
 
 
