@@ -409,7 +409,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "",
         "| point | runs | mean F_x | peak F_x | peak of 1 s mean | std F_x | f_dom (Hz) | mean F_z "
         "| ride-up peak (m) | rubble volume, mean (m3) | ISO 19906 | ISO / 1.6 | Ralston "
-        "| peak / (ISO / 1.6) | last / middle third | wall per run (min) |",
+        "| peak / (ISO / 1.6) | last / middle third | wall per run (min, two at a time beside other jobs) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -462,12 +462,43 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "Their cost on a 2-core machine, one run at a time per core, from the runs above and the cost "
         "model (particles x steps; one layer of d = h has 1/h^2 the particles and 1/h the step): 0.75 m "
         "costs about 2.4 times 1 m, 0.5 m about 8 times, and 0.1 m/s 5 times 0.5 m/s (150 s of ice "
-        "instead of 30 s), so the 0.5 m cases at 0.1 m/s are about 40 times CB100-F05-V05's run. The "
-        "particle-size convergence (issue 28 item 4: d = 1, 0.7, 0.5 m at one field point, i.e. two or "
-        "three layers at h = 1 m, 12 to 50 times the one-layer run) is not run either.",
+        "instead of 30 s), so the 0.5 m cases at 0.1 m/s are about 40 times CB100-F05-V05's run.",
         "",
     ]
+    lines += convergence_section()
     return "\n".join(lines)
+
+
+def convergence_section() -> list[str]:
+    """Issue 28 item 4, from bench_load_convergence's CSV where it has run."""
+    path = REPO / "docs" / "benchmarks" / "loads_convergence.csv"
+    out = ["## Particle size", ""]
+    if not path.is_file():
+        return out + ["Not run yet (`bench/bench_load_convergence.py`).", ""]
+    rows = read_rows(path)
+    out.append(
+        "CB100-F05-V05 with one and more layers at h = 1 m and the same sigma_f, from first contact to "
+        f"t = {rows[0]['window_end_s']:g} s; "
+        "[benchmarks/loads_convergence.md](benchmarks/loads_convergence.md):"
+    )
+    out.append("")
+    for w in sorted({int(r["layers"]) for r in rows}):
+        sel = [r for r in rows if int(r["layers"]) == w]
+        out.append(
+            f"- {w} layer(s), d = {sel[0]['diameter_m']:.2f} m, {len(sel)} run(s): mean F_x "
+            f"{np.mean(col(sel, 'mean_fx_n')) / 1e6:.3f} MN, peak "
+            f"{np.mean(col(sel, 'peak_fx_n')) / 1e6:.3f} MN, "
+            f"peak of the 1 s mean {np.mean(col(sel, 'peak_1s_fx_n')) / 1e6:.3f} MN"
+        )
+    out += [
+        "",
+        "One run per size is a trend, not a statistic (the 1 m ensembles above scatter by +-30 % in the "
+        "peak); three layers (d = 0.38 m, about 50 times the one-layer run) have not run, and the two-layer "
+        "run stopped on a numerical instability at 9.17 s (a particle thrown out of the domain; see the "
+        "report).",
+        "",
+    ]
+    return out
 
 
 def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
@@ -521,7 +552,7 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         f"measured/ISO ratio of about {1 / ISO_FIELD_FACTOR:.2f}); the mean is {mlo:.2f} to {mhi:.2f} "
         f"times ISO's.",
         f"- Peaks inside the measured envelope ({FIELD_ENVELOPE_N[0] / 1e6:g}-{FIELD_ENVELOPE_N[1] / 1e6:g} "
-        f"MN): {', '.join(in_env) or 'none of the points run'}.",
+        f"MN): {', '.join(in_env) or 'none'}.",
         "- Where the sheet broke (median distance of the breaks from the cone's waterline circle; share of "
         f"breaks more than {FAR_BREAK_M:g} m from it): "
         + "; ".join(f"{n} {d:.1f} m, {100 * f:.0f} %" for n, d, f in breaks if math.isfinite(d))
@@ -550,7 +581,7 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
             f"than {FAR_BREAK_M:g} m from the cone's waterline circle: the bounded 40 m sheet also fails "
             "away from the cone (towards its walls), which a sheet of field extent would not."
         )
-    out += DISCUSSION.splitlines()
+    out += DISCUSSION.splitlines() + [""]
     return out
 
 
