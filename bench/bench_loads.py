@@ -295,9 +295,9 @@ def plots(rows: list[Row], out: Path) -> None:
         if len(h):
             iso, _ = series("iso19906_n", 1.0)
             ral, _ = series("ralston_n", 1.0)
-            ax.plot(h, iso, "k--", label="ISO 19906 (Croasdale)")
-            ax.plot(h, iso / ISO_FIELD_FACTOR, "k:", label=f"ISO 19906 / {ISO_FIELD_FACTOR:g}")
-            ax.plot(h, ral, "g-.", label="Ralston")
+            ax.plot(h, iso, "k--", marker="x", label="ISO 19906 (Croasdale)")
+            ax.plot(h, iso / ISO_FIELD_FACTOR, "k:", marker="+", label=f"ISO 19906 / {ISO_FIELD_FACTOR:g}")
+            ax.plot(h, ral, "g-.", marker="d", label="Ralston")
         ax.axhspan(
             FIELD_ENVELOPE_N[0] / 1e6,
             FIELD_ENVELOPE_N[1] / 1e6,
