@@ -207,8 +207,8 @@ def mean_ci(values: list[float]) -> tuple[float, float]:
     return float(x.mean()), half
 
 
-def col(rs: list[Row], key: str, sign: float = 1.0) -> list[float]:
-    return [sign * float(r[key]) for r in rs if r.get(key) is not None]
+def col(rs: list[Row], key: str) -> list[float]:
+    return [float(r[key]) for r in rs if r.get(key) is not None]
 
 
 # --- the report ----------------------------------------------------------------------------------
@@ -278,10 +278,8 @@ def plots(rows: list[Row], out: Path) -> None:
         )
         h = np.asarray([v[0]["thickness_m"] for v in vals])
 
-        def series(
-            key: str, sign: float = 1.0, vals: list[list[Row]] = vals
-        ) -> tuple[np.ndarray, np.ndarray]:
-            m = [mean_ci(col(v, key, sign)) for v in vals]
+        def series(key: str, vals: list[list[Row]] = vals) -> tuple[np.ndarray, np.ndarray]:
+            m = [mean_ci(col(v, key)) for v in vals]
             return np.array([a for a, _ in m]) / 1e6, np.array([b for _, b in m]) / 1e6
 
         for key, label, mk in (
@@ -293,8 +291,8 @@ def plots(rows: list[Row], out: Path) -> None:
             if len(h):
                 ax.errorbar(h, y, yerr=np.nan_to_num(e), marker=mk, capsize=3, label=label)
         if len(h):
-            iso, _ = series("iso19906_n", 1.0)
-            ral, _ = series("ralston_n", 1.0)
+            iso, _ = series("iso19906_n")
+            ral, _ = series("ralston_n")
             ax.plot(h, iso, "k--", marker="x", label="ISO 19906 (Croasdale)")
             ax.plot(h, iso / ISO_FIELD_FACTOR, "k:", marker="+", label=f"ISO 19906 / {ISO_FIELD_FACTOR:g}")
             ax.plot(h, ral, "g-.", marker="d", label="Ralston")
@@ -345,7 +343,7 @@ def plots(rows: list[Row], out: Path) -> None:
     plt.close(fig)
 
 
-def exponent(pts: dict[str, list[Row]], sf: float, key: str, sign: float) -> tuple[float, float, int]:
+def exponent(pts: dict[str, list[Row]], sf: float, key: str) -> tuple[float, float, int]:
     """Least-squares slope of log(load) on log(h) at 0.5 m/s over the run means, its standard error
     from the runs' scatter (NaN with two thicknesses and no scatter), and the number of thicknesses."""
     sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == 0.5]
@@ -353,7 +351,7 @@ def exponent(pts: dict[str, list[Row]], sf: float, key: str, sign: float) -> tup
         return math.nan, math.nan, len(sel)
     x, y, w = [], [], []
     for v in sel:
-        vals = np.asarray(col(v, key, sign))
+        vals = np.asarray(col(v, key))
         if vals.size == 0 or vals.mean() <= 0:
             continue
         x.append(math.log(v[0]["thickness_m"]))
@@ -413,8 +411,8 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
-    def cell(v: list[Row], key: str, sign: float = 1.0, scale: float = 1e-6, f: str = ".2f") -> str:
-        m, e = mean_ci(col(v, key, sign))
+    def cell(v: list[Row], key: str, scale: float = 1e-6, f: str = ".2f") -> str:
+        m, e = mean_ci(col(v, key))
         if not math.isfinite(m):
             return "-"
         return f"{m * scale:{f}}" + (f" +- {e * scale:{f}}" if math.isfinite(e) else "")
@@ -425,11 +423,11 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         steady = [r["fx_last_third_n"] / r["fx_mid_third_n"] for r in v if r.get("fx_mid_third_n")]
         lines.append(
             f"| {name} | {len(v)} | {cell(v, 'horizontal.mean_n')} | {cell(v, 'horizontal.peak_n')} | "
-            f"{cell(v, 'horizontal.peak_1s_n')} | {cell(v, 'horizontal.std_n', 1.0)} | "
-            f"{cell(v, 'horizontal.dominant_frequency_hz', 1.0, 1.0)} | {cell(v, 'vertical.mean_n', 1.0)} | "
-            f"{cell(v, 'ride_up.peak_m', 1.0, 1.0)} | {cell(v, 'rubble_volume.mean_m3', 1.0, 1.0, '.1f')} | "
-            f"{cell(v, 'iso19906_n', 1.0)} | {iso / ISO_FIELD_FACTOR / 1e6:.2f} | "
-            f"{cell(v, 'ralston_n', 1.0)} | "
+            f"{cell(v, 'horizontal.peak_1s_n')} | {cell(v, 'horizontal.std_n')} | "
+            f"{cell(v, 'horizontal.dominant_frequency_hz', 1.0)} | {cell(v, 'vertical.mean_n')} | "
+            f"{cell(v, 'ride_up.peak_m', 1.0)} | {cell(v, 'rubble_volume.mean_m3', 1.0, '.1f')} | "
+            f"{cell(v, 'iso19906_n')} | {iso / ISO_FIELD_FACTOR / 1e6:.2f} | "
+            f"{cell(v, 'ralston_n')} | "
             f"{peak / (iso / ISO_FIELD_FACTOR):.2f} | {mean_ci(steady)[0]:.2f} | "
             f"{mean_ci(col(v, 'wall_s'))[0] / 60:.1f} |"
         )
@@ -505,13 +503,13 @@ def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
     out = ["## Load against thickness: the exponent", ""]
     any_fit = False
     for sf in (5e5, 7e5):
-        for key, sign, label in (
-            ("horizontal.peak_n", 1.0, "simulated peak"),
-            ("horizontal.mean_n", 1.0, "simulated mean"),
-            ("iso19906_n", 1.0, "ISO 19906"),
-            ("ralston_n", 1.0, "Ralston"),
+        for key, label in (
+            ("horizontal.peak_n", "simulated peak"),
+            ("horizontal.mean_n", "simulated mean"),
+            ("iso19906_n", "ISO 19906"),
+            ("ralston_n", "Ralston"),
         ):
-            b, se, n = exponent(pts, sf, key, sign)
+            b, se, n = exponent(pts, sf, key)
             if n < 2:
                 continue
             any_fit = True
