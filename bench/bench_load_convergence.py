@@ -105,8 +105,27 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str, sigma_f: float) -> str:
+def layer_summary(rows: list[Row]) -> list[str]:
+    """One line per layer count: d, the runs, and the means over them of the mean, peak and 1 s peak of
+    F_x (MN). Also docs/loads.md's particle-size section (bench_loads), from this report's CSV."""
     import numpy as np
+
+    out = []
+    for w in sorted({int(r["layers"]) for r in rows}):
+        sel = [r for r in rows if int(r["layers"]) == w]
+
+        def mn(key: str, sel: list[Row] = sel) -> float:
+            return float(np.mean([float(r[key]) for r in sel])) / 1e6
+
+        out.append(
+            f"- {w} layer(s), d = {float(sel[0]['diameter_m']):.2f} m, {len(sel)} run(s): mean F_x "
+            f"{mn('mean_fx_n'):.3f} MN, peak {mn('peak_fx_n'):.3f} MN, peak of the 1 s mean "
+            f"{mn('peak_1s_fx_n'):.3f} MN"
+        )
+    return out
+
+
+def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str, sigma_f: float) -> str:
 
     cmd = (
         f".venv/bin/python bench/bench_load_convergence.py --case {args.case} --layers "
@@ -130,13 +149,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
             f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} |"
         )
     lines.append("")
-    for w in sorted({r["layers"] for r in rows}):
-        sel = [r for r in rows if r["layers"] == w]
-        lines.append(
-            f"- {w} layer(s): mean F_x {np.mean([r['mean_fx_n'] for r in sel]) / 1e6:.3f} MN, peak "
-            f"{np.mean([r['peak_fx_n'] for r in sel]) / 1e6:.3f} MN, peak of the 1 s mean "
-            f"{np.mean([r['peak_1s_fx_n'] for r in sel]) / 1e6:.3f} MN ({len(sel)} runs)"
-        )
+    lines += layer_summary(rows)
     lines.append("")
     return "\n".join(lines)
 

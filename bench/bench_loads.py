@@ -39,6 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.bench_load_convergence import layer_summary  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
@@ -480,14 +481,7 @@ def convergence_section() -> list[str]:
         "[benchmarks/loads_convergence.md](benchmarks/loads_convergence.md):"
     )
     out.append("")
-    for w in sorted({int(r["layers"]) for r in rows}):
-        sel = [r for r in rows if int(r["layers"]) == w]
-        out.append(
-            f"- {w} layer(s), d = {sel[0]['diameter_m']:.2f} m, {len(sel)} run(s): mean F_x "
-            f"{np.mean(col(sel, 'mean_fx_n')) / 1e6:.3f} MN, peak "
-            f"{np.mean(col(sel, 'peak_fx_n')) / 1e6:.3f} MN, "
-            f"peak of the 1 s mean {np.mean(col(sel, 'peak_1s_fx_n')) / 1e6:.3f} MN"
-        )
+    out += layer_summary(rows)
     out += [
         "",
         "One run per size is a trend, not a statistic (the 1 m ensembles above scatter by +-30 % in the "
