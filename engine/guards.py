@@ -100,6 +100,7 @@ problem (a cone driven at constant speed crushes what it traps against a rigid w
 
 _TIME = re.compile(r"\bt = (\S+?) s\b")
 _STEP = re.compile(r"at step (\d+)")
+_ENERGY = re.compile(r"rubble guard: kinetic energy|numerical instability: kinetic energy")
 _WHERE = re.compile(r"at x = \(([^,]+), ([^,]+), ([^)]+)\) m")
 
 
@@ -132,13 +133,17 @@ def _position(reason: str) -> tuple[float, float, float] | None:
 
 
 def fell_below_cone(reason: str, scene: Scene) -> bool:
-    """Whether a guard stop names a particle below the cone's bottom in a scene without water.
+    """Whether a guard stop is a sheet falling in a scene without water: a particle below the cone's
+    bottom, or the kinetic energy guard.
 
     Without buoyancy the sheet falls from the start (1.2 s takes it 7 m down); past the cone's bottom
-    it leaves the box or outruns the speed limit at any time step, which is the scene, not the step.
+    it outruns the speed limit, or the whole sheet's fall outgrows the energy budget (the sheet's
+    weight over the cone's height), at any time step, which is the scene, not the step.
     """
     if scene.spec.water.enabled:
         return False
+    if _ENERGY.search(reason):
+        return True
     where = _position(reason)
     return where is not None and where[2] < scene.water_level_z_m - scene.spec.cone.depth_below_m
 
