@@ -19,7 +19,7 @@ Bridge) and Ralston, and the report docs/loads.md.
 
 Usage::
 
-    .venv/bin/python bench/bench_loads.py [--points CB100-F05-V05 ...] [--seeds 3] [--workers 2]
+    .venv/bin/python bench/bench_loads.py [--points CB100-F05-V05 CB100-F07-V05:3 ...] [--seeds 3]
 """
 
 from __future__ import annotations
@@ -60,40 +60,76 @@ FIELD_ENVELOPE_N = (2.0e6, 4.3e6)
 
 
 def run_sweep(
-    data: Path, points: list[str], seeds: list[int], workers: int, duration_s: float | None = None
+    data: Path, points: dict[str, list[int]], workers: int, duration_s: float | None = None
 ) -> list[Row]:
+    """Run each point (preset -> its seeds) through one stack: one ``POST /sweeps`` per set of seeds,
+    all queued at once, so the workers stay busy across them; the rows of every case."""
     from jobs import local
 
+    groups: dict[tuple[int, ...], list[str]] = {}
+    for preset, seeds in points.items():
+        groups.setdefault(tuple(seeds), []).append(preset)
     rows: list[Row] = []
     with ExitStack() as es:
         redis_url = es.enter_context(local.redis_server())
         http = es.enter_context(stack(data, redis_url, workers=workers))
-        grid: dict[str, list[Any]] = {"preset": points, "sheet.seed": seeds, "sheet.jitter_m": [JITTER_M]}
-        if duration_s is not None:  # a short trial of the whole chain
-            grid["numerics.duration_s"] = [duration_s]
-        body = {"name": "field loads", "base": {"preset": points[0]}, "grid": grid}
-        r = http.post("/sweeps", json=body)
-        if r.status_code >= 400:
-            raise SystemExit(f"bench_loads: the sweep was refused: {r.text}")
-        sweep_id = r.json()["id"]
+        sweep_ids = []
+        for seed_set, presets in groups.items():
+            grid: dict[str, list[Any]] = {
+                "preset": presets,
+                "sheet.seed": list(seed_set),
+                "sheet.jitter_m": [JITTER_M],
+                # one rank per case, one case per worker: 'auto' gives the 0.5 m sheets two ranks, which
+                # with two workers puts four solvers on two cores
+                "numerics.ranks": [1],
+            }
+            if duration_s is not None:  # a short trial of the whole chain
+                grid["numerics.duration_s"] = [duration_s]
+            body = {"name": "field loads", "base": {"preset": presets[0]}, "grid": grid}
+            r = http.post("/sweeps", json=body)
+            if r.status_code >= 400:
+                raise SystemExit(f"bench_loads: the sweep was refused: {r.text}")
+            sweep_ids.append(r.json()["id"])
         last = 0.0
         while True:
-            sweep = http.get(f"/sweeps/{sweep_id}").json()
-            if sweep["done"]:
+            sweeps = [http.get(f"/sweeps/{i}").json() for i in sweep_ids]
+            if all(s["done"] for s in sweeps):
                 break
             if time.monotonic() - last > 60:
-                eta = sweep.get("eta_s")
+                fraction = sum(s["fraction"] for s in sweeps) / len(sweeps)
+                etas = [s["eta_s"] for s in sweeps if s.get("eta_s")]
                 print(
-                    f"bench_loads: {100 * sweep['fraction']:.0f} % {sweep['counts']}"
-                    + (f", about {eta / 60:.0f} min left" if eta else ""),
+                    f"bench_loads: {100 * fraction:.0f} % {[s['counts'] for s in sweeps]}"
+                    + (f", about {max(etas) / 60:.0f} min left" if etas else ""),
                     flush=True,
                 )
                 last = time.monotonic()
             time.sleep(2)
-        for p in sweep["points"]:
-            case = http.get(f"/cases/{p['case_id']}").json()
-            rows.append(collect(case, data / "cases" / case["id"] / "results.h5", p["point"]))
+        for sweep in sweeps:
+            for p in sweep["points"]:
+                case = http.get(f"/cases/{p['case_id']}").json()
+                rows.append(collect(case, data / "cases" / case["id"] / "results.h5", p["point"]))
     return rows
+
+
+def parse_points(tokens: list[str], seeds: int) -> dict[str, list[int]]:
+    """``--points`` tokens, ``PRESET`` (seeds 1 to ``seeds``) or ``PRESET:S,S`` (those seeds), as
+    preset -> seeds; ValueError names a token that is not a field case or has a bad seed list."""
+    from engine import field_cases
+
+    out: dict[str, list[int]] = {}
+    for token in tokens:
+        name, _, listed = token.upper().partition(":")
+        if name not in field_cases.FIELD_CASES:
+            raise ValueError(f"--points: {name} is not a field case (rubble presets)")
+        try:
+            chosen = [int(x) for x in listed.split(",")] if listed else list(range(1, seeds + 1))
+        except ValueError:
+            raise ValueError(
+                f"--points: {token}: seeds are whole numbers, e.g. {name}:3 or {name}:1,2"
+            ) from None
+        out[name] = sorted(set(out.get(name, []) + chosen))
+    return out
 
 
 def contact_thirds(t: np.ndarray, f: np.ndarray, t0: float) -> tuple[float, float]:
@@ -217,7 +253,12 @@ def col(rs: list[Row], key: str) -> list[float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--points", nargs="+", default=DEFAULT_POINTS)
+    ap.add_argument(
+        "--points",
+        nargs="+",
+        default=DEFAULT_POINTS,
+        help="field presets; PRESET:3 or PRESET:1,2 runs those seeds only",
+    )
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--data", type=Path, default=Path("runs/loads"), help="the stack's data folder")
@@ -241,15 +282,11 @@ def main(argv: list[str] | None = None) -> int:
         keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("case", "preset", "seed"), k))
         write_csv(runs_csv, rows, fieldnames=keys, float_format=".6g")
     elif not args.report_only:
-        from engine import field_cases
-
-        unknown = [p for p in args.points if p.upper() not in field_cases.FIELD_CASES]
-        if unknown:
-            ap.error(f"--points: not field cases: {', '.join(unknown)} (rubble presets)")
-        points = [p.upper() for p in args.points]
-        rows = run_sweep(
-            args.data.resolve(), points, list(range(1, args.seeds + 1)), args.workers, args.duration
-        )
+        try:
+            points = parse_points(args.points, args.seeds)
+        except ValueError as e:
+            ap.error(str(e))
+        rows = run_sweep(args.data.resolve(), points, args.workers, args.duration)
         stamp = {"commit": commit, "run": started}
         old = [r for r in read_rows(runs_csv)] if runs_csv.is_file() else []
         keep = [r for r in old if (r["preset"], r["seed"]) not in {(x["preset"], x["seed"]) for x in rows}]
