@@ -190,6 +190,7 @@ def results_row(path: Path) -> Row:
             row["rubble_height_m"] = sub["rubble_height_m"]
         mid, last = contact_thirds(m.time, m["force_x"], loads.first_contact_s)
         row.update(fx_mid_third_n=mid, fx_last_third_n=last)
+        row["keel_depth_m"] = -float(np.min(m["z_min"]))  # the deepest centre, below the waterline
         # where the sheet broke: distance of each break from the cone's waterline circle at its time
         bonds, cone = r.bonds(), r.cone()
         gone = bonds.broken_step >= 0
@@ -268,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--recollect",
         action="store_true",
-        help="read every run of OUT/loads_runs.csv again from --data (the results, not the wall times)",
+        help="read the runs of OUT/loads_runs.csv that --data holds again (the results, not the wall times)",
     )
     ap.add_argument("--duration", type=float, help="simulated s of every run (a trial; default the presets')")
     args = ap.parse_args(argv)
@@ -277,8 +278,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.recollect:
         rows = read_rows(runs_csv)
         for r in rows:
-            if r.get("status") == "succeeded":
-                r.update(results_row(args.data / "cases" / str(r["case"]) / "results.h5"))
+            path = args.data / "cases" / str(r["case"]) / "results.h5"
+            if r.get("status") == "succeeded" and path.is_file():  # runs of another data folder stay
+                r.update(results_row(path))
         keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("case", "preset", "seed"), k))
         write_csv(runs_csv, rows, fieldnames=keys, float_format=".6g")
     elif not args.report_only:
@@ -381,10 +383,11 @@ def plots(rows: list[Row], out: Path) -> None:
     plt.close(fig)
 
 
-def exponent(pts: dict[str, list[Row]], sf: float, key: str) -> tuple[float, float, int]:
-    """Least-squares slope of log(load) on log(h) at 0.5 m/s over the run means, its standard error
-    from the runs' scatter (NaN with two thicknesses and no scatter), and the number of thicknesses."""
-    sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == 0.5]
+def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tuple[float, float, int]:
+    """Least-squares slope of log(load) on log(h) over the run means of one strength and speed, its
+    standard error from the runs' scatter (NaN with two thicknesses and no scatter), and the number
+    of thicknesses."""
+    sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed]
     if len(sel) < 2:
         return math.nan, math.nan, len(sel)
     x, y, w = [], [], []
@@ -533,27 +536,31 @@ def convergence_section() -> list[str]:
 def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
     out = ["## Load against thickness: the exponent", ""]
     any_fit = False
-    for sf in (5e5, 7e5):
+    groups = sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()})
+    for sf, speed in groups:
         for key, label in (
             ("horizontal.peak_n", "simulated peak"),
             ("horizontal.mean_n", "simulated mean"),
             ("iso19906_n", "ISO 19906"),
             ("ralston_n", "Ralston"),
         ):
-            b, se, n = exponent(pts, sf, key)
+            b, se, n = exponent(pts, sf, speed, key)
             if n < 2:
                 continue
             any_fit = True
             err = f" +- {1.96 * se:.2f}" if math.isfinite(se) else ""
-            out.append(f"- sigma_f = {sf / 1e6:g} MPa, {label}: F ~ h^{b:.2f}{err} ({n} thicknesses)")
+            out.append(
+                f"- sigma_f = {sf / 1e6:g} MPa, {speed:g} m/s, {label}: F ~ h^{b:.2f}{err} ({n} thicknesses)"
+            )
     if not any_fit:
         out.append("No two thicknesses at one strength and speed have run yet.")
     out += [
         "",
-        "The exponent of a power law through the ensemble means at 0.5 m/s (with the 95 % interval from "
-        "the runs' scatter). ISO 19906's breaking term goes as sigma_f h^(5/4) l_c with l_c = D + "
-        "pi^2/4 L_c and L_c ~ h^(3/4), so its exponent lies between 1.25 (a narrow cone) and 2 (a wide "
-        "one); the ride-up and rubble terms add h_r-dependent parts.",
+        "The exponent of a power law through the ensemble means at one strength and speed (with the 95 % "
+        "interval from the runs' scatter; none where each thickness has one run). ISO 19906's breaking "
+        "term goes as sigma_f h^(5/4) l_c with l_c = D + pi^2/4 L_c and L_c ~ h^(3/4), so its exponent "
+        "lies between 1.25 (a narrow cone) and 2 (a wide one); the ride-up and rubble terms add "
+        "h_r-dependent parts.",
         "",
     ]
     return out
