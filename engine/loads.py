@@ -39,19 +39,20 @@ class SeriesStatistics:
     """Statistics of one series from first contact on, in the series' own unit (N, m or m^3; Hz).
 
     ``peak`` is the largest magnitude with its sign; ``peak_window`` the same of the series' moving mean
-    over :data:`PEAK_WINDOW_S` (NaN when the series spans less than one window)."""
+    over ``window_s`` (default :data:`PEAK_WINDOW_S`; NaN when the series spans less than one window)."""
 
     mean: float
     peak: float
     peak_window: float
     std: float
     dominant_frequency_hz: float
+    window_s: float = PEAK_WINDOW_S
 
     def as_dict(self, unit: str) -> dict[str, float]:
         """Keys with the unit's suffix, as results.h5 and the API name them: ``mean_<unit>``,
-        ``peak_<unit>``, ``peak_1s_<unit>`` (for the default window), ``std_<unit>`` and
-        ``dominant_frequency_hz``."""
-        window = f"{PEAK_WINDOW_S:g}".replace(".", "p")
+        ``peak_<unit>``, ``peak_<window>s_<unit>`` (``peak_1s_n`` for the default window of a force;
+        ``peak_0p5s_n`` for half a second), ``std_<unit>`` and ``dominant_frequency_hz``."""
+        window = f"{self.window_s:g}".replace(".", "p")
         return {
             f"mean_{unit}": self.mean,
             f"peak_{unit}": self.peak,
@@ -116,7 +117,7 @@ def series_statistics(
     t, f = t[sel], f[sel]
     if f.size == 0:
         nan = float("nan")
-        return SeriesStatistics(nan, nan, nan, nan, nan)
+        return SeriesStatistics(nan, nan, nan, nan, nan, window_s)
     freq = float("nan")
     if f.size >= 8:
         dt = float(np.median(np.diff(t)))
@@ -126,7 +127,7 @@ def series_statistics(
             k = 1 + int(np.argmax(spec[1:]))
             freq = float(nu[k])
     return SeriesStatistics(
-        float(f.mean()), _signed_peak(f), windowed_peak(t, f, window_s), float(f.std()), freq
+        float(f.mean()), _signed_peak(f), windowed_peak(t, f, window_s), float(f.std()), freq, window_s
     )
 
 

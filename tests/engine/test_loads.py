@@ -25,6 +25,11 @@ def test_statistics_of_a_known_signal() -> None:
     assert later.peak_window < -3e5
     assert math.isnan(loads.load_statistics([0.0], [1.0]).dominant_frequency_hz)
     assert loads.load_statistics(t, f).as_dict("n")["peak_1s_n"] == s.peak_window
+    # another window is named after itself, not after the default
+    half = loads.series_statistics(t, f, window_s=0.5).as_dict("n")
+    assert "peak_1s_n" not in half
+    x = 0.35 * math.pi  # half a second of a 0.7 Hz sine
+    assert half["peak_0p5s_n"] == pytest.approx(3e5 + 1e5 * math.sin(x) / x, rel=1e-3)
 
 
 def test_windowed_peak_sees_a_sustained_load_not_a_spike() -> None:
