@@ -151,7 +151,37 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
     lines.append("")
     lines += layer_summary(rows)
     lines.append("")
+    lines += trend(rows)
     return "\n".join(lines)
+
+
+def trend(rows: list[Row]) -> list[str]:
+    """The finest sheet's loads against the coarsest's, in words, with what the runs can and cannot say."""
+    import numpy as np
+
+    ws = sorted({int(r["layers"]) for r in rows})
+    if len(ws) < 2:
+        return []
+
+    def mean(w: int, key: str) -> float:
+        return float(np.mean([float(r[key]) for r in rows if int(r["layers"]) == w]))
+
+    lo, hi = ws[0], ws[-1]
+    ratios = {k: mean(hi, k) / mean(lo, k) for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")}
+    runs = min(sum(int(r["layers"]) == w for r in rows) for w in ws)
+    return [
+        f"From {lo} to {hi} layers (d {mean(lo, 'diameter_m'):.2f} -> {mean(hi, 'diameter_m'):.2f} m) at "
+        f"the same sigma_f: mean F_x x {ratios['mean_fx_n']:.2f}, peak x {ratios['peak_fx_n']:.2f}, "
+        f"peak of the 1 s mean x {ratios['peak_1s_fx_n']:.2f}."
+        + (
+            " With one run per size this is a trend, not a statistic: runs of one size scatter by about "
+            "+-30 % in the peak (the field ensembles, docs/loads.md), so a ratio within 0.7 to 1.4 is "
+            "inconclusive."
+            if runs < 3
+            else ""
+        ),
+        "",
+    ]
 
 
 if __name__ == "__main__":

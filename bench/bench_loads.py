@@ -39,7 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from bench.bench_load_convergence import layer_summary  # noqa: E402
+from bench.bench_load_convergence import layer_summary, trend  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
@@ -522,14 +522,9 @@ def convergence_section() -> list[str]:
     )
     out.append("")
     out += layer_summary(rows)
-    out += [
-        "",
-        "One run per size is a trend, not a statistic (the 1 m ensembles above scatter by +-30 % in the "
-        "peak); three layers (d = 0.38 m, about 50 times the one-layer run) have not run, and the two-layer "
-        "run stopped on a numerical instability at 9.17 s (a particle thrown out of the domain; see the "
-        "report).",
-        "",
-    ]
+    out += ["", *trend(rows)]
+    if max(int(r["layers"]) for r in rows) < 3:
+        out += ["Three layers (d = 0.38 m, about 50 times the one-layer run's cost) have not run.", ""]
     return out
 
 
@@ -598,6 +593,16 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         r["fx_last_third_n"] / r["fx_mid_third_n"] for v in pts.values() for r in v if r.get("fx_mid_third_n")
     ]
     far = [f for v in pts.values() for f in col(v, "far_break_share")]
+    keel = [k for v in pts.values() for k in col(v, "keel_depth_m")]
+    if keel:
+        out.append(
+            f"- Keel: the deepest particle centre of a run lay {min(keel):.1f} to {max(keel):.1f} m below "
+            f"the waterline ({len(keel)} runs that record it), under a cone {fc_cone_depth():g} m deep: "
+            "the cone and the pile push broken ice down under the sheet. The box's floor is "
+            f"{fc_floor_room():g} m below the cone's bottom; with 3 m, as it was, two runs (one here, the "
+            "two-layer run of the particle-size section) left the box through the floor and stopped as "
+            "if unstable."
+        )
     if steady:
         lo_s, hi_s, med = min(steady), max(steady), float(np.median(steady))
         verdict = (
@@ -625,6 +630,18 @@ def fc_travel() -> float:
     from engine import field_cases
 
     return field_cases.TRAVEL_M
+
+
+def fc_cone_depth() -> float:
+    from engine import presets
+
+    return float(presets.preset("CB100-F05-V05").cone.depth_below_m)
+
+
+def fc_floor_room() -> float:
+    from engine.scene.build import FLOOR_ROOM_M
+
+    return FLOOR_ROOM_M
 
 
 def calibration_section() -> list[str]:
