@@ -32,7 +32,7 @@ help:
 	@echo "make bench-equivalence-n160  the default against the reference protocol at N = 160 (~1.5 h)"
 	@echo "make bench-deploy      a sweep of 8 small cases, local and on a one-node Slurm (~2 min, root)"
 	@echo "make bench-calibration  the bending calibration of the lattices, reference and field (~15 min)"
-	@echo "make bench-loads  the field cases through the service, 3 runs per point -> docs/loads.md (~1.5 h)"
+	@echo "make bench-loads  the field cases through the service, 3 runs per point -> docs/loads.md (~3 h)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
@@ -147,6 +147,5 @@ bench-calibration: setup
 
 # The field cases as one sweep through the service, and the loads report (issue 28)
 bench-loads: setup
-	$(BIN)/python bench/bench_loads.py --seeds 3 --workers 2 --points CB100-F05-V05 CB075-F05-V05 \
-	    CB100-F07-V05 CB100-F05-V10 CB100-F07-V10
+	$(BIN)/python bench/bench_loads.py --seeds 3 --workers 2
 	@echo "bench: field loads -> docs/loads.md, docs/benchmarks/loads_{runs.csv,thickness.png,speed.png}"

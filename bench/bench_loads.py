@@ -45,9 +45,18 @@ from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
-DEFAULT_POINTS = ["CB100-F05-V05", "CB075-F05-V05", "CB100-F07-V05", "CB100-F05-V10", "CB100-F07-V10"]
-"""The points `make bench-loads` runs: the thickness trend at 0.5 MPa, the strength at 1 m, the speed at
-1 m (the 0.5 m and 0.1 m/s cases cost 8 to 40 times as much: docs/loads.md, "Not run yet")."""
+DEFAULT_POINTS = [
+    "CB050-F05-V10",
+    "CB075-F05-V10",
+    "CB100-F05-V10",
+    "CB075-F05-V05",
+    "CB100-F05-V05",
+    "CB100-F07-V05",
+    "CB100-F07-V10",
+]
+"""The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
+thicknesses) and at 0.5 m/s (two), the strength and the speed at 1 m (0.5 m at 0.5 m/s and every 0.1 m/s
+case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run yet")."""
 JITTER_M = 1e-5
 ISO_FIELD_FACTOR = 1.6
 """ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
@@ -498,14 +507,36 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "## Not run yet",
         "",
         f"{len(not_run)} of the 18 field cases have no ensemble here: {', '.join(not_run) or 'none'}. "
-        "Their cost on a 2-core machine, one run at a time per core, from the runs above and the cost "
-        "model (particles x steps; one layer of d = h has 1/h^2 the particles and 1/h the step): 0.75 m "
-        "costs about 2.4 times 1 m, 0.5 m about 8 times, and 0.1 m/s 5 times 0.5 m/s (150 s of ice "
-        "instead of 30 s), so the 0.5 m cases at 0.1 m/s are about 40 times CB100-F05-V05's run.",
+        + cost_text(pts),
         "",
     ]
     lines += convergence_section()
     return "\n".join(lines)
+
+
+def cost_text(pts: dict[str, list[Row]]) -> str:
+    """What the missing cases cost, from the measured wall times of the thicknesses at one speed (else
+    the cost model: particles x steps, one layer of d = h has 1/h^2 the particles and 1/h the step)."""
+    walls: dict[tuple[float, float, float], float] = {}
+    for v in pts.values():
+        w = col(v, "wall_s")
+        if w:
+            walls[(v[0]["thickness_m"], v[0]["sigma_f_pa"], v[0]["speed_m_s"])] = float(np.mean(w))
+    measured = []
+    for (h, sf, speed), wall in sorted(walls.items()):
+        base = walls.get((1.0, sf, speed))
+        if h != 1.0 and base:
+            measured.append(f"{h:g} m {wall / base:.1f} times 1 m at {speed:g} m/s and {sf / 1e6:g} MPa")
+    sizes = (
+        "measured (the wall column, two runs at a time): " + "; ".join(measured)
+        if measured
+        else "from the cost model (particles x steps): 0.75 m about 2.4 times 1 m, 0.5 m about 8 times"
+    )
+    return (
+        f"Their cost on a 2-core machine, one run at a time per core: {sizes}; 0.1 m/s runs 150 s of ice "
+        "instead of 30 s, 5 times a 0.5 m/s run, so the 0.5 m cases at 0.1 m/s are some 40 times "
+        "CB100-F05-V05's run."
+    )
 
 
 def convergence_section() -> list[str]:
