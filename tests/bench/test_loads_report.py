@@ -1,0 +1,73 @@
+"""The field-loads report's arithmetic (bench_loads, bench_load_convergence) on rows of known loads."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from bench import bench_load_convergence as conv
+from bench import bench_loads as bl
+
+
+def _run(preset: str, h: float, sf: float, v: float, peak: float, seed: int, **more: float) -> bl.Row:
+    return {
+        "preset": preset,
+        "seed": seed,
+        "status": "succeeded",
+        "thickness_m": h,
+        "sigma_f_pa": sf,
+        "speed_m_s": v,
+        "horizontal.peak_n": peak,
+        **more,
+    }
+
+
+def test_points_take_seeds_per_preset_and_name_a_bad_token() -> None:
+    assert bl.parse_points(["cb100-f07-v05:3", "CB050-F05-V10"], 3) == {
+        "CB100-F07-V05": [3],
+        "CB050-F05-V10": [1, 2, 3],
+    }
+    assert bl.parse_points(["CB100-F07-V05:3", "CB100-F07-V05:1"], 3) == {"CB100-F07-V05": [1, 3]}
+    with pytest.raises(ValueError, match="CB100-X is not a field case"):
+        bl.parse_points(["CB100-X"], 3)
+    with pytest.raises(ValueError, match="seeds are whole numbers"):
+        bl.parse_points(["CB100-F05-V05:one"], 3)
+
+
+def test_thickness_exponent_is_fitted_per_speed() -> None:
+    # peak = 1 MN h^1.5 at 1 m/s (three thicknesses, two runs each with +-10 %), h^2 at 0.5 m/s
+    rows = [
+        _run(f"A{h}", h, 5e5, 1.0, 1e6 * h**1.5 * f, seed)
+        for h in (0.5, 0.75, 1.0)
+        for seed, f in ((1, 0.9), (2, 1.1))
+    ] + [_run(f"B{h}", h, 5e5, 0.5, 1e6 * h**2, 1) for h in (0.75, 1.0)]
+    pts = bl.by_point(rows)
+    b, se, n = bl.exponent(pts, 5e5, 1.0, "horizontal.peak_n")
+    assert (b, n) == (pytest.approx(1.5, abs=1e-9), 3) and se > 0
+    b, se, n = bl.exponent(pts, 5e5, 0.5, "horizontal.peak_n")
+    assert (b, n) == (pytest.approx(2.0, abs=1e-9), 2) and math.isnan(se)  # one run each: no scatter
+    assert bl.exponent(pts, 7e5, 1.0, "horizontal.peak_n")[2] == 0
+    lines = bl.scaling_section(pts)
+    assert any("0.5 MPa, 1 m/s, simulated peak: F ~ h^1.50 +- " in ln for ln in lines)
+    assert any("0.5 MPa, 0.5 m/s, simulated peak: F ~ h^2.00 (2 thicknesses)" in ln for ln in lines)
+
+
+def test_cost_of_the_missing_cases_is_measured_against_1_m() -> None:
+    rows = [
+        _run("CB050-F05-V10", 0.5, 5e5, 1.0, 1.0, 1, wall_s=800.0),
+        _run("CB100-F05-V10", 1.0, 5e5, 1.0, 1.0, 1, wall_s=100.0),
+    ]
+    assert "0.5 m 8.0 times 1 m at 1 m/s and 0.5 MPa" in bl.cost_text(bl.by_point(rows))
+    assert "cost model" in bl.cost_text(bl.by_point(rows[:1]))
+
+
+def test_particle_size_trend_says_when_it_cannot_decide() -> None:
+    rows = [
+        {"layers": 1, "diameter_m": 1.0, "mean_fx_n": 1e5, "peak_fx_n": 6e5, "peak_1s_fx_n": 2e5},
+        {"layers": 2, "diameter_m": 0.55, "mean_fx_n": 2e5, "peak_fx_n": 6.6e5, "peak_1s_fx_n": 4e5},
+    ]
+    (text, _) = conv.trend(rows)
+    assert "mean F_x x 2.00, peak x 1.10, peak of the 1 s mean x 2.00" in text
+    assert "inconclusive" in text
+    assert conv.trend(rows[:1]) == []
