@@ -515,27 +515,28 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
 
 
 def cost_text(pts: dict[str, list[Row]]) -> str:
-    """What the missing cases cost, from the measured wall times of the thicknesses at one speed (else
-    the cost model: particles x steps, one layer of d = h has 1/h^2 the particles and 1/h the step)."""
-    walls: dict[tuple[float, float, float], float] = {}
+    """What the missing cases cost: the work (particles x steps) of the runs of each thickness against
+    1 m at one speed (wall times are not compared: the runs shared the machine with different loads),
+    else the cost model's (one layer of d = h has 1/h^2 the particles and 1/h the step)."""
+    work: dict[tuple[float, float], float] = {}
     for v in pts.values():
-        w = col(v, "wall_s")
-        if w:
-            walls[(v[0]["thickness_m"], v[0]["sigma_f_pa"], v[0]["speed_m_s"])] = float(np.mean(w))
-    measured = []
-    for (h, sf, speed), wall in sorted(walls.items()):
-        base = walls.get((1.0, sf, speed))
-        if h != 1.0 and base:
-            measured.append(f"{h:g} m {wall / base:.1f} times 1 m at {speed:g} m/s and {sf / 1e6:g} MPa")
+        r = v[0]
+        if r.get("particles") and r.get("dt_s"):
+            work[(r["thickness_m"], r["speed_m_s"])] = float(r["particles"]) / float(r["dt_s"])
+    measured = [
+        f"{h:g} m {w / work[(1.0, speed)]:.1f} times 1 m"
+        for (h, speed), w in sorted(work.items())
+        if h != 1.0 and (1.0, speed) in work
+    ]
     sizes = (
-        "measured (the wall column, two runs at a time): " + "; ".join(measured)
+        "the runs' particles per time step against 1 m: " + ", ".join(dict.fromkeys(measured))
         if measured
         else "from the cost model (particles x steps): 0.75 m about 2.4 times 1 m, 0.5 m about 8 times"
     )
     return (
-        f"Their cost on a 2-core machine, one run at a time per core: {sizes}; 0.1 m/s runs 150 s of ice "
-        "instead of 30 s, 5 times a 0.5 m/s run, so the 0.5 m cases at 0.1 m/s are some 40 times "
-        "CB100-F05-V05's run."
+        f"Their cost, in {sizes}; 0.1 m/s runs 150 s of ice instead of 30 s, 5 times a 0.5 m/s run, so "
+        "the 0.5 m cases at 0.1 m/s are some 40 times CB100-F05-V05's run (the wall column above gives "
+        "each point's time on this 2-core machine, two runs at a time)."
     )
 
 

@@ -55,10 +55,10 @@ def test_thickness_exponent_is_fitted_per_speed() -> None:
 
 def test_cost_of_the_missing_cases_is_measured_against_1_m() -> None:
     rows = [
-        _run("CB050-F05-V10", 0.5, 5e5, 1.0, 1.0, 1, wall_s=800.0),
-        _run("CB100-F05-V10", 1.0, 5e5, 1.0, 1.0, 1, wall_s=100.0),
+        _run("CB050-F05-V10", 0.5, 5e5, 1.0, 1.0, 1, particles=7200.0, dt_s=1.25e-5),
+        _run("CB100-F05-V10", 1.0, 5e5, 1.0, 1.0, 1, particles=1800.0, dt_s=2.5e-5),
     ]
-    assert "0.5 m 8.0 times 1 m at 1 m/s and 0.5 MPa" in bl.cost_text(bl.by_point(rows))
+    assert "against 1 m: 0.5 m 8.0 times 1 m;" in bl.cost_text(bl.by_point(rows))
     assert "cost model" in bl.cost_text(bl.by_point(rows[:1]))
 
 
