@@ -630,10 +630,9 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         out.append(
             f"- Keel: the deepest particle centre of a run lay {min(keel):.1f} to {max(keel):.1f} m below "
             f"the waterline ({len(keel)} runs that record it), under a cone {fc_cone_depth():g} m deep: "
-            "the cone and the pile push broken ice down under the sheet. The box's floor is "
-            f"{fc_floor_room():g} m below the cone's bottom; with 3 m, as it was, two runs (one here, the "
-            "two-layer run of the particle-size section) left the box through the floor and stopped as "
-            "if unstable."
+            "the cone and the pile push broken ice down under the sheet. The box's floor follows such ice "
+            "down (it shrink-wraps); fixed 3 m under the cone, as it was, it lost a particle in two runs "
+            "(one here, the two-layer run of the particle-size section) and stopped them as if unstable."
         )
     if steady:
         lo_s, hi_s, med = min(steady), max(steady), float(np.median(steady))
@@ -668,12 +667,6 @@ def fc_cone_depth() -> float:
     from engine import presets
 
     return float(presets.preset("CB100-F05-V05").cone.depth_below_m)
-
-
-def fc_floor_room() -> float:
-    from engine.scene.build import FLOOR_ROOM_M
-
-    return FLOOR_ROOM_M
 
 
 def calibration_section() -> list[str]:

@@ -84,7 +84,7 @@ def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
         "units si",
         "atom_style granular",
         "atom_modify map array",
-        "boundary f f f",
+        "boundary f f mf",
         "newton off",
         "communicate single vel yes",
     ]
@@ -92,7 +92,11 @@ def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
         lines.append("processors " + " ".join(str(int(p)) for p in processors))
     deck.add(
         "Granular spheres; the bond model looks partners up by tag (map array) and needs ghost "
-        "velocities (communicate vel yes). Non-periodic box.",
+        "velocities (communicate vel yes). Non-periodic box whose floor shrink-wraps (never above the "
+        "data file's): ice pushed down under the cone and the sheet (a keel; strong field ice goes more "
+        "than 3 m under a 4 m deep cone) moves it down; a fixed floor lost such a particle and stopped "
+        "the run as if unstable, and one deep enough for any keel costs empty neighbour bins (20 m: +10 % "
+        "of T63's memory).",
         *lines,
     )
 

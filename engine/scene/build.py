@@ -40,13 +40,6 @@ WATER_LEVEL_Z_M = 100.0
 HEADROOM_M = 20.0
 """Room above the cone's top for rubble, m (a particle leaving the box is lost and stops the run)."""
 
-FLOOR_ROOM_M = 20.0
-"""Room below the cone's bottom for ice pushed down under it (a rubble keel), m. Ice that rides down
-the pile's underside goes deeper than the cone: strong field ice (CB100-F07-V05) took a particle 7 m
-below the waterline, 3 m under a 4 m deep cone, by t = 19.6 s, where a floor 2 d + 1 m below the cone
-stopped the run as if it were unstable. Pressure ridges' keels reach 3 to 5 times their sails' height,
-and the piles here stand 2 to 4 m; the floor costs only empty neighbour bins."""
-
 FAR_WALL_MARGIN_D = 2.0
 """A run ends when the cone's front, at the ice's underside, is this many particle diameters from the
 far-end wall. Closer, the ice left between a cone driven at constant speed and a rigid wall has nowhere
@@ -282,7 +275,8 @@ def build_scene(spec: CaseSpec) -> Scene:
         [
             cone.bounds[0, 0] - margin - s.length_m,
             min(y_walls[0], cone.bounds[0, 1]) - margin,
-            min(cone.bounds[0, 2], float(pos[:, 2].min())) - FLOOR_ROOM_M,
+            # the floor's start: the deck shrink-wraps it (ice pushed under the cone moves it down)
+            min(cone.bounds[0, 2], float(pos[:, 2].min())) - margin,
         ]
     )
     hi = np.array(

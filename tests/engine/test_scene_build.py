@@ -8,7 +8,7 @@ import pytest
 from engine import deck as dk
 from engine import native, presets
 from engine.run import plan_for
-from engine.scene.build import FLOOR_ROOM_M, HEADROOM_M, build_scene, write_scene
+from engine.scene.build import HEADROOM_M, build_scene, write_scene
 from engine.scene.cone import signed_distance_cone
 from engine.spec import apply_overrides
 
@@ -27,9 +27,9 @@ def test_preset_scene_and_deck(name: str, tmp_path: Path) -> None:
     assert scene.positions[:, 1].min() - r > scene.side_walls_y_m[0]
     assert scene.positions[:, 1].max() + r < scene.side_walls_y_m[1]
     assert scene.positions[:, 0].max() + r < scene.far_wall_x_m
-    # room for a rubble keel under the cone and a pile over it
-    assert scene.box[2][0] <= scene.water_level_z_m - spec.cone.depth_below_m - FLOOR_ROOM_M + 1e-9
+    # room for a pile over the cone; the floor starts under the cone and the sheet and shrink-wraps
     assert scene.box[2][1] == pytest.approx(scene.cone.bounds[1, 2] + HEADROOM_M)
+    assert scene.box[2][0] < min(scene.cone.bounds[0, 2], scene.positions[:, 2].min()) - r
     files = write_scene(scene, tmp_path)
     text = dk.case_deck(scene, files, plan_for(scene)).text()
     assert ("rubble_bonds" in text) == spec.bonds.enabled

@@ -5,7 +5,7 @@
 //
 // Every N steps (end of step) the owned particles are scanned for
 //   * a position, velocity or spin that is not finite                 -> "not finite"
-//   * a position outside the simulation box                           -> "left the domain"
+//   * a position outside a fixed face of the simulation box            -> "left the domain"
 //   * a speed above V_MAX, m/s (no physical cause in the scene gives it)-> "speed"
 //   * a total kinetic energy (translation + rotation) above KE_MAX, J -> "kinetic energy"
 // and the run stops on every rank with LIGGGHTS' error->all and a message that starts with
@@ -87,8 +87,10 @@ class FixRubbleGuard : public LAMMPS_NS::Fix {
         break;
       }
       if (kind == kNone) {
+        // a shrink-wrapped face (LIGGGHTS boundary s or m) follows the atoms at the next reneighbouring,
+        // so an atom past it in between is not outside
         for (int k = 0; k < 3; ++k)
-          if (x[i][k] < lo[k] || x[i][k] > hi[k]) {
+          if ((x[i][k] < lo[k] && domain->boundary[k][0] == 1) || (x[i][k] > hi[k] && domain->boundary[k][1] == 1)) {
             kind = kOutside;
             worst = i;
           }
