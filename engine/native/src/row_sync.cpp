@@ -7,8 +7,10 @@
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "fix.h"
 #include "fix_property_atom.h"
 #include "lammps.h"
+#include "modify.h"
 #include "update.h"
 
 namespace rubble {
@@ -101,7 +103,7 @@ void RowSync::pre_exchange() {
   // One rank: exchange moves no atom to another rank, and the rebuild after it finds every bond's
   // state in this list by tag. Several: the atoms outside this sub-domain leave now, with their row.
   if (lmp_->comm->nprocs == 1) return;
-  const bool all = domain->box_change || domain->triclinic;
+  const bool all = subdomains_may_move();
   const double* lo = domain->sublo;
   const double* hi = domain->subhi;
   double** x = atom->x;
@@ -115,6 +117,25 @@ void RowSync::pre_exchange() {
       st[i][0] = stamp;
     }
   }
+}
+
+bool RowSync::subdomains_may_move() const {
+  // The exchange after this call places atoms in the sub-domains of the box as reset_box leaves it.
+  // Where those can differ from today's, every row is written. A shrink-wrapped face (the case decks'
+  // floor) moves only the sub-domain faces of its own dimension, and none where one rank spans it; a
+  // fix that deforms the box, or a triclinic box, may move any.
+  LAMMPS_NS::Domain* domain = lmp_->domain;
+  if (domain->triclinic) return true;
+  LAMMPS_NS::Modify* modify = lmp_->modify;
+  for (int f = 0; f < modify->nfix; ++f) {
+    const LAMMPS_NS::Fix* fix = modify->fix[f];
+    if (fix->box_change_size || fix->box_change_shape || fix->box_change_domain) return true;
+  }
+  for (int k = 0; k < 3; ++k) {
+    const bool wraps = domain->boundary[k][0] >= 2 || domain->boundary[k][1] >= 2;
+    if (wraps && lmp_->comm->procgrid[k] > 1) return true;
+  }
+  return false;
 }
 
 void RowSync::write_rows_by_tag() {

@@ -39,14 +39,18 @@ class RowSync {
   void write_rows_and_ratios();
   // The per-atom largest stress ratio only, from the list (every ratio_every steps).
   void write_ratios();
-  // The rows of the owned atoms that lie outside this rank's sub-domain (all with a changing box),
-  // stamped with the step: the atoms comm->exchange is about to send away. Nothing on one rank.
+  // The rows of the owned atoms that lie outside this rank's sub-domain (all where the sub-domains
+  // may move before the exchange), stamped with the step: the atoms comm->exchange is about to send
+  // away. Nothing on one rank.
   void pre_exchange();
   // The list into the rows of the atoms owned now (after a migration or sort), found by tag.
   void write_rows_by_tag();
 
  private:
   void write_row(int i);  // owned atom i's row, by the list's local indices
+  // Whether reset_box may move this rank's sub-domain faces: a triclinic box, a fix that changes the
+  // box, or a shrink-wrapped dimension split across ranks.
+  bool subdomains_may_move() const;
 
   LAMMPS_NS::LAMMPS* lmp_;
   const BondOptions* opts_ = nullptr;
