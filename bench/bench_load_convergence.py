@@ -105,24 +105,60 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+SPREAD = 0.3
+"""Half-width of one run's peak about its ensemble's mean (the 1 m field ensembles scatter by about
++-30 %, docs/loads.md): two single runs' ratio is inconclusive within (1 - SPREAD) / (1 + SPREAD) to its
+inverse."""
+
+
+def _layer_mean(rows: list[Row], layers: int, key: str) -> float:
+    """Mean of ``key`` over the runs of ``layers`` layers."""
+    import numpy as np
+
+    return float(np.mean([float(r[key]) for r in rows if int(r["layers"]) == layers]))
+
+
 def layer_summary(rows: list[Row]) -> list[str]:
     """One line per layer count: d, the runs, and the means over them of the mean, peak and 1 s peak of
     F_x (MN). Also docs/loads.md's particle-size section (bench_loads), from this report's CSV."""
-    import numpy as np
-
     out = []
     for w in sorted({int(r["layers"]) for r in rows}):
-        sel = [r for r in rows if int(r["layers"]) == w]
-
-        def mn(key: str, sel: list[Row] = sel) -> float:
-            return float(np.mean([float(r[key]) for r in sel])) / 1e6
-
+        runs = sum(int(r["layers"]) == w for r in rows)
+        mn = {k: _layer_mean(rows, w, k) / 1e6 for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")}
         out.append(
-            f"- {w} layer(s), d = {float(sel[0]['diameter_m']):.2f} m, {len(sel)} run(s): mean F_x "
-            f"{mn('mean_fx_n'):.3f} MN, peak {mn('peak_fx_n'):.3f} MN, peak of the 1 s mean "
-            f"{mn('peak_1s_fx_n'):.3f} MN"
+            f"- {w} layer(s), d = {_layer_mean(rows, w, 'diameter_m'):.2f} m, {runs} run(s): mean F_x "
+            f"{mn['mean_fx_n']:.3f} MN, peak {mn['peak_fx_n']:.3f} MN, peak of the 1 s mean "
+            f"{mn['peak_1s_fx_n']:.3f} MN"
         )
     return out
+
+
+def trend(rows: list[Row]) -> list[str]:
+    """The finest sheet's loads against the coarsest's, in words, with what the runs can and cannot say."""
+    ws = sorted({int(r["layers"]) for r in rows})
+    if len(ws) < 2:
+        return []
+    lo, hi = ws[0], ws[-1]
+    ratios = {
+        k: _layer_mean(rows, hi, k) / _layer_mean(rows, lo, k)
+        for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")
+    }
+    runs = min(sum(int(r["layers"]) == w for r in rows) for w in ws)
+    band = (1 - SPREAD) / (1 + SPREAD)
+    return [
+        f"From {lo} to {hi} layers (d {_layer_mean(rows, lo, 'diameter_m'):.2f} -> "
+        f"{_layer_mean(rows, hi, 'diameter_m'):.2f} m) at the same sigma_f: mean F_x x "
+        f"{ratios['mean_fx_n']:.2f}, peak x {ratios['peak_fx_n']:.2f}, peak of the 1 s mean x "
+        f"{ratios['peak_1s_fx_n']:.2f}."
+        + (
+            " With one run per size this is a trend, not a statistic: single runs scatter by about "
+            f"+-{100 * SPREAD:.0f} % about their ensemble's mean (the field ensembles, docs/loads.md), so a "
+            f"ratio of two runs between {band:.2f} and {1 / band:.2f} is inconclusive."
+            if runs < 3
+            else ""
+        ),
+        "",
+    ]
 
 
 def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str, sigma_f: float) -> str:
@@ -153,35 +189,6 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
     lines.append("")
     lines += trend(rows)
     return "\n".join(lines)
-
-
-def trend(rows: list[Row]) -> list[str]:
-    """The finest sheet's loads against the coarsest's, in words, with what the runs can and cannot say."""
-    import numpy as np
-
-    ws = sorted({int(r["layers"]) for r in rows})
-    if len(ws) < 2:
-        return []
-
-    def mean(w: int, key: str) -> float:
-        return float(np.mean([float(r[key]) for r in rows if int(r["layers"]) == w]))
-
-    lo, hi = ws[0], ws[-1]
-    ratios = {k: mean(hi, k) / mean(lo, k) for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")}
-    runs = min(sum(int(r["layers"]) == w for r in rows) for w in ws)
-    return [
-        f"From {lo} to {hi} layers (d {mean(lo, 'diameter_m'):.2f} -> {mean(hi, 'diameter_m'):.2f} m) at "
-        f"the same sigma_f: mean F_x x {ratios['mean_fx_n']:.2f}, peak x {ratios['peak_fx_n']:.2f}, "
-        f"peak of the 1 s mean x {ratios['peak_1s_fx_n']:.2f}."
-        + (
-            " With one run per size this is a trend, not a statistic: runs of one size scatter by about "
-            "+-30 % in the peak (the field ensembles, docs/loads.md), so a ratio within 0.7 to 1.4 is "
-            "inconclusive."
-            if runs < 3
-            else ""
-        ),
-        "",
-    ]
 
 
 if __name__ == "__main__":

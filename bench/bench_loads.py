@@ -515,28 +515,30 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
 
 
 def cost_text(pts: dict[str, list[Row]]) -> str:
-    """What the missing cases cost: the work (particles x steps) of the runs of each thickness against
-    1 m at one speed (wall times are not compared: the runs shared the machine with different loads),
-    else the cost model's (one layer of d = h has 1/h^2 the particles and 1/h the step)."""
-    work: dict[tuple[float, float], float] = {}
+    """What the missing cases cost: the work per simulated second (particles / dt) of the runs of each
+    thickness against 1 m at the same strength and speed (wall times are not compared: the runs shared
+    the machine under different loads), else the cost model's (one layer of d = h has 1/h^2 the
+    particles and 1/h the step)."""
+    work: dict[tuple[float, float, float], float] = {}
     for v in pts.values():
         r = v[0]
         if r.get("particles") and r.get("dt_s"):
-            work[(r["thickness_m"], r["speed_m_s"])] = float(r["particles"]) / float(r["dt_s"])
-    measured = [
-        f"{h:g} m {w / work[(1.0, speed)]:.1f} times 1 m"
-        for (h, speed), w in sorted(work.items())
-        if h != 1.0 and (1.0, speed) in work
-    ]
+            key = (float(r["thickness_m"]), float(r["sigma_f_pa"]), float(r["speed_m_s"]))
+            work[key] = float(r["particles"]) / float(r["dt_s"])
+    measured = {
+        f"{h:g} m {w / work[(1.0, sf, v)]:.1f} times 1 m": None
+        for (h, sf, v), w in sorted(work.items())
+        if h != 1.0 and (1.0, sf, v) in work
+    }
     sizes = (
-        "the runs' particles per time step against 1 m: " + ", ".join(dict.fromkeys(measured))
+        "the runs' work per simulated second (particles / time step): " + ", ".join(measured)
         if measured
-        else "from the cost model (particles x steps): 0.75 m about 2.4 times 1 m, 0.5 m about 8 times"
+        else "the cost model (particles x steps): 0.75 m about 2.4 times 1 m, 0.5 m about 8 times"
     )
     return (
-        f"Their cost, in {sizes}; 0.1 m/s runs 150 s of ice instead of 30 s, 5 times a 0.5 m/s run, so "
-        "the 0.5 m cases at 0.1 m/s are some 40 times CB100-F05-V05's run (the wall column above gives "
-        "each point's time on this 2-core machine, two runs at a time)."
+        f"Their cost, from {sizes}; 0.1 m/s runs 150 s of ice instead of 30 s, 5 times a 0.5 m/s run, "
+        "so the 0.5 m cases at 0.1 m/s are some 40 times CB100-F05-V05's run (the wall column above "
+        "gives each point's time on this 2-core machine, two runs at a time)."
     )
 
 
@@ -627,12 +629,17 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
     far = [f for v in pts.values() for f in col(v, "far_break_share")]
     keel = [k for v in pts.values() for k in col(v, "keel_depth_m")]
     if keel:
+        depth = fc_cone_depth()
+        where = (
+            "the cone and the pile push broken ice down past the cone's bottom, under the sheet"
+            if max(keel) > depth
+            else "none went below the cone's bottom"
+        )
         out.append(
             f"- Keel: the deepest particle centre of a run lay {min(keel):.1f} to {max(keel):.1f} m below "
-            f"the waterline ({len(keel)} runs that record it), under a cone {fc_cone_depth():g} m deep: "
-            "the cone and the pile push broken ice down under the sheet. The box's floor follows such ice "
-            "down (it shrink-wraps); fixed 3 m under the cone, as it was, it lost a particle in two runs "
-            "(one here, the two-layer run of the particle-size section) and stopped them as if unstable."
+            f"the waterline ({len(keel)} runs that record it), under a cone {depth:g} m deep: {where}. "
+            "The box's floor follows such ice down (it shrink-wraps); a floor fixed 2 d + 1 m under the "
+            "cone lost a particle and stopped the run as if unstable."
         )
     if steady:
         lo_s, hi_s, med = min(steady), max(steady), float(np.median(steady))

@@ -92,8 +92,8 @@ def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
         lines.append("processors " + " ".join(str(int(p)) for p in processors))
     deck.add(
         "Granular spheres; the bond model looks partners up by tag (map array) and needs ghost "
-        "velocities (communicate vel yes). Non-periodic box whose floor shrink-wraps (never above the "
-        "data file's): ice pushed down under the cone and the sheet (a keel; strong field ice goes more "
+        "velocities (communicate vel yes). Non-periodic box whose floor shrink-wraps (never above where "
+        "it starts): ice pushed down under the cone and the sheet (a keel; strong field ice goes more "
         "than 3 m under a 4 m deep cone) moves it down; a fixed floor lost such a particle and stopped "
         "the run as if unstable, and one deep enough for any keel costs empty neighbour bins (20 m: +10 % "
         "of T63's memory).",
@@ -383,8 +383,8 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
         g = plan.guard
         d.add(
             f"Guards (engine/guards.py): every {g.every} steps, stop on non-finite values, particles\n"
-            f"outside the box, a speed above {g.speed_max_m_s:.3g} m/s or a kinetic energy above "
-            f"{g.energy_max_j:.3g} J.",
+            f"outside the box's fixed faces, a speed above {g.speed_max_m_s:.3g} m/s or a kinetic energy "
+            f"above {g.energy_max_j:.3g} J.",
             f"fix guard all rubble/guard every {int(g.every)} speed {num(g.speed_max_m_s)} "
             f"energy {num(g.energy_max_j)}",
         )
@@ -484,7 +484,8 @@ def case_deck(scene: Scene, files: SceneFiles, plan: RunPlan) -> Deck:
     cols = ["id", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", *extra]
     fmt = " ".join("%d" if c == "id" else "%.9g" for c in cols)
     d.add(
-        "Particle frames, one file per frame; a particle leaving the box stops the run at the next frame.",
+        "Particle frames, one file per frame; a particle leaving the box through a fixed face (sides, top) "
+        "stops the run at the next frame.",
         f"dump frames all custom {plan.frame_every} frames/particles.*.txt {' '.join(cols)}",
         f'dump_modify frames sort id format "{fmt}"',
         f"thermo {plan.frame_every}",

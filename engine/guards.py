@@ -1,13 +1,13 @@
 """Run-time guards: the limits a case's run is held to, and the one-line reasons when it breaks them.
 
 The native driver checks every :data:`GUARD_EVERY_STEPS` steps (``fix rubble/guard``, see
-engine/native/src/run_guard.h): non-finite positions, velocities or spins; particles outside the box;
-a particle faster than :func:`GuardLimits.speed_max_m_s`; a total kinetic energy above
-:func:`GuardLimits.energy_max_j`. The bond model stops a run on a bond stretched past
-``max_stretch`` and LIGGGHTS on lost atoms (``thermo_modify lost error``). :func:`explain` turns any of
-these errors into one line: with a time step that will help, or, where the particle is jammed between
-the cone and a wall the cone has come close to (:data:`JAM_DISTANCE_D`), saying so (a smaller time step
-does not help there).
+engine/native/src/run_guard.h): non-finite positions, velocities or spins; particles outside a fixed
+face of the box (sides, top; the floor shrink-wraps); a particle faster than
+:func:`GuardLimits.speed_max_m_s`; a total kinetic energy above :func:`GuardLimits.energy_max_j`. The
+bond model stops a run on a bond stretched past ``max_stretch`` and LIGGGHTS on lost atoms
+(``thermo_modify lost error``). :func:`explain` turns any of these errors into one line: with a time
+step that will help, or, where the particle is jammed between the cone and a wall the cone has come
+close to (:data:`JAM_DISTANCE_D`), saying so (a smaller time step does not help there).
 
 The limits are physical budgets, deliberately loose (a run that breaks them has no physical cause to):
 
@@ -134,7 +134,7 @@ def _position(reason: str) -> tuple[float, float, float] | None:
 
 def fell_below_cone(reason: str, scene: Scene) -> bool:
     """Whether a guard stop is a sheet falling in a scene without water: a particle below the cone's
-    bottom, or the kinetic energy guard.
+    bottom, or the kinetic energy guard once the sheet can have fallen the cone's height.
 
     Without buoyancy the sheet falls from the start (1.2 s takes it 7 m down); past the cone's bottom
     it outruns the speed limit, or the whole sheet's fall outgrows the energy budget (the sheet's
@@ -143,7 +143,13 @@ def fell_below_cone(reason: str, scene: Scene) -> bool:
     if scene.spec.water.enabled:
         return False
     if _ENERGY.search(reason):
-        return True
+        # a free fall's 1/2 M (g t)^2 outgrows the budget, M g H + 1/2 M (2 v)^2 (limits_for), only
+        # after t = sqrt(2 H / g + (2 v / g)^2): a stop sooner is not a fall's
+        t, _ = _when_and_where(reason, scene.derived.dt_s)
+        g = physics.GRAVITY_M_S2
+        height = scene.spec.cone.height_above_m + scene.spec.cone.depth_below_m
+        fall_s = math.sqrt(2.0 * height / g + (2.0 * scene.spec.motion.cone_speed_m_s / g) ** 2)
+        return t is not None and t >= fall_s
     where = _position(reason)
     return where is not None and where[2] < scene.water_level_z_m - scene.spec.cone.depth_below_m
 

@@ -58,7 +58,7 @@ def test_cost_of_the_missing_cases_is_measured_against_1_m() -> None:
         _run("CB050-F05-V10", 0.5, 5e5, 1.0, 1.0, 1, particles=7200.0, dt_s=1.25e-5),
         _run("CB100-F05-V10", 1.0, 5e5, 1.0, 1.0, 1, particles=1800.0, dt_s=2.5e-5),
     ]
-    assert "against 1 m: 0.5 m 8.0 times 1 m;" in bl.cost_text(bl.by_point(rows))
+    assert "(particles / time step): 0.5 m 8.0 times 1 m;" in bl.cost_text(bl.by_point(rows))
     assert "cost model" in bl.cost_text(bl.by_point(rows[:1]))
 
 
@@ -69,5 +69,5 @@ def test_particle_size_trend_says_when_it_cannot_decide() -> None:
     ]
     (text, _) = conv.trend(rows)
     assert "mean F_x x 2.00, peak x 1.10, peak of the 1 s mean x 2.00" in text
-    assert "inconclusive" in text
+    assert "between 0.54 and 1.86 is inconclusive" in text
     assert conv.trend(rows[:1]) == []

@@ -214,10 +214,13 @@ def test_a_sheet_without_water_falling_below_the_cone_is_not_called_a_time_step_
     # the whole sheet falling outgrows the energy budget before a particle reaches the floor
     energy = (
         "LIGGGHTS: rubble guard: kinetic energy 4.17e+06 J exceeds 4.17e+06 J (more than the cone and "
-        "gravity can supply) at step 44470, t = 1.13262 s; time step 2.55e-05 s"
+        "gravity can supply) at step 76470, t = 1.94762 s; time step 2.55e-05 s"
     )
     assert guards.explain(energy, scene.derived, scene).startswith(guards.FALL_PREFIX)
     assert not guards.explain(energy, _wall_scene().derived, _wall_scene()).startswith(guards.FALL_PREFIX)
+    # before the sheet can have fallen the cone's height, the energy is not a fall's
+    early = energy.replace("t = 1.94762 s", "t = 0.05 s")
+    assert guards.explain(early, scene.derived, scene).startswith("numerical instability: kinetic energy")
 
 
 def test_a_real_run_without_water_says_the_sheet_fell(tmp_path: Path) -> None:

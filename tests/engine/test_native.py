@@ -204,3 +204,26 @@ def test_per_particle_bond_count_and_ratio_can_be_dumped(tmp_path: Path) -> None
     assert stats[0].split()[:4] == ["step", "time", "intact", "broken"]
     intact = float(stats[-1].split()[2])
     assert intact == counts.sum() / 2
+
+
+@pytest.mark.parametrize(("vz", "stops"), [(20.0, True), (-20.0, False)])
+def test_guard_stops_a_particle_through_the_fixed_top_not_through_the_shrink_wrapped_floor(
+    vz: float, stops: bool, tmp_path: Path
+) -> None:
+    # the case decks' box: sides and top fixed, floor shrink-wrapped (ice pushed under the cone moves
+    # it down); one sphere at 20 m/s leaves the 4 m box through its top or its floor within 0.2 s
+    deck = _tiny_deck(
+        tmp_path,
+        [
+            f"velocity all set 0 0 {vz}",
+            "fix guard all rubble/guard every 10 speed 100 energy 1e12",
+            "run 20000",
+        ],
+    )
+    assert "boundary f f mf" in deck.read_text()
+    result = native.launch(deck, cwd=tmp_path)
+    if stops:
+        assert not result.ok
+        assert "rubble guard: particle 1 left the domain" in native.failure_reason(result)
+    else:
+        assert result.ok, native.failure_reason(result)
