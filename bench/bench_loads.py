@@ -219,12 +219,19 @@ def results_row(path: Path) -> Row:
 # --- reading back --------------------------------------------------------------------------------
 
 
+TEXT_COLUMNS = frozenset({"case", "preset", "status", "error", "commit", "run"})
+"""Columns read back as text: a commit such as 4344623 is not a number."""
+
+
 def read_rows(path: Path) -> list[Row]:
     out: list[Row] = []
     with path.open() as fh:
         for raw in csv.DictReader(fh):
             row: Row = {}
             for k, v in raw.items():
+                if k in TEXT_COLUMNS:
+                    row[k] = v
+                    continue
                 try:
                     row[k] = float(v) if v not in ("", None) else None
                 except ValueError:

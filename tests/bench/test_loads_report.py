@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -71,3 +72,10 @@ def test_particle_size_trend_says_when_it_cannot_decide() -> None:
     assert "mean F_x x 2.00, peak x 1.10, peak of the 1 s mean x 2.00" in text
     assert "between 0.54 and 1.86 is inconclusive" in text
     assert conv.trend(rows[:1]) == []
+
+
+def test_rows_read_back_keep_a_numeric_commit_as_text(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    path.write_text("case,preset,seed,commit,horizontal.peak_n\n0b48,CB100-F05-V10,2,4344623,9.5e5\n")
+    (row,) = bl.read_rows(path)
+    assert row["commit"] == "4344623" and row["seed"] == 2.0 and row["horizontal.peak_n"] == 9.5e5
