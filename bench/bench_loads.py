@@ -424,6 +424,15 @@ def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tu
     return slope, se, len(sel)
 
 
+def exponent_interval(pts: dict[str, list[Row]], sf: float, speed: float, se: float) -> float:
+    """Half-width of the 95 % interval of an exponent with standard error ``se``: Student's t with the
+    degrees of freedom of the smallest ensemble among the points fitted (NaN where a point has one run)."""
+    from scipy import stats
+
+    runs = min(len(v) for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed)
+    return float(stats.t.ppf(0.975, runs - 1)) * se if runs > 1 and math.isfinite(se) else math.nan
+
+
 def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str) -> str:
     from engine import field_cases as fc
 
@@ -572,8 +581,10 @@ def convergence_section() -> list[str]:
 def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
     out = ["## Load against thickness: the exponent", ""]
     any_fit = False
+    verdicts = []
     groups = sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()})
     for sf, speed in groups:
+        fits = {}
         for key, label in (
             ("horizontal.peak_n", "simulated peak"),
             ("horizontal.mean_n", "simulated mean"),
@@ -584,16 +595,32 @@ def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
             if n < 2:
                 continue
             any_fit = True
-            err = f" +- {1.96 * se:.2f}" if math.isfinite(se) else ""
+            half = exponent_interval(pts, sf, speed, se)
+            fits[label] = (b, half)
+            err = f" +- {half:.2f}" if math.isfinite(half) else ""
             out.append(
                 f"- sigma_f = {sf / 1e6:g} MPa, {speed:g} m/s, {label}: F ~ h^{b:.2f}{err} ({n} thicknesses)"
             )
+        if "ISO 19906" in fits:
+            iso = fits["ISO 19906"][0]
+            for label in ("simulated peak", "simulated mean"):
+                b, half = fits.get(label, (math.nan, math.nan))
+                if not math.isfinite(half):
+                    continue
+                word = "agrees with" if abs(b - iso) <= half else "differs from"
+                verdicts.append(
+                    f"at {sf / 1e6:g} MPa and {speed:g} m/s the {label}'s exponent {word} ISO's ({b:.2f} +- "
+                    f"{half:.2f} against {iso:.2f})"
+                )
     if not any_fit:
         out.append("No two thicknesses at one strength and speed have run yet.")
+    if verdicts:
+        out += ["", "Within the 95 % intervals: " + "; ".join(verdicts) + "."]
     out += [
         "",
         "The exponent of a power law through the ensemble means at one strength and speed (with the 95 % "
-        "interval from the runs' scatter; none where each thickness has one run). ISO 19906's breaking "
+        "interval from the runs' scatter, Student's t with the smallest ensemble's degrees of freedom; "
+        "none where each thickness has one run). ISO 19906's breaking "
         "term goes as sigma_f h^(5/4) l_c with l_c = D + pi^2/4 L_c and L_c ~ h^(3/4), so its exponent "
         "lies between 1.25 (a narrow cone) and 2 (a wide one); the ride-up and rubble terms add "
         "h_r-dependent parts.",

@@ -39,7 +39,7 @@ def test_points_take_seeds_per_preset_and_name_a_bad_token() -> None:
 def test_thickness_exponent_is_fitted_per_speed() -> None:
     # peak = 1 MN h^1.5 at 1 m/s (three thicknesses, two runs each with +-10 %), h^2 at 0.5 m/s
     rows = [
-        _run(f"A{h}", h, 5e5, 1.0, 1e6 * h**1.5 * f, seed)
+        _run(f"A{h}", h, 5e5, 1.0, 1e6 * h**1.5 * f, seed, iso19906_n=3e6 * h**1.2)
         for h in (0.5, 0.75, 1.0)
         for seed, f in ((1, 0.9), (2, 1.1))
     ] + [_run(f"B{h}", h, 5e5, 0.5, 1e6 * h**2, 1) for h in (0.75, 1.0)]
@@ -52,6 +52,13 @@ def test_thickness_exponent_is_fitted_per_speed() -> None:
     lines = bl.scaling_section(pts)
     assert any("0.5 MPa, 1 m/s, simulated peak: F ~ h^1.50 +- " in ln for ln in lines)
     assert any("0.5 MPa, 0.5 m/s, simulated peak: F ~ h^2.00 (2 thicknesses)" in ln for ln in lines)
+    # +-10 % runs, two per point: a 95 % interval (t, 1 degree of freedom) far wider than 1.5 - 1.2
+    assert any("the simulated peak's exponent agrees with ISO's (1.50 +- " in ln for ln in lines)
+    tight = [
+        {**r, "horizontal.peak_n": 1e6 * r["thickness_m"] ** 1.5 * (0.999 if r["seed"] == 1 else 1.001)}
+        for r in rows
+    ]
+    assert any("peak's exponent differs from ISO's" in ln for ln in bl.scaling_section(bl.by_point(tight)))
 
 
 def test_cost_of_the_missing_cases_is_measured_against_1_m() -> None:
