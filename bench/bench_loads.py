@@ -424,6 +424,11 @@ def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tu
     return slope, se, len(sel)
 
 
+EXPONENT_DECISIVE = 0.375
+"""An exponent's 95 % half-width above which agreement with ISO's says nothing: half the span ISO's
+own exponent can take (1.25 for a narrow cone to 2 for a wide one)."""
+
+
 def exponent_interval(pts: dict[str, list[Row]], sf: float, speed: float, se: float) -> float:
     """Half-width of the 95 % interval of an exponent with standard error ``se``: Student's t with the
     degrees of freedom of the smallest ensemble among the points fitted (NaN where a point has one run)."""
@@ -607,7 +612,12 @@ def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
                 b, half = fits.get(label, (math.nan, math.nan))
                 if not math.isfinite(half):
                     continue
-                word = "agrees with" if abs(b - iso) <= half else "differs from"
+                if abs(b - iso) > half:
+                    word = "differs from"
+                elif half > EXPONENT_DECISIVE:
+                    word = "is inconclusive against"
+                else:
+                    word = "agrees with"
                 verdicts.append(
                     f"at {sf / 1e6:g} MPa and {speed:g} m/s the {label}'s exponent {word} ISO's ({b:.2f} +- "
                     f"{half:.2f} against {iso:.2f})"
@@ -615,7 +625,11 @@ def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
     if not any_fit:
         out.append("No two thicknesses at one strength and speed have run yet.")
     if verdicts:
-        out += ["", "Within the 95 % intervals: " + "; ".join(verdicts) + "."]
+        out += [
+            "",
+            "Within the 95 % intervals (inconclusive where the interval is wider than +-"
+            f"{EXPONENT_DECISIVE:g}, half the span of ISO's own exponent): " + "; ".join(verdicts) + ".",
+        ]
     out += [
         "",
         "The exponent of a power law through the ensemble means at one strength and speed (with the 95 % "

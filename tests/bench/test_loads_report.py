@@ -52,13 +52,15 @@ def test_thickness_exponent_is_fitted_per_speed() -> None:
     lines = bl.scaling_section(pts)
     assert any("0.5 MPa, 1 m/s, simulated peak: F ~ h^1.50 +- " in ln for ln in lines)
     assert any("0.5 MPa, 0.5 m/s, simulated peak: F ~ h^2.00 (2 thicknesses)" in ln for ln in lines)
-    # +-10 % runs, two per point: a 95 % interval (t, 1 degree of freedom) far wider than 1.5 - 1.2
-    assert any("the simulated peak's exponent agrees with ISO's (1.50 +- " in ln for ln in lines)
+    # +-10 % runs, two per point: a 95 % interval (t, 1 degree of freedom) too wide to decide
+    assert any("the simulated peak's exponent is inconclusive against ISO's (1.50 +- " in ln for ln in lines)
     tight = [
         {**r, "horizontal.peak_n": 1e6 * r["thickness_m"] ** 1.5 * (0.999 if r["seed"] == 1 else 1.001)}
         for r in rows
     ]
     assert any("peak's exponent differs from ISO's" in ln for ln in bl.scaling_section(bl.by_point(tight)))
+    near = [{**r, "iso19906_n": 3e6 * r["thickness_m"] ** 1.5} for r in tight]
+    assert any("peak's exponent agrees with ISO's" in ln for ln in bl.scaling_section(bl.by_point(near)))
 
 
 def test_cost_of_the_missing_cases_is_measured_against_1_m() -> None:
