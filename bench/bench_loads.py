@@ -324,12 +324,23 @@ def plots(rows: list[Row], out: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     pts = by_point(rows)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    for ax, sf in zip(axes, (5e5, 7e5), strict=True):
+    # one panel per strength and speed that ran, on log axes (a power law in h is a straight line)
+    panels = sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()}) or [
+        (5e5, 0.5)
+    ]
+    ncol = min(2, len(panels))
+    nrow = -(-len(panels) // ncol)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(5.2 * ncol, 3.6 * nrow + 0.9), sharex=True, sharey=True, squeeze=False
+    )
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (sf, speed) in zip(axes.flat, panels, strict=False):
         vals = sorted(
-            (v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == 0.5),
+            (v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed),
             key=lambda v: v[0]["thickness_m"],
         )
         h = np.asarray([v[0]["thickness_m"] for v in vals])
@@ -359,12 +370,19 @@ def plots(rows: list[Row], out: Path) -> None:
             zorder=0,
             label="Confederation Bridge, measured peaks",
         )
-        ax.set_title(f"sigma_f = {sf / 1e6:g} MPa, 0.5 m/s")
+        ax.set_title(f"sigma_f = {sf / 1e6:g} MPa, {speed:g} m/s", fontsize=10)
         ax.set_xlabel("ice thickness h (m)")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("horizontal load on the cone (MN)")
-    axes[1].legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xticks([0.5, 0.75, 1.0], ["0.5", "0.75", "1"])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlim(0.42, 1.18)
+        ax.grid(alpha=0.3, which="both")
+    for row in axes:
+        row[0].set_ylabel("horizontal load (MN)")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.1 if nrow > 1 else 0.16, 1, 1))
     fig.savefig(out / "loads_thickness.png", dpi=110)
     plt.close(fig)
 
