@@ -49,14 +49,16 @@ DEFAULT_POINTS = [
     "CB050-F05-V10",
     "CB075-F05-V10",
     "CB100-F05-V10",
+    "CB075-F07-V10",
     "CB075-F05-V05",
     "CB100-F05-V05",
     "CB100-F07-V05",
     "CB100-F07-V10",
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
-thicknesses) and at 0.5 m/s (two), the strength and the speed at 1 m (0.5 m at 0.5 m/s and every 0.1 m/s
-case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run yet")."""
+thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
+1 m (0.5 m at 0.5 m/s and every 0.1 m/s case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run
+yet")."""
 JITTER_M = 1e-5
 ISO_FIELD_FACTOR = 1.6
 """ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
