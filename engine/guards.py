@@ -57,13 +57,21 @@ def fall_speed(height_m: float) -> float:
     return math.sqrt(2.0 * physics.GRAVITY_M_S2 * max(height_m, 0.0))
 
 
+def _cone_height_m(spec: CaseSpec) -> float:
+    """The cone's full height, m: the fall the guards' budgets allow."""
+    return spec.cone.height_above_m + spec.cone.depth_below_m
+
+
+def energy_per_kg(spec: CaseSpec) -> float:
+    """The kinetic energy budget per kg of sheet, J/kg: a fall of the cone's height plus moving at twice
+    the cone's speed, g H + 1/2 (2 v)^2."""
+    return physics.GRAVITY_M_S2 * _cone_height_m(spec) + 0.5 * (2.0 * spec.motion.cone_speed_m_s) ** 2
+
+
 def limits_for(spec: CaseSpec, n_particles: int, derived: Derived) -> GuardLimits:
     """The guard limits of a case with ``n_particles`` particles."""
-    height = spec.cone.height_above_m + spec.cone.depth_below_m
-    v_cone = spec.motion.cone_speed_m_s
-    speed = 2.0 * v_cone + fall_speed(height) + 1.0
-    mass = n_particles * derived.particle_mass_kg
-    energy = mass * physics.GRAVITY_M_S2 * height + 0.5 * mass * (2.0 * v_cone) ** 2
+    speed = 2.0 * spec.motion.cone_speed_m_s + fall_speed(_cone_height_m(spec)) + 1.0
+    energy = n_particles * derived.particle_mass_kg * energy_per_kg(spec)
     return GuardLimits(speed_max_m_s=speed, energy_max_j=energy)
 
 
@@ -143,13 +151,10 @@ def fell_below_cone(reason: str, scene: Scene) -> bool:
     if scene.spec.water.enabled:
         return False
     if _ENERGY.search(reason):
-        # a free fall's 1/2 M (g t)^2 outgrows the budget, M g H + 1/2 M (2 v)^2 (limits_for), only
-        # after t = sqrt(2 H / g + (2 v / g)^2): a stop sooner is not a fall's
+        # a free fall's 1/2 (g t)^2 per kg outgrows the budget only after t = sqrt(2 e) / g: a stop
+        # sooner is not a fall's
         t, _ = _when_and_where(reason, scene.derived.dt_s)
-        g = physics.GRAVITY_M_S2
-        height = scene.spec.cone.height_above_m + scene.spec.cone.depth_below_m
-        fall_s = math.sqrt(2.0 * height / g + (2.0 * scene.spec.motion.cone_speed_m_s / g) ** 2)
-        return t is not None and t >= fall_s
+        return t is not None and t >= math.sqrt(2.0 * energy_per_kg(scene.spec)) / physics.GRAVITY_M_S2
     where = _position(reason)
     return where is not None and where[2] < scene.water_level_z_m - scene.spec.cone.depth_below_m
 
