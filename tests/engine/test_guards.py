@@ -7,6 +7,7 @@ import pytest
 
 from engine import guards, presets
 from engine import spec as sp
+from engine.results.write import metrics_table
 from engine.run import RunError, run_case
 from engine.scene.build import Scene, build_scene
 
@@ -231,7 +232,7 @@ def test_a_real_run_without_water_says_the_sheet_fell(tmp_path: Path) -> None:
         run_case(spec, tmp_path / "run", collect=False)
     assert str(exc.value).startswith(guards.FALL_PREFIX), str(exc.value)
     # the falling sheet passed the box's initial floor without being lost (the floor shrink-wraps):
-    # the kinetic energy guard stopped it, and the lowest centre (metrics column 3) is below that floor
+    # the kinetic energy guard stopped it, and the lowest centre (the metrics' z_min) is below that floor
     assert "kinetic energy" in str(exc.value)
-    z_min = [float(ln.split()[2]) for ln in (tmp_path / "run" / "metrics.0.txt").read_text().splitlines()[1:]]
-    assert min(z_min) < build_scene(spec).box[2][0]
+    z_min = metrics_table(tmp_path / "run")[:, 2]
+    assert z_min.min() < build_scene(spec).box[2][0]
