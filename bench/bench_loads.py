@@ -250,6 +250,22 @@ def by_point(rows: list[Row]) -> dict[str, list[Row]]:
     return dict(sorted(out.items()))
 
 
+def strength_speeds(pts: dict[str, list[Row]]) -> list[tuple[float, float]]:
+    """The (sigma_f, Pa; speed, m/s) pairs that ran, sorted: the groups a thickness trend is read in."""
+    return sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()})
+
+
+def at_strength_speed(pts: dict[str, list[Row]], sf: float, speed: float) -> list[list[Row]]:
+    """The points of one strength and speed, thinnest first (each a list of its runs)."""
+    sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed]
+    return sorted(sel, key=lambda v: v[0]["thickness_m"])
+
+
+def steady_ratios(runs: list[Row]) -> list[float]:
+    """Each run's mean horizontal load over the last third of the contact against the middle third's."""
+    return [r["fx_last_third_n"] / r["fx_mid_third_n"] for r in runs if r.get("fx_mid_third_n")]
+
+
 def mean_ci(values: list[float]) -> tuple[float, float]:
     """Mean and the half-width of its 95 % interval (Student's t; NaN for one value)."""
     from scipy import stats
@@ -330,9 +346,7 @@ def plots(rows: list[Row], out: Path) -> None:
 
     pts = by_point(rows)
     # one panel per strength and speed that ran, on log axes (a power law in h is a straight line)
-    panels = sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()}) or [
-        (5e5, 0.5)
-    ]
+    panels = strength_speeds(pts) or [(5e5, 0.5)]
     ncol = min(2, len(panels))
     nrow = -(-len(panels) // ncol)
     fig, axes = plt.subplots(
@@ -341,10 +355,7 @@ def plots(rows: list[Row], out: Path) -> None:
     for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
     for ax, (sf, speed) in zip(axes.flat, panels, strict=False):
-        vals = sorted(
-            (v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed),
-            key=lambda v: v[0]["thickness_m"],
-        )
+        vals = at_strength_speed(pts, sf, speed)
         h = np.asarray([v[0]["thickness_m"] for v in vals])
 
         def series(key: str, vals: list[list[Row]] = vals) -> tuple[np.ndarray, np.ndarray]:
@@ -423,7 +434,7 @@ def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tu
     """Least-squares slope of log(load) on log(h) over the run means of one strength and speed, its
     standard error from the runs' scatter (NaN with two thicknesses and no scatter), and the number
     of thicknesses."""
-    sel = [v for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed]
+    sel = at_strength_speed(pts, sf, speed)
     if len(sel) < 2:
         return math.nan, math.nan, len(sel)
     x, y, w = [], [], []
@@ -454,7 +465,7 @@ def exponent_interval(pts: dict[str, list[Row]], sf: float, speed: float, se: fl
     degrees of freedom of the smallest ensemble among the points fitted (NaN where a point has one run)."""
     from scipy import stats
 
-    runs = min(len(v) for v in pts.values() if v[0]["sigma_f_pa"] == sf and v[0]["speed_m_s"] == speed)
+    runs = min(len(v) for v in at_strength_speed(pts, sf, speed))
     return float(stats.t.ppf(0.975, runs - 1)) * se if runs > 1 and math.isfinite(se) else math.nan
 
 
@@ -511,7 +522,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
     for name, v in pts.items():
         peak = mean_ci(col(v, "horizontal.peak_n"))[0]
         iso = mean_ci(col(v, "iso19906_n"))[0]
-        steady = [r["fx_last_third_n"] / r["fx_mid_third_n"] for r in v if r.get("fx_mid_third_n")]
+        steady = steady_ratios(v)
         lines.append(
             f"| {name} | {len(v)} | {cell(v, 'horizontal.mean_n')} | {cell(v, 'horizontal.peak_n')} | "
             f"{cell(v, 'horizontal.peak_1s_n')} | {cell(v, 'horizontal.std_n')} | "
@@ -607,8 +618,7 @@ def scaling_section(pts: dict[str, list[Row]]) -> list[str]:
     out = ["## Load against thickness: the exponent", ""]
     any_fit = False
     verdicts = []
-    groups = sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()})
-    for sf, speed in groups:
+    for sf, speed in strength_speeds(pts):
         fits = {}
         for key, label in (
             ("horizontal.peak_n", "simulated peak"),
@@ -691,9 +701,7 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
         + "; ".join(f"{n} {d:.1f} m, {100 * f:.0f} %" for n, d, f in breaks if math.isfinite(d))
         + ".",
     ]
-    steady = [
-        r["fx_last_third_n"] / r["fx_mid_third_n"] for v in pts.values() for r in v if r.get("fx_mid_third_n")
-    ]
+    steady = [x for v in pts.values() for x in steady_ratios(v)]
     far = [f for v in pts.values() for f in col(v, "far_break_share")]
     keel = [k for v in pts.values() for k in col(v, "keel_depth_m")]
     if keel:
