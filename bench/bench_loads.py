@@ -173,6 +173,8 @@ def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
         thickness_m=fc.thickness_m,
         sigma_f_pa=fc.flexural_strength_pa,
         speed_m_s=fc.cone_speed_m_s,
+        slope_deg=fc.slope_deg,
+        sheet_length_m=fc.sheet_length_m,
         wall_s=(finished - started).total_seconds(),
     )
     row.update(results_row(path))
@@ -181,6 +183,26 @@ def collect(case: dict[str, Any], path: Path, point: dict[str, Any]) -> Row:
 
 FAR_BREAK_M = 10.0
 """Breaks farther than this from the cone's waterline circle count as far failure (m)."""
+TRAVEL_WINDOW_M = 5.0
+"""The steady-state check's windows: the mean horizontal load over each this much of the cone's travel
+after first contact (m); a run's row holds ``fx_travel_<end>_n`` for every whole window."""
+
+
+def travel_windows(t: np.ndarray, f: np.ndarray, axis_x: np.ndarray, t0: float) -> dict[str, float]:
+    """Mean of ``f`` (N) over each :data:`TRAVEL_WINDOW_M` of the cone's travel ``axis_x`` (m, at the
+    times ``t``, s) after ``t0``, keyed ``fx_travel_<end of the window, m>_n``; whole windows only."""
+    if not math.isfinite(t0) or t.size == 0:
+        return {}
+    x0 = float(np.interp(t0, t, axis_x))
+    travel = axis_x - x0
+    out: dict[str, float] = {}
+    k = 1
+    while k * TRAVEL_WINDOW_M <= float(travel[-1]) + 1e-9:
+        sel = (t >= t0) & (travel >= (k - 1) * TRAVEL_WINDOW_M) & (travel < k * TRAVEL_WINDOW_M)
+        if sel.any():
+            out[f"fx_travel_{round(k * TRAVEL_WINDOW_M):02d}_n"] = float(f[sel].mean())
+        k += 1
+    return out
 
 
 def results_row(path: Path) -> Row:
@@ -201,9 +223,12 @@ def results_row(path: Path) -> Row:
             row["rubble_height_m"] = sub["rubble_height_m"]
         mid, last = contact_thirds(m.time, m["force_x"], loads.first_contact_s)
         row.update(fx_mid_third_n=mid, fx_last_third_n=last)
+        cone = r.cone()
+        axis = np.interp(m.time, cone.time_s, cone.position_m[:, 0])
+        row.update(travel_windows(m.time, m["force_x"], axis, loads.first_contact_s))
         row["keel_depth_m"] = -float(np.min(m["z_min"]))  # the deepest centre, below the waterline
         # where the sheet broke: distance of each break from the cone's waterline circle at its time
-        bonds, cone = r.bonds(), r.cone()
+        bonds = r.bonds()
         gone = bonds.broken_step >= 0
         radius = 0.5 * float(info.spec["cone"]["waterline_diameter_m"])
         if gone.any():

@@ -16,9 +16,13 @@ Confederation Bridge pier's cone (the 52/78 degree profile, 14 m at the waterlin
   each case's sigma_max gives (docs/benchmarks/calibration.md). tau_max = sigma_max, as in the
   reference.
 - The sheet: 40 m across (2.9 cone diameters) and 40 m along the travel. The cone travels
-  :data:`TRAVEL_M` into it (so the run lasts TRAVEL_M / speed plus the approach), leaving 25 m of
-  intact sheet to the far wall at the end: a shortened sheet (the reference's are 50-100 m) to keep the
-  cost of thin ice and slow speeds within reach; docs/loads.md says what that does.
+  :data:`TRAVEL_M` into it (so the run lasts TRAVEL_M / speed plus the approach), leaving
+  :data:`INTACT_M` of intact sheet to the far wall at the end: a shortened sheet (the reference's are
+  50-100 m) to keep the cost of thin ice and slow speeds within reach; docs/loads.md says what that does.
+- Variants of the 1 m cases (:data:`VARIANTS`), one change each, named by a suffix: ``-S30`` a 30 deg
+  cone (the reference's other slope) instead of the Confederation Bridge's, ``-L60`` a 60 m sheet, so
+  that the cone travels 35 m instead of 15 m with the same 25 m left to the far wall (the steady-state
+  check).
 - The rest is the reference's Table 1 (E = 1 GPa, the frictions, water), the time step auto with the
   midstep break test (the default, shown equivalent to the reference's protocol on a 30 m sheet),
   and ``analysis.flexural_strength_pa`` = sigma_f, so every run also has the ISO 19906 and Ralston
@@ -42,6 +46,10 @@ APPROACH_S = 1.0
 """Simulated time before the travel counts (the cone starts 0.5 m from the sheet), s."""
 SHEET_LENGTH_M = 40.0
 SHEET_WIDTH_M = 40.0
+INTACT_M = SHEET_LENGTH_M - TRAVEL_M
+"""Intact sheet between the cone's waterline and the far wall at the end of the travel, m."""
+SLOPE_DEG = 52.0
+"""The Confederation Bridge cone's slope at the waterline (78 deg above 4 m), deg."""
 
 SIGMA_F_PER_SIGMA_MAX = 1.6217
 """sigma_f / sigma_max of one bonded layer, measured by the three-point bending test (engine.calibration)
@@ -62,13 +70,31 @@ class FieldCase:
     thickness_m: float
     flexural_strength_pa: float
     cone_speed_m_s: float
+    slope_deg: float = SLOPE_DEG
+    """52: the Confederation Bridge profile (52/78 deg); else a single slope (engine.presets)."""
+    sheet_length_m: float = SHEET_LENGTH_M
 
     @property
     def name(self) -> str:
-        return (
+        name = (
             f"CB{round(self.thickness_m * 100):03d}-F{round(self.flexural_strength_pa / 1e5):02d}"
             f"-V{round(self.cone_speed_m_s * 10):02d}"
         )
+        if self.slope_deg != SLOPE_DEG:
+            name += f"-S{round(self.slope_deg):02d}"
+        if self.sheet_length_m != SHEET_LENGTH_M:
+            name += f"-L{round(self.sheet_length_m):02d}"
+        return name
+
+    @property
+    def base(self) -> str:
+        """The name of the matrix case this one varies (its own name for a matrix case)."""
+        return FieldCase(self.thickness_m, self.flexural_strength_pa, self.cone_speed_m_s).name
+
+    @property
+    def travel_m(self) -> float:
+        """How far the cone travels into the sheet, m (:data:`INTACT_M` short of the far wall)."""
+        return self.sheet_length_m - INTACT_M
 
     @property
     def layers(self) -> int:
@@ -81,18 +107,36 @@ class FieldCase:
 
     @property
     def duration_s(self) -> float:
-        return APPROACH_S + TRAVEL_M / self.cone_speed_m_s
+        return APPROACH_S + self.travel_m / self.cone_speed_m_s
+
+    @property
+    def cone_text(self) -> str:
+        if self.slope_deg == SLOPE_DEG:
+            return "52/78 deg (Confederation Bridge)"
+        return f"{self.slope_deg:g} deg"
 
     def describe(self) -> str:
         return (
-            f"{self.name}: field case, {SHEET_LENGTH_M:g} x {SHEET_WIDTH_M:g} m sheet, h = "
+            f"{self.name}: field case, {self.sheet_length_m:g} x {SHEET_WIDTH_M:g} m sheet, h = "
             f"{self.thickness_m:g} m in 1 layer, sigma_f = {self.flexural_strength_pa / 1e6:g} MPa "
-            f"(sigma_max = {self.sigma_max_pa:.4g} Pa, calibrated); 52/78 deg (Confederation Bridge) cone "
-            f"at {self.cone_speed_m_s:g} m/s; {self.duration_s:g} s"
+            f"(sigma_max = {self.sigma_max_pa:.4g} Pa, calibrated); {self.cone_text} cone "
+            f"at {self.cone_speed_m_s:g} m/s for {self.travel_m:g} m; {self.duration_s:g} s"
         )
 
 
-FIELD_CASES: dict[str, FieldCase] = {
+MATRIX: dict[str, FieldCase] = {
     c.name: c
     for c in (FieldCase(h, sf, v) for h in THICKNESSES_M for sf in FLEXURAL_STRENGTHS_PA for v in SPEEDS_M_S)
 }
+"""Thickness x strength x speed on the Confederation Bridge cone (18 cases)."""
+VARIANTS: dict[str, FieldCase] = {
+    c.name: c
+    for m in MATRIX.values()
+    if m.thickness_m == 1.0
+    for c in (
+        FieldCase(m.thickness_m, m.flexural_strength_pa, m.cone_speed_m_s, slope_deg=30.0),
+        FieldCase(m.thickness_m, m.flexural_strength_pa, m.cone_speed_m_s, sheet_length_m=60.0),
+    )
+}
+"""The 1 m cases on a 30 deg cone (-S30) and on a 60 m sheet (-L60)."""
+FIELD_CASES: dict[str, FieldCase] = {**MATRIX, **VARIANTS}

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from engine.field_cases import FIELD_CASES, SHEET_LENGTH_M, SHEET_WIDTH_M
+from engine.field_cases import FIELD_CASES, SHEET_WIDTH_M
 from engine.spec import CaseSpec, parse_spec
 from engine.table2 import REFERENCE_BREAK_TEST, REFERENCE_DT_S, TABLE_2
 
@@ -92,13 +92,13 @@ def _field(key: str) -> CaseSpec:
         "name": key,
         "preset": key,
         "sheet": {
-            "length_m": SHEET_LENGTH_M,
+            "length_m": c.sheet_length_m,
             "width_m": SHEET_WIDTH_M,
             "thickness_m": c.thickness_m,
             "layers": c.layers,
         },
         "bonds": {"enabled": True, "sigma_max_pa": c.sigma_max_pa},
-        "cone": _cone(52),
+        "cone": _cone(c.slope_deg),
         "motion": {"cone_speed_m_s": c.cone_speed_m_s},
         "numerics": {"duration_s": c.duration_s},
         "analysis": {"flexural_strength_pa": c.flexural_strength_pa},
@@ -112,7 +112,10 @@ def note(name: str) -> str:
     key = name.upper()
     if key in FIELD_CASES:
         c = FIELD_CASES[key]
-        return f"field: sigma_f = {c.flexural_strength_pa / 1e6:g} MPa, {c.cone_speed_m_s:g} m/s"
+        return (
+            f"field: sigma_f = {c.flexural_strength_pa / 1e6:g} MPa, {c.cone_speed_m_s:g} m/s, "
+            f"{c.cone_text} cone, {c.travel_m:g} m of travel"
+        )
     return TABLE_2[key].note
 
 

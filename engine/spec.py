@@ -307,7 +307,9 @@ class Analysis(_Model):
     rubble_porosity: float = Field(0.3, ge=0, lt=1, description="Rubble porosity e for ISO 19906.")
 
 
-PRESET_PATTERN = re.compile(r"^[A-Za-z0-9_.\-]{1,16}$")
+PRESET_PATTERN = re.compile(r"^[A-Za-z0-9_.\-]{1,24}$")
+"""A preset's name (it is written into the deck's first line); the API checks the same."""
+PRESET_RULE = "1 to 24 of A-Z a-z 0-9 _ . -"
 
 
 class CaseSpec(_Model):
@@ -315,7 +317,7 @@ class CaseSpec(_Model):
 
     name: str = Field("case", min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.\- ]+$")
     preset: str | None = Field(
-        None, description="The preset this case started from, if any (1 to 16 of A-Z a-z 0-9 _ . -)."
+        None, description=f"The preset this case started from, if any ({PRESET_RULE})."
     )
     spec_version: Literal[1] = Field(1, description="The spec format's version (1).")
     sheet: Sheet = Sheet()
@@ -333,7 +335,7 @@ class CaseSpec(_Model):
     def _preset_is_a_word(cls, v: str | None) -> str | None:
         # it is written into the deck's first line: no line breaks, no deck syntax
         if v is not None and not PRESET_PATTERN.match(v):
-            raise ValueError(f"{v!r} is not allowed: a preset is 1 to 16 of A-Z a-z 0-9 _ . -")
+            raise ValueError(f"{v!r} is not allowed: a preset is {PRESET_RULE}")
         if v is not None and v not in TABLE_2 and v not in FIELD_CASES:
             raise ValueError(
                 f"unknown preset {v!r}; known: {', '.join(TABLE_2)} and the field cases "

@@ -8,13 +8,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from engine.spec import PRESET_PATTERN as SPEC_PRESET_PATTERN
 from jobs.status import Status  # a case's status as the API shows it; jobs.status is its home
 
 # A case's or sweep's name: what engine.spec.CaseSpec.name allows (it reaches the deck's title).
 NAME_PATTERN = r"^[A-Za-z0-9_.\- ]+$"
 # Case and sweep ids are 16 hex digits (service.cases.new_id); path parameters are held to this shape.
 ID_PATTERN = r"^[A-Za-z0-9_\-]{1,64}$"
-PRESET_PATTERN = r"^[A-Za-z0-9_.\-]{1,16}$"
+PRESET_PATTERN = SPEC_PRESET_PATTERN.pattern  # engine.spec is its home
 # An override in list form: a dotted path, '=', a value (read as YAML).
 OVERRIDE_PATTERN = r"^ *[A-Za-z0-9_.]+ *=.*$"
 OVERRIDE_PATH = r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*"

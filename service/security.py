@@ -25,13 +25,12 @@ from typing import Any
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from engine.spec import CaseSpec, Issue
+from engine.spec import PRESET_PATTERN, PRESET_RULE, CaseSpec, Issue
 
 BEARER = re.compile(r"^\s*Bearer\s+(\S+)\s*$", re.IGNORECASE)
 
 # Every string of a spec that reaches a deck or data file: a name, a preset, or a word of a Literal.
 SAFE_TEXT = re.compile(r"^[A-Za-z0-9_.\- ]*$")
-PRESET = re.compile(r"^[A-Za-z0-9_.\-]{1,16}$")
 UNSAFE_CHARS = "line breaks, '#', '$', '&', quotes, '\\' and other characters outside A-Z a-z 0-9 _ . - space"
 
 
@@ -109,8 +108,8 @@ def spec_string_issues(spec: CaseSpec) -> list[Issue]:
     for path, value in _strings(spec.model_dump(mode="json"), ""):
         if not SAFE_TEXT.match(value):
             out.append(Issue(path, f"{value!r} is not allowed: no {UNSAFE_CHARS}", "error"))
-        elif path == "preset" and not PRESET.match(value):
-            out.append(Issue(path, f"{value!r}: a preset is 1 to 16 of A-Z a-z 0-9 _ . -", "error"))
+        elif path == "preset" and not PRESET_PATTERN.match(value):
+            out.append(Issue(path, f"{value!r}: a preset is {PRESET_RULE}", "error"))
     return out
 
 

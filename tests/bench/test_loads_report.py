@@ -88,3 +88,15 @@ def test_rows_read_back_keep_a_numeric_commit_as_text(tmp_path: Path) -> None:
     path.write_text("case,preset,seed,commit,horizontal.peak_n\n0b48,CB100-F05-V10,2,4344623,9.5e5\n")
     (row,) = bl.read_rows(path)
     assert row["commit"] == "4344623" and row["seed"] == 2.0 and row["horizontal.peak_n"] == 9.5e5
+
+
+def test_travel_windows_average_each_5_m_of_travel_after_contact() -> None:
+    import numpy as np
+
+    t = np.linspace(0.0, 13.0, 1301)  # 1 m/s from x = -0.5 m; contact at t = 1 s (x = 0.5 m)
+    x = -0.5 + t
+    f = np.where(t < 6.0, 1.0, 3.0)  # the first 5 m of travel after contact at 1, the next at 3
+    w = bl.travel_windows(t, f, x, 1.0)
+    assert set(w) == {"fx_travel_05_n", "fx_travel_10_n"}  # 12 m travelled: two whole windows
+    assert w["fx_travel_05_n"] == pytest.approx(1.0) and w["fx_travel_10_n"] == pytest.approx(3.0)
+    assert bl.travel_windows(t, f, x, math.inf) == {}  # no contact, no windows

@@ -47,9 +47,8 @@ def test_every_preset_is_valid(name: str) -> None:
 def test_field_cases_are_calibrated_and_reach_their_travel() -> None:
     from engine import field_cases as fc
 
-    assert len(presets.field_names()) == 18 and set(presets.field_names()).isdisjoint(
-        presets.reference_names()
-    )
+    assert len(fc.MATRIX) == 18 and set(presets.field_names()).isdisjoint(presets.reference_names())
+    assert set(fc.MATRIX) | set(fc.VARIANTS) == set(presets.field_names())
     s = presets.preset("cb075-f07-v01")  # names are case-insensitive, like the reference's
     assert s.name == "CB075-F07-V01" and s.preset == "CB075-F07-V01"
     assert (s.sheet.thickness_m, s.sheet.layers, s.motion.cone_speed_m_s) == (0.75, 1, 0.1)
@@ -64,6 +63,25 @@ def test_field_cases_are_calibrated_and_reach_their_travel() -> None:
     assert sp.CaseSpec.model_validate({"preset": "CB100-F05-V05"}).preset == "CB100-F05-V05"
     with pytest.raises(ValueError, match="unknown preset 'CB100-F09-V05'.*field cases"):
         sp.CaseSpec.model_validate({"preset": "CB100-F09-V05"})
+
+
+def test_field_variants_change_one_thing_each() -> None:
+    from engine import field_cases as fc
+
+    base = presets.preset("CB100-F05-V10")
+    slope = presets.preset("CB100-F05-V10-S30")
+    longer = presets.preset("CB100-F05-V10-L60")
+    assert fc.FIELD_CASES["CB100-F05-V10-S30"].base == "CB100-F05-V10"
+    # a single 30 deg face (the reference's 30 deg cone), everything else the 1 m case's
+    assert (slope.cone.slope_deg, slope.cone.upper_slope_deg) == (30.0, None)
+    assert slope.model_dump(exclude={"name", "preset", "cone"}) == base.model_dump(
+        exclude={"name", "preset", "cone"}
+    )
+    # a 60 m sheet: 35 m of travel and the same 25 m of intact ice to the far wall at the end
+    assert longer.sheet.length_m == 60.0 and longer.cone == base.cone
+    travel = (longer.numerics.duration_s - fc.APPROACH_S) * longer.motion.cone_speed_m_s
+    assert travel == pytest.approx(35.0) and longer.sheet.length_m - travel == pytest.approx(fc.INTACT_M)
+    assert "30 deg cone" in presets.describe("CB100-F05-V10-S30")
 
 
 def test_presets_match_table_2() -> None:

@@ -205,7 +205,7 @@ def test_strings_that_could_inject_deck_commands_are_refused(
 def test_a_long_or_unknown_preset_is_refused_not_truncated_by_the_db(tmp_path: Path, redis_url: str) -> None:
     """A spec's preset label names a preset of the reference (the ?preset= filter relies on it)."""
     with api(tmp_path, redis_url) as c:
-        refused(c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T" * 17}}), "preset", "1 to 16")
+        refused(c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T" * 25}}), "preset", "1 to 24")
         refused(c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T61-short"}}), "preset", "unknown")
         r = c.post(f"{API}/cases", json={"spec": {**tiny(), "preset": "T61"}})
         assert r.status_code == 202 and r.json()["preset"] == "T61"
