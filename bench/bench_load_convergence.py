@@ -20,6 +20,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import math
 import subprocess
 import sys
 import time
@@ -28,9 +29,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.runs import rubble_run  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
@@ -57,6 +61,7 @@ def run_one(job: tuple[str, int, float, int, float, Path]) -> Row:
             "layers": layers,
             "diameter_m": physics.particle_diameter(h, layers),
             "seed": seed,
+            "duration_s": duration,
             "sigma_max_pa": sigma_max,
             "particles": r.info.particles,
             "dt_s": r.info.dt_s,
@@ -80,6 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=Path, default=Path("runs/convergence"))
     ap.add_argument("--name", default="loads_convergence")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "benchmarks")
+    ap.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the runs OUT/NAME.csv already has at this --duration and run only the missing seeds",
+    )
     args = ap.parse_args(argv)
     commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     ratios = {1: field_cases.SIGMA_F_PER_SIGMA_MAX}
@@ -90,19 +100,40 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         ap.error(f"--ratio: give sigma_f / sigma_max for {missing} layers (docs/benchmarks/calibration.md)")
     sigma_f = field_cases.FIELD_CASES[args.case.upper()].flexural_strength_pa
+    csv_path = args.out / f"{args.name}.csv"
+    kept = kept_rows(csv_path, args.duration) if args.keep else []
+    done = {(int(r["layers"]), int(r["seed"])) for r in kept}
     jobs = [
         (args.case.upper(), w, sigma_f / ratios[w], s, args.duration, args.runs / f"w{w}-s{s}")
         for w in sorted(args.layers, reverse=True)  # the longest first
         for s in range(1, args.seeds + 1)
+        if (w, s) not in done
     ]
     with ThreadPoolExecutor(args.jobs) as pool:
-        rows = sorted(pool.map(run_one, jobs), key=lambda r: (r["layers"], r["seed"]))
+        new = [{**r, "commit": commit} for r in pool.map(run_one, jobs)]
+    rows = sorted(kept + new, key=lambda r: (int(r["layers"]), int(r["seed"])))
     args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(args.out / f"{args.name}.csv", rows, float_format=".6g")
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    write_csv(csv_path, rows, fieldnames=keys, float_format=".6g")
     md = report(rows, args, commit, started, sigma_f)
     (args.out / f"{args.name}.md").write_text(md)
     print(md)
     return 0
+
+
+def kept_rows(path: Path, duration_s: float) -> list[Row]:
+    """The rows of an earlier report's CSV that ran to ``duration_s`` (and succeeded): what ``--keep``
+    does not run again."""
+    import csv
+
+    if not path.is_file():
+        return []
+    out = []
+    with path.open() as fh:
+        for raw in csv.DictReader(fh):
+            if raw.get("duration_s") and abs(float(raw["duration_s"]) - duration_s) < 1e-9:
+                out.append({k: v if k == "commit" else float(v) for k, v in raw.items() if v != ""})
+    return out
 
 
 SPREAD = 0.3
@@ -111,54 +142,73 @@ SPREAD = 0.3
 inverse."""
 
 
-def _layer_mean(rows: list[Row], layers: int, key: str) -> float:
-    """Mean of ``key`` over the runs of ``layers`` layers."""
-    import numpy as np
+LOADS = (("mean_fx_n", "mean F_x"), ("peak_fx_n", "peak"), ("peak_1s_fx_n", "peak of the 1 s mean"))
 
-    return float(np.mean([float(r[key]) for r in rows if int(r["layers"]) == layers]))
+
+def _of_layers(rows: list[Row], layers: int, key: str) -> list[float]:
+    """``key`` of every run with ``layers`` layers."""
+    return [float(r[key]) for r in rows if int(r["layers"]) == layers]
+
+
+def _runs(rows: list[Row], layers: int) -> int:
+    return sum(int(r["layers"]) == layers for r in rows)
 
 
 def layer_summary(rows: list[Row]) -> list[str]:
-    """One line per layer count: d, the runs, and the means over them of the mean, peak and 1 s peak of
-    F_x (MN). Also docs/loads.md's particle-size section (bench_loads), from this report's CSV."""
+    """One line per layer count: d, the runs, and the means over them (with their 95 % half-widths
+    where there are two runs or more) of the mean, peak and 1 s peak of F_x (MN). Also docs/loads.md's
+    particle-size section (bench_loads), from this report's CSV."""
     out = []
     for w in sorted({int(r["layers"]) for r in rows}):
-        runs = sum(int(r["layers"]) == w for r in rows)
-        mn = {k: _layer_mean(rows, w, k) / 1e6 for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")}
-        out.append(
-            f"- {w} layer(s), d = {_layer_mean(rows, w, 'diameter_m'):.2f} m, {runs} run(s): mean F_x "
-            f"{mn['mean_fx_n']:.3f} MN, peak {mn['peak_fx_n']:.3f} MN, peak of the 1 s mean "
-            f"{mn['peak_1s_fx_n']:.3f} MN"
-        )
+        cells = []
+        for key, label in LOADS:
+            m, half = mean_ci(_of_layers(rows, w, key))
+            cells.append(
+                f"{label} {m / 1e6:.3f}" + (f" +- {half / 1e6:.3f}" if math.isfinite(half) else "") + " MN"
+            )
+        d = float(np.mean(_of_layers(rows, w, "diameter_m")))
+        out.append(f"- {w} layer(s), d = {d:.2f} m, {_runs(rows, w)} run(s): " + ", ".join(cells))
     return out
 
 
 def trend(rows: list[Row]) -> list[str]:
-    """The finest sheet's loads against the coarsest's, in words, with what the runs can and cannot say."""
+    """The finest sheet's loads against the coarsest's, in words, with what the runs can and cannot say:
+    with two runs or more a size, the ratios' 95 % intervals; with one, the band single runs' scatter
+    leaves undecided."""
     ws = sorted({int(r["layers"]) for r in rows})
     if len(ws) < 2:
         return []
     lo, hi = ws[0], ws[-1]
-    ratios = {
-        k: _layer_mean(rows, hi, k) / _layer_mean(rows, lo, k)
-        for k in ("mean_fx_n", "peak_fx_n", "peak_1s_fx_n")
-    }
-    runs = min(sum(int(r["layers"]) == w for r in rows) for w in ws)
-    band = (1 - SPREAD) / (1 + SPREAD)
-    return [
-        f"From {lo} to {hi} layers (d {_layer_mean(rows, lo, 'diameter_m'):.2f} -> "
-        f"{_layer_mean(rows, hi, 'diameter_m'):.2f} m) at the same sigma_f: mean F_x x "
-        f"{ratios['mean_fx_n']:.2f}, peak x {ratios['peak_fx_n']:.2f}, peak of the 1 s mean x "
-        f"{ratios['peak_1s_fx_n']:.2f}."
-        + (
-            " With one run per size this is a trend, not a statistic: single runs scatter by about "
+    ratios = {key: ratio_ci(_of_layers(rows, hi, key), _of_layers(rows, lo, key)) for key, _ in LOADS}
+    runs = min(_runs(rows, w) for w in ws)
+    d_lo, d_hi = (float(np.mean(_of_layers(rows, w, "diameter_m"))) for w in (lo, hi))
+    head = f"From {lo} to {hi} layers (d {d_lo:.2f} -> {d_hi:.2f} m) at the same sigma_f: "
+    if runs < 2:
+        band = (1 - SPREAD) / (1 + SPREAD)
+        text = (
+            head
+            + ", ".join(f"{label} x {ratios[key][0]:.2f}" for key, label in LOADS)
+            + ". With one run per size this is a trend, not a statistic: single runs scatter by about "
             f"+-{100 * SPREAD:.0f} % about their ensemble's mean (the field ensembles, docs/loads.md), so a "
             f"ratio of two runs between {band:.2f} and {1 / band:.2f} is inconclusive."
-            if runs < 3
-            else ""
-        ),
-        "",
-    ]
+        )
+        return [text, ""]
+    parts = []
+    for key, label in LOADS:
+        r, half = ratios[key]
+        if abs(r - 1.0) <= half:
+            word = "no change resolved"
+        else:
+            word = "higher" if r > 1 else "lower"
+            word = f"{word} with the finer particles"
+        parts.append(f"{label} x {r:.2f} +- {half:.2f} ({word})")
+    text = (
+        head
+        + "; ".join(parts)
+        + f". Ratios of the means of {runs} or more runs a size, with 95 % intervals (Student's t, the "
+        "two means' relative half-widths added in quadrature)."
+    )
+    return [text, ""]
 
 
 def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str, sigma_f: float) -> str:
@@ -167,22 +217,25 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
         f".venv/bin/python bench/bench_load_convergence.py --case {args.case} --layers "
         f"{' '.join(map(str, args.layers))} --seeds {args.seeds} --duration {args.duration:g} "
         + " ".join(f"--ratio {r}" for r in args.ratio)
+        + (" --keep" if args.keep else "")
     )
-    lines = report_head("Field load against particle size", cmd.strip(), commit, started)
+    commits = sorted({str(r["commit"]) for r in rows if r.get("commit")} - {commit})
+    made = f"{', '.join(commits)} (earlier runs), {commit} (this report and its runs)" if commits else commit
+    lines = report_head("Field load against particle size", cmd.strip(), made, started)
     lines += [
         f"{args.case} (h = 1 m, sigma_f = {sigma_f / 1e6:g} MPa at every layer count: sigma_max = sigma_f / "
         f"the calibrated ratio) to {args.duration:g} s, the horizontal load from first contact on, MN; "
-        f"one row per run, then the mean over the seeds.",
+        f"one row per run, then the mean over the seeds (+- the 95 % half-width, Student's t).",
         "",
         "| layers | d (m) | seed | particles | sigma_max (kPa) | mean F_x | peak F_x | peak of 1 s mean "
-        "| wall (min) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| wall (min) | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['layers']} | {r['diameter_m']:.3g} | {r['seed']} | {r['particles']} | "
+            f"| {int(r['layers'])} | {r['diameter_m']:.3g} | {int(r['seed'])} | {int(r['particles'])} | "
             f"{r['sigma_max_pa'] / 1e3:.1f} | {r['mean_fx_n'] / 1e6:.3f} | {r['peak_fx_n'] / 1e6:.3f} | "
-            f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} |"
+            f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} | {r.get('commit', '-')} |"
         )
     lines.append("")
     lines += layer_summary(rows)

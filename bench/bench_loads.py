@@ -40,6 +40,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.bench_load_convergence import layer_summary, trend  # noqa: E402
+from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
@@ -54,11 +55,14 @@ DEFAULT_POINTS = [
     "CB100-F05-V05",
     "CB100-F07-V05",
     "CB100-F07-V10",
+    "CB100-F05-V10-L60",
+    "CB100-F05-V10-S30",
+    "CB100-F07-V10-S30",
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
 thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
 1 m (0.5 m at 0.5 m/s and every 0.1 m/s case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run
-yet")."""
+yet"); then the variants: the 60 m sheet (steady state) and the 30 deg cone at both strengths."""
 JITTER_M = 1e-5
 ISO_FIELD_FACTOR = 1.6
 """ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
@@ -275,6 +279,31 @@ def by_point(rows: list[Row]) -> dict[str, list[Row]]:
     return dict(sorted(out.items()))
 
 
+def matrix_points(pts: dict[str, list[Row]]) -> dict[str, list[Row]]:
+    """The points of the thickness x strength x speed matrix (engine.field_cases.MATRIX): the trends in
+    thickness, strength and speed are read on these only, not on the -S30 and -L60 variants."""
+    from engine import field_cases as fc
+
+    return {k: v for k, v in pts.items() if k in fc.MATRIX}
+
+
+def variant_pairs(pts: dict[str, list[Row]], kind: str) -> list[tuple[str, list[Row], list[Row]]]:
+    """(name, its runs, its matrix case's runs) of every variant of ``kind`` ("slope": -S30, "sheet":
+    -L60) whose matrix case has run too."""
+    from engine import field_cases as fc
+
+    out = []
+    for name, v in pts.items():
+        c = fc.VARIANTS.get(name)
+        if c is None or c.base not in pts:
+            continue
+        if (kind == "slope" and c.slope_deg != fc.SLOPE_DEG) or (
+            kind == "sheet" and c.sheet_length_m != fc.SHEET_LENGTH_M
+        ):
+            out.append((name, v, pts[c.base]))
+    return out
+
+
 def strength_speeds(pts: dict[str, list[Row]]) -> list[tuple[float, float]]:
     """The (sigma_f, Pa; speed, m/s) pairs that ran, sorted: the groups a thickness trend is read in."""
     return sorted({(float(v[0]["sigma_f_pa"]), float(v[0]["speed_m_s"])) for v in pts.values()})
@@ -291,21 +320,18 @@ def steady_ratios(runs: list[Row]) -> list[float]:
     return [r["fx_last_third_n"] / r["fx_mid_third_n"] for r in runs if r.get("fx_mid_third_n")]
 
 
-def mean_ci(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % interval (Student's t; NaN for one value)."""
-    from scipy import stats
-
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
-    if x.size == 0:
-        return math.nan, math.nan
-    if x.size == 1:
-        return float(x[0]), math.nan
-    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
-    return float(x.mean()), half
-
-
 def col(rs: list[Row], key: str) -> list[float]:
     return [float(r[key]) for r in rs if r.get(key) is not None]
+
+
+def window_columns(rs: list[Row]) -> list[str]:
+    """The ``fx_travel_<m>_n`` columns every run of ``rs`` has, in order of travel."""
+    keys = [set(k for k in r if k.startswith("fx_travel_") and r[k] is not None) for r in rs]
+    return sorted(set.intersection(*keys)) if keys else []
+
+
+def window_end_m(key: str) -> float:
+    return float(key.removeprefix("fx_travel_").removesuffix("_n"))
 
 
 # --- the report ----------------------------------------------------------------------------------
@@ -369,7 +395,8 @@ def plots(rows: list[Row], out: Path) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    pts = by_point(rows)
+    every = by_point(rows)
+    pts = matrix_points(every)
     # one panel per strength and speed that ran, on log axes (a power law in h is a straight line)
     panels = strength_speeds(pts) or [(5e5, 0.5)]
     ncol = min(2, len(panels))
@@ -454,6 +481,39 @@ def plots(rows: list[Row], out: Path) -> None:
     fig.savefig(out / "loads_speed.png", dpi=110)
     plt.close(fig)
 
+    long_runs = [(n, v) for n, v in every.items() if len(window_columns(v)) > 3]
+    if long_runs:
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        for i, (name, v) in enumerate(long_runs):
+            keys = window_columns(v)
+            x = np.array([window_end_m(k) - TRAVEL_WINDOW_M / 2 for k in keys])
+            for r in v:
+                ax.plot(x, [r[k] / 1e6 for k in keys], color=f"C{i}", alpha=0.35, lw=1)
+            m = [mean_ci(col(v, k)) for k in keys]
+            ax.errorbar(
+                x,
+                [a / 1e6 for a, _ in m],
+                yerr=[np.nan_to_num(b) / 1e6 for _, b in m],
+                color=f"C{i}",
+                marker="o",
+                lw=2,
+                capsize=3,
+                label=f"{name}: ensemble mean, 95 % interval (thin: each run)",
+            )
+        from engine import field_cases as fc
+
+        ax.axvline(
+            fc.TRAVEL_M, color="0.4", ls=":", label=f"end of the {fc.SHEET_LENGTH_M:g} m sheet's travel"
+        )
+        ax.set_xlabel(f"cone travel after first contact (m), mean over each {TRAVEL_WINDOW_M:g} m")
+        ax.set_ylabel("mean horizontal load (MN)")
+        ax.set_title("Steady state? The load along a 60 m sheet")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "loads_travel.png", dpi=110)
+        plt.close(fig)
+
 
 def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tuple[float, float, int]:
     """Least-squares slope of log(load) on log(h) over the run means of one strength and speed, its
@@ -523,6 +583,11 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         f"(2.6 flexural lengths of 1 m ice, 4.3 of 0.5 m). A shortened sheet: the reference's are 50 to "
         f"100 m long. E = 1 GPa and the rest of Table 1; auto dt with the midstep break test.",
         "",
+        "Two variants of each 1 m case change one thing: `-S30` puts the ice on a single 30 deg cone (14 m "
+        "across at the waterline, the reference's other slope), `-L60` on a 60 m sheet, so that the cone "
+        f"travels {fc.VARIANTS['CB100-F05-V10-L60'].travel_m:g} m with the same {fc.INTACT_M:g} m left "
+        "to the far wall (the steady-state check).",
+        "",
         "## Results",
         "",
         f"Ensembles of {int(args.seeds)} runs per point (sheets perturbed by up to {JITTER_M:g} m, "
@@ -558,7 +623,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
             f"{peak / (iso / ISO_FIELD_FACTOR):.2f} | {mean_ci(steady)[0]:.2f} | "
             f"{mean_ci(col(v, 'wall_s'))[0] / 60:.1f} |"
         )
-    not_run = [n for n in fc.FIELD_CASES if n not in pts]
+    not_run = [n for n in fc.MATRIX if n not in pts]
     failed = [r for r in rows if r.get("status") == "failed"]
     if failed:
         lines += [
@@ -578,13 +643,15 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "![Horizontal load against speed](benchmarks/loads_speed.png)",
         "",
     ]
-    lines += scaling_section(pts)
-    lines += agreement_section(pts)
+    lines += scaling_section(matrix_points(pts))
+    lines += agreement_section(matrix_points(pts))
+    lines += slope_section(pts)
+    lines += steady_section(pts)
     lines += [
         "## Not run yet",
         "",
         f"{len(not_run)} of the 18 field cases have no ensemble here: {', '.join(not_run) or 'none'}. "
-        + cost_text(pts),
+        + cost_text(matrix_points(pts)),
         "",
     ]
     lines += convergence_section()
@@ -628,7 +695,7 @@ def convergence_section() -> list[str]:
     rows = read_rows(path)
     out.append(
         "CB100-F05-V05 with one and more layers at h = 1 m and the same sigma_f, from first contact to "
-        f"t = {rows[0]['window_end_s']:g} s; "
+        f"t = {rows[0].get('duration_s') or rows[0]['window_end_s']:g} s; "
         "[benchmarks/loads_convergence.md](benchmarks/loads_convergence.md):"
     )
     out.append("")
@@ -762,6 +829,152 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
             "away from the cone (towards its walls), which a sheet of field extent would not."
         )
     out += DISCUSSION.splitlines() + [""]
+    return out
+
+
+def slope_section(pts: dict[str, list[Row]]) -> list[str]:
+    """The 30 deg cone against the 52 deg one at the same ice and speed: the simulated ratios with their
+    intervals beside ISO 19906's and Ralston's."""
+    out = ["## Slope: a 30 deg cone against the 52 deg one", ""]
+    pairs = variant_pairs(pts, "slope")
+    if not pairs:
+        return out + ["Not run yet (the `-S30` presets).", ""]
+    out += [
+        "The same ice and speed on a single 30 deg cone and on the Confederation Bridge's 52/78 deg cone "
+        "(both 14 m across at the waterline): the ratio of the ensemble means, 30 deg / 52 deg, with the "
+        "95 % interval of the ratio (the two means' relative half-widths added in quadrature).",
+        "",
+        "| 30 deg point | runs (30 / 52 deg) | peak F_x | peak of 1 s mean | mean F_x | mean F_z "
+        "| ride-up peak | ISO 19906 | Ralston |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    verdicts = []
+    for name, v, base in pairs:
+
+        def ratio(key: str, v: list[Row] = v, base: list[Row] = base) -> tuple[float, float]:
+            return ratio_ci(col(v, key), col(base, key))
+
+        def text(r: tuple[float, float]) -> str:
+            return f"{r[0]:.2f}" + (f" +- {r[1]:.2f}" if math.isfinite(r[1]) else "")
+
+        iso, ral = ratio("iso19906_n"), ratio("ralston_n")
+        cells = [
+            ratio(k)
+            for k in (
+                "horizontal.peak_n",
+                "horizontal.peak_1s_n",
+                "horizontal.mean_n",
+                "vertical.mean_n",
+                "ride_up.peak_m",
+            )
+        ]
+        out.append(
+            f"| {name} | {len(v)} / {len(base)} | " + " | ".join(text(c) for c in cells) + f" | "
+            f"{iso[0]:.2f} | {ral[0]:.2f} |"
+        )
+        for label, (r, half) in (("peak", cells[0]), ("mean", cells[2])):
+            verdicts.append(f"{name}'s {label}: " + slope_verdict(r, half, iso[0]))
+    out += [
+        "",
+        "Against ISO 19906's ratio for the same geometry (its breaking term falls with the slope through "
+        "tan alpha, its ride-up term with the face's length): " + "; ".join(verdicts) + ".",
+        "",
+    ]
+    return out
+
+
+def slope_verdict(r: float, half: float, iso: float) -> str:
+    """What a simulated ratio 30/52 deg with its 95 % half-width says against ISO's ratio and against
+    no slope effect at all (ratio 1)."""
+    if not math.isfinite(half):
+        return f"x {r:.2f}, from a single run on one side: no interval"
+    has_iso, has_one = abs(r - iso) <= half, abs(r - 1.0) <= half
+    interval = f"x {r:.2f} +- {half:.2f} against ISO's x {iso:.2f}"
+    if has_iso and has_one:
+        return f"{interval}: inconclusive (the interval holds both ISO's ratio and 1)"
+    if has_iso:
+        return f"{interval}: agrees with ISO, and the slope's effect is resolved"
+    if has_one:
+        return f"{interval}: no slope effect resolved, where ISO predicts one"
+    return f"{interval}: differs from ISO (a slope effect, of another size)"
+
+
+STEADY_TREND = 0.1
+"""A steady load: the ensemble's change of the windowed mean over 10 m of travel, as a fraction of its
+mean, is resolved within this (its 95 % interval lies inside +-STEADY_TREND)."""
+
+
+def steady_verdict(trend: float, half: float) -> str:
+    """What a trend (fraction of the mean per 10 m of travel) with its 95 % half-width says."""
+    limit = f"+-{100 * STEADY_TREND:.0f} % per 10 m"
+    if not math.isfinite(half):
+        return "one run: no interval"
+    if abs(trend) + half <= STEADY_TREND:
+        return f"steady: no trend beyond {limit} is left within the 95 % interval"
+    if abs(trend) > half:
+        return f"still {'rising' if trend > 0 else 'falling'}, not steady"
+    return f"no trend resolved, but the interval is too wide to call the load steady within {limit}"
+
+
+def steady_section(pts: dict[str, list[Row]]) -> list[str]:
+    """The steady-state check on the longer sheets: the mean horizontal load per 5 m of travel, its
+    trend, and the first 15 m against the 40 m sheet's run."""
+    from engine import field_cases as fc
+
+    out = ["## Steady state: the load along a longer sheet", ""]
+    pairs = [(n, v, base) for n, v, base in variant_pairs(pts, "sheet") if len(window_columns(v)) > 3]
+    if not pairs:
+        return out + ["Not run yet (the `-L60` presets).", ""]
+    out += [
+        f"The mean horizontal load over each {TRAVEL_WINDOW_M:g} m of the cone's travel after first "
+        f"contact (MN; ensemble mean +- the 95 % half-width), on the 60 m sheet, against the "
+        f"{fc.SHEET_LENGTH_M:g} m sheet's mean over its whole contact ({fc.TRAVEL_M:g} m):",
+        "",
+    ]
+    for name, v, base in pairs:
+        keys = window_columns(v)
+        head = " | ".join(f"{window_end_m(k) - TRAVEL_WINDOW_M:g}-{window_end_m(k):g} m" for k in keys)
+        out += [f"| point | runs | {head} |", "|---|---|" + "---|" * len(keys)]
+        cells = []
+        for k in keys:
+            m, e = mean_ci(col(v, k))
+            cells.append(f"{m / 1e6:.2f}" + (f" +- {e / 1e6:.2f}" if math.isfinite(e) else ""))
+        out.append(f"| {name} | {len(v)} | " + " | ".join(cells) + " |")
+        out.append("")
+        # each run's trend: the slope of its windowed means after the first window (the first holds the
+        # build-up from first contact), per 10 m of travel, as a fraction of the run's mean over them
+        trends = []
+        for r in v:
+            x = np.array([window_end_m(k) for k in keys[1:]])
+            y = np.array([float(r[k]) for k in keys[1:]])
+            trends.append(float(np.polyfit(x, y, 1)[0]) * 10.0 / float(y.mean()))
+        tm, th = mean_ci(trends)
+        early = [k for k in keys if window_end_m(k) <= fc.TRAVEL_M + 1e-9]
+        first = [float(np.mean([float(r[k]) for k in early])) for r in v]
+        wall, wall_half = ratio_ci(first, col(base, "horizontal.mean_n"))
+        ratios = steady_ratios(v)
+        word = steady_verdict(tm, th)
+        t_half = f" +- {100 * th:.0f}" if math.isfinite(th) else ""
+        wall_text = f"{wall:.2f}" + (f" +- {wall_half:.2f}" if math.isfinite(wall_half) else "")
+        dof = f"Student's t, {len(v) - 1} degrees of freedom" if len(v) > 1 else "one run"
+        out += [
+            f"- {name}: from {window_end_m(keys[0]):g} m of travel on, the windowed mean changes by "
+            f"{100 * tm:+.0f}{t_half} % per 10 m of travel (each run's least-squares slope over its "
+            f"windows, relative to its mean; {dof}): {word}. The last third of the contact against the "
+            f"middle third: {', '.join(f'{x:.2f}' for x in ratios)}.",
+            f"- Its mean over the first {fc.TRAVEL_M:g} m is {wall_text} times {fc.FIELD_CASES[name].base}'s "
+            f"(the {fc.SHEET_LENGTH_M:g} m sheet, the same travel): "
+            + (
+                "a far wall 20 m farther away makes no resolved difference"
+                if math.isfinite(wall_half) and abs(wall - 1.0) <= wall_half
+                else "the far wall's distance changes the load"
+                if math.isfinite(wall_half)
+                else "no interval"
+            )
+            + ".",
+            "",
+        ]
+    out += ["![Mean horizontal load per 5 m of travel](benchmarks/loads_travel.png)", ""]
     return out
 
 

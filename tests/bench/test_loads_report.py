@@ -81,6 +81,21 @@ def test_particle_size_trend_says_when_it_cannot_decide() -> None:
     assert "mean F_x x 2.00, peak x 1.10, peak of the 1 s mean x 2.00" in text
     assert "between 0.54 and 1.86 is inconclusive" in text
     assert conv.trend(rows[:1]) == []
+    # three runs a size: ratios with intervals; the mean doubles (resolved), the peak's change is not
+    ens = [
+        {
+            **r,
+            "mean_fx_n": r["mean_fx_n"] * f,
+            "peak_fx_n": r["peak_fx_n"] * g,
+            "peak_1s_fx_n": r["peak_1s_fx_n"],
+        }
+        for r in rows
+        for f, g in ((0.98, 0.7), (1.0, 1.0), (1.02, 1.3))
+    ]
+    (text, _) = conv.trend(ens)
+    assert "mean F_x x 2.00 +- 0.14 (higher with the finer particles)" in text
+    assert "peak x 1.10 +- 1.16 (no change resolved)" in text and "(no change resolved)" in text
+    assert "- 2 layer(s), d = 0.55 m, 3 run(s): mean F_x 0.200 +- 0.010 MN" in conv.layer_summary(ens)[1]
 
 
 def test_rows_read_back_keep_a_numeric_commit_as_text(tmp_path: Path) -> None:
@@ -100,3 +115,75 @@ def test_travel_windows_average_each_5_m_of_travel_after_contact() -> None:
     assert set(w) == {"fx_travel_05_n", "fx_travel_10_n"}  # 12 m travelled: two whole windows
     assert w["fx_travel_05_n"] == pytest.approx(1.0) and w["fx_travel_10_n"] == pytest.approx(3.0)
     assert bl.travel_windows(t, f, x, math.inf) == {}  # no contact, no windows
+
+
+def test_variants_stay_out_of_the_matrix_trends_and_get_their_own_verdicts() -> None:
+    # 52 deg: mean 1 MN +-1 %, ISO 2 MN; 30 deg: mean 0.5 MN +-1 %, ISO 1 MN (ISO's ratio 0.5)
+    def pair(preset: str, mean: float, iso: float) -> list[bl.Row]:
+        return [
+            _run(
+                preset,
+                1.0,
+                5e5,
+                1.0,
+                2 * mean * f,
+                seed,
+                **{"horizontal.mean_n": mean * f, "iso19906_n": iso},
+            )
+            for seed, f in ((1, 0.99), (2, 1.0), (3, 1.01))
+        ]
+
+    rows = pair("CB100-F05-V10", 1e6, 2e6) + pair("CB100-F05-V10-S30", 5e5, 1e6)
+    pts = bl.by_point(rows)
+    assert set(bl.matrix_points(pts)) == {"CB100-F05-V10"}  # the 30 deg runs join no thickness trend
+    text = "\n".join(bl.slope_section(pts))
+    assert "| CB100-F05-V10-S30 | 3 / 3 | 0.50 +- 0.02 |" in text
+    assert "mean: x 0.50 +- 0.02 against ISO's x 0.50: agrees with ISO" in text
+    flat = pair("CB100-F05-V10", 1e6, 2e6) + pair("CB100-F05-V10-S30", 1e6, 1e6)
+    assert "no slope effect resolved, where ISO predicts one" in "\n".join(
+        bl.slope_section(bl.by_point(flat))
+    )
+    assert bl.slope_verdict(0.8, 0.5, 0.5).endswith(
+        "inconclusive (the interval holds both ISO's ratio and 1)"
+    )
+    assert bl.slope_section(bl.by_point(rows[:3])) == [
+        "## Slope: a 30 deg cone against the 52 deg one",
+        "",
+        "Not run yet (the `-S30` presets).",
+        "",
+    ]
+
+
+def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
+    windows = ("05", "10", "15", "20", "25", "30", "35")
+
+    def long_run(seed: int, level: list[float]) -> bl.Row:
+        return _run(
+            "CB100-F05-V10-L60",
+            1.0,
+            5e5,
+            1.0,
+            3e6,
+            seed,
+            fx_mid_third_n=1.0,
+            fx_last_third_n=1.0,
+            **{f"fx_travel_{w}_n": v for w, v in zip(windows, level, strict=True)},
+        )
+
+    base = [
+        _run("CB100-F05-V10", 1.0, 5e5, 1.0, 3e6, s, **{"horizontal.mean_n": 1e6 * f})
+        for s, f in ((1, 0.98), (2, 1.02))
+    ]
+    flat = [long_run(s, [5e5] + [1e6 * f] * 6) for s, f in ((1, 0.97), (2, 1.0), (3, 1.03))]
+    text = "\n".join(bl.steady_section(bl.by_point(base + flat)))
+    assert "| CB100-F05-V10-L60 | 3 | 0.50 +- 0.00 | 1.00 +- 0.07 |" in text
+    assert "changes by +0 +- 0 % per 10 m" in text and ": steady: no trend beyond +-10 %" in text
+    # the first 15 m: (0.5 + 1 + 1) / 3 MN against the 40 m sheet's 1 MN
+    assert "Its mean over the first 15 m is 0.83 +- " in text
+    rising = [
+        long_run(s, [5e5] + [1e6 * (1 + 0.25 * k) * f for k in range(6)])
+        for s, f in ((1, 0.9), (2, 1.0), (3, 1.1))
+    ]
+    assert ": still rising, not steady." in "\n".join(bl.steady_section(bl.by_point(base + rising)))
+    assert bl.steady_verdict(0.05, 0.2).startswith("no trend resolved, but the interval is too wide")
+    assert bl.steady_section(bl.by_point(base))[2] == "Not run yet (the `-L60` presets)."
