@@ -82,12 +82,6 @@ export function setBar(el, fraction) {
   el.firstChild.style.width = `${pct}%`;
 }
 
-// The keys of a case's final_metrics as a person reads them (engine.results.FINAL_METRIC_LABELS).
-export const FINAL_METRICS = {
-  time_s: "t (s)", z_max_m: "z_max (m)", z_min_m: "z_min (m)", sum_abs_dz_m: "Σ|Δz| (m)", broken_bonds: "broken bonds",
-  peak_force_x_n: "peak F_x (N)", fragments: "fragments", largest_fragment: "largest fragment (particles)", pile_height_m: "pile height (m)",
-};
-
 export const METRICS = {
   z_max: { label: "z_max", unit: "m" },
   z_min: { label: "z_min", unit: "m" },
@@ -96,3 +90,8 @@ export const METRICS = {
   force_x: { label: "cone force Fx", unit: "N" },
   force_z: { label: "cone force Fz", unit: "N" },
 };
+
+// The keys of a case's final_metrics as a person reads them: GET /final-metrics (engine.results.FINAL_METRIC_LABELS
+// is their one home), read once as the viewer loads, so that no page waits for it; a key stands for itself if it
+// cannot be read.
+export const FINAL_METRICS = await api("/final-metrics").catch(() => ({}));

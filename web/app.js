@@ -23,6 +23,10 @@ window.addEventListener("hashchange", route);
 function every(ms, fn) { const t = setInterval(fn, ms); onLeave(() => clearInterval(t)); }
 
 // ---------------------------------------------------------------------------------------- cases list
+// The final metrics the case list shows, and those a sweep's grid can colour by.
+const LIST_METRICS = ["z_max_m", "z_min_m", "sum_abs_dz_m", "broken_bonds", "peak_force_x_n"];
+const SWEEP_METRICS = [...LIST_METRICS, "fragments", "pile_height_m"];
+
 async function casesPage(_, params) {
   const status = params.get("status") || "", preset = params.get("preset") || "";
   const presets = await api("/presets");
@@ -46,9 +50,8 @@ async function casesPage(_, params) {
   const tbody = h("tbody");
   app.append(h("h1", {}, "Cases"), filt, h("table", { id: "cases" },
     h("thead", {}, h("tr", {}, h("th", {}, ""), h("th", {}, "case"), h("th", {}, "preset"), h("th", {}, "status"),
-      h("th", {}, "progress"), h("th", { class: "num" }, "ETA"), h("th", { class: "num" }, "z_max (m)"),
-      h("th", { class: "num" }, "z_min (m)"), h("th", { class: "num" }, "Σ|Δz| (m)"), h("th", { class: "num" }, "broken bonds"),
-      h("th", { class: "num" }, "peak Fx (N)"), h("th", {}, "created"))), tbody));
+      h("th", {}, "progress"), h("th", { class: "num" }, "ETA"),
+      ...LIST_METRICS.map((k) => h("th", { class: "num" }, FINAL_METRICS[k] || k)), h("th", {}, "created"))), tbody));
   const checked = new Set();
   async function load() {
     const q = new URLSearchParams({ limit: "100" });
@@ -66,9 +69,7 @@ async function casesPage(_, params) {
         h("td", {}, bar(c.status === "succeeded" ? 1 : c.progress.fraction), " ",
           h("span", { class: "muted" }, `${Math.round(100 * (c.status === "succeeded" ? 1 : c.progress.fraction))} %`)),
         h("td", { class: "num" }, c.status === "running" ? duration(c.progress.eta_s) : "–"),
-        h("td", { class: "num" }, fmt(fm.z_max_m)), h("td", { class: "num" }, fmt(fm.z_min_m)),
-        h("td", { class: "num" }, fmt(fm.sum_abs_dz_m)), h("td", { class: "num" }, fmt(fm.broken_bonds)),
-        h("td", { class: "num" }, fmt(fm.peak_force_x_n)),
+        ...LIST_METRICS.map((k) => h("td", { class: "num" }, fmt(fm[k]))),
         h("td", { class: "muted" }, new Date(c.created_at).toLocaleString()));
     }));
   }
@@ -514,8 +515,7 @@ function specDiff(cases) {
 async function sweepPage([sid], params) {
   const input = h("input", { type: "text", id: "sweep-id", value: sid || "", placeholder: "sweep id", size: 24 });
   const metric = h("select", { id: "sweep-metric", onchange: () => render() },
-    ...Object.entries({ z_max_m: "z_max (m)", z_min_m: "z_min (m)", sum_abs_dz_m: "Σ|Δz| (m)", broken_bonds: "broken bonds", peak_force_x_n: "peak Fx (N)", fragments: "fragments", pile_height_m: "pile height (m)" })
-      .map(([k, l]) => h("option", { value: k, selected: k === (params.get("metric") || "z_max_m") }, l)));
+    ...SWEEP_METRICS.map((k) => h("option", { value: k, selected: k === (params.get("metric") || "z_max_m") }, FINAL_METRICS[k] || k)));
   const out = h("div", { id: "sweep" });
   const show = h("button", { onclick: () => { location.hash = `#/sweep/${input.value.trim()}`; } }, "Show");
   if (!sid) {

@@ -143,6 +143,8 @@ def test_reads_can_need_a_token(settings: Settings) -> None:
         unauthorized(c.get(f"{API}/cases/{case_id}/frames"))
         unauthorized(c.post(f"{API}/cases:validate", json={"spec": tiny()}))
         assert c.get(f"{API}/health").status_code == 200  # probes stay open
+        # and the labels the viewer reads as it loads, before a token is typed
+        assert c.get(f"{API}/final-metrics").json()["z_max_m"] == "z_max (m)"
         doc = c.get(f"{API}/openapi.json")
         assert doc.status_code == 200
         ops = {op["operationId"]: op for path in doc.json()["paths"].values() for op in path.values()}

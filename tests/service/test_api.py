@@ -11,6 +11,8 @@ from fastapi.testclient import TestClient
 from sqlalchemy import update
 
 from engine.examples import tiny_case as tiny
+from engine.field_cases import FIELD_CASES
+from engine.results import FINAL_METRIC_LABELS
 from jobs import recovery
 from jobs.db import Case, utcnow
 from jobs.settings import Settings
@@ -229,10 +231,12 @@ def test_vtk_zip_is_made_on_first_request(client: TestClient, settings: Settings
 
 def test_presets_and_health(client: TestClient) -> None:
     presets = client.get(f"{API}/presets").json()
-    assert [p["name"] for p in presets][:2] == ["T52", "T53"] and len(presets) == 16 + 18
+    assert [p["name"] for p in presets][:2] == ["T52", "T53"] and len(presets) == 16 + len(FIELD_CASES)
     assert {p["kind"] for p in presets[:16]} == {"reference"} and {p["kind"] for p in presets[16:]} == {
         "field"
     }
+    # the labels the viewer heads its tables with: the engine's, one per final metric
+    assert client.get(f"{API}/final-metrics").json() == FINAL_METRIC_LABELS
     h = client.get(f"{API}/health")
     assert h.status_code == 200
     assert h.json()["database"] == "ok" and h.json()["broker"] == "ok"

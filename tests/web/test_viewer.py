@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from engine.examples import tiny_case as tiny
+from engine.field_cases import FIELD_CASES
+from engine.results import FINAL_METRIC_LABELS
 from jobs import local
 
 from .conftest import WebStack
@@ -59,7 +61,7 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     groups = page.eval_on_selector_all(
         "select[name=preset] optgroup", "els => els.map(e => [e.dataset.kind, e.children.length])"
     )
-    assert groups == [["reference", 16], ["field", 18]]
+    assert groups == [["reference", 16], ["field", len(FIELD_CASES)]]
     assert "0.5 m/s" in (page.text_content("select[name=preset] option[value='CB100-F05-V05']") or "")
     # the basic fields first, with units; the rest under "advanced", fixed choices as dropdowns
     basic = page.eval_on_selector_all("#basic .field", "els => els.map(e => e.dataset.field)")
@@ -198,6 +200,12 @@ def test_viewer_end_to_end(web_stack: WebStack, page: Any) -> None:
     page.wait_for_selector(f"tr[data-id='{case_id}'][data-status=succeeded]")
     page.wait_for_selector(f"tr[data-id='{other['id']}']")
     assert page.get_attribute(f"tr[data-id='{case_id}'] .bar", "data-pct") == "100"
+    # the metric columns are headed by the engine's labels (GET /final-metrics)
+    heads = page.locator("table#cases thead th").all_text_contents()
+    assert heads[6:11] == [
+        FINAL_METRIC_LABELS[k]
+        for k in ("z_max_m", "z_min_m", "sum_abs_dz_m", "broken_bonds", "peak_force_x_n")
+    ]
     shot(page, stack, "cases")
 
     # --- compare: pick both from the list, overlay
