@@ -32,7 +32,7 @@ help:
 	@echo "make bench-equivalence-n160  the default against the reference protocol at N = 160 (~1.5 h)"
 	@echo "make bench-deploy      a sweep of 8 small cases, local and on a one-node Slurm (~2 min, root)"
 	@echo "make bench-calibration  the bending calibration of the lattices, reference and field (~15 min)"
-	@echo "make bench-loads  the field cases through the service, 3 runs per point -> docs/loads.md (~3.5 h on 2 cores)"
+	@echo "make bench-loads  the field cases through the service, 3 runs per point -> docs/loads.md (~4 h on 2 cores)"
 	@echo "make clean  remove build outputs and caches (keeps .venv)"
 
 setup:
