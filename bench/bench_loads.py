@@ -1084,12 +1084,12 @@ DISCUSSION = """\
   breaks in radial and circumferential cracks around the cone, whose pattern sets the load. (2) The
   rubble: ISO's ride-up and push-through terms grow with h_r^2, and h_r here is the simulation's own
   mean pile height, so the analytic columns already carry the model's rubble; a field rubble pile
-  built over hours is higher than 15 m of travel makes. (3) The particle size: one layer of d = h
-  resolves neither the through-thickness stress profile nor a breaking length of a few d; the
-  calibration fixes sigma_f in bending, not the crack pattern's resolution (docs/benchmarks/
-  loads_convergence.md has the first look at two layers). (4) The bounded sheet: walls 13 m beside the
-  cone and 25 m ahead of it at the end, so part of the load goes into failing the sheet far from the
-  cone (the far-failure line above).
+  built over hours is higher than 15 to 35 m of travel makes (the steady-state section). (3) The
+  particle size: one layer of d = h resolves neither the through-thickness stress profile nor a
+  breaking length of a few d; the calibration fixes sigma_f in bending, not the crack pattern's
+  resolution (the particle-size section). (4) The bounded sheet: walls 13 m beside the cone and 25 m
+  ahead of it at the end, so part of the load goes into failing the sheet far from the cone (the
+  far-failure line above).
 - So: use these cases for trends and for the load's make-up (its statistics, the ride-up and rubble
   volume that go with it), not as design loads; the design load stays ISO 19906's, which the field data
   show conservative by about 1.6.
