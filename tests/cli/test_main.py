@@ -7,6 +7,8 @@ from pathlib import Path
 
 import yaml
 
+from engine.field_cases import FIELD_CASES
+
 TINY_CLI_SPEC = {
     "name": "cli-tiny",
     "sheet": {"length_m": 10, "width_m": 8, "gap_to_cone_m": 0.1},
@@ -32,8 +34,12 @@ def test_presets_table_lists_table_2_and_the_field_cases() -> None:
     field = lines.index(next(ln for ln in lines if ln.startswith("Field cases")))
     assert field > lines.index(t63)
     cb = next(ln for ln in lines if ln.startswith("CB075-F07-V01")).split()
-    assert cb[1:4] == ["40x40", "0.75", "0.7"] and cb[-2:] == ["0.1", "151"]
-    assert sum(ln.startswith("CB") for ln in lines) == 18
+    assert cb[1:4] == ["40x40", "0.75", "0.7"] and cb[-3:] == ["0.1", "52", "151"]  # speed, cone, t
+    # and the variants of the 1 m cases: a 30 deg cone, a 60 m sheet (35 m of travel at 1 m/s: 36 s)
+    s30 = next(ln for ln in lines if ln.startswith("CB100-F05-V10-S30")).split()
+    l60 = next(ln for ln in lines if ln.startswith("CB100-F05-V10-L60")).split()
+    assert s30[-2] == "30" and l60[1] == "60x40" and l60[-1] == "36"
+    assert sum(ln.startswith("CB") for ln in lines) == len(FIELD_CASES)
 
 
 def test_show_resolves_derived_values() -> None:

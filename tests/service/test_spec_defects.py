@@ -16,6 +16,7 @@ import httpx
 import pytest
 
 from engine.examples import tiny_case as tiny
+from engine.field_cases import FIELD_CASES
 from jobs.settings import load_settings
 from service.local import ApiServer
 
@@ -174,7 +175,7 @@ def test_artifacts_answer_head_and_ranges_of_any_length(http: httpx.Client, tmp_
 
 def test_every_preset_has_a_description(http: httpx.Client) -> None:
     items = http.get("/presets").json()
-    assert len(items) == 16 + 18
+    assert len(items) == 16 + len(FIELD_CASES)
     for p in items:
         assert p["description"].startswith(p["name"] + ": ") and " m sheet" in p["description"], p
     assert "sigma_max = 8e+04 Pa" in json.dumps([p for p in items if p["name"] == "T40"])
