@@ -75,11 +75,12 @@ def create_app(
     read_routers = (cases.router, results.router, artifacts.router, sweeps.router, presets.router)
     for router in read_routers:
         app.include_router(router, dependencies=[Depends(reader)])
-    app.include_router(health.router)  # open when reads need a token
-    app.include_router(presets.open_router)  # the final metrics' labels: open too
+    open_routers = (health.router, presets.open_router)  # health and the final metrics' labels
+    for router in open_routers:
+        app.include_router(router)  # open when reads need a token
     web_dir = next((d for d in WEB_DIRS if (d / "index.html").is_file()), None)
     if web_dir is not None:
         app.mount("/ui", StaticFiles(directory=web_dir, html=True), name="ui")
         app.add_api_route("/", lambda: RedirectResponse("/ui/"), include_in_schema=False)
-    openapi.install(app, access, [*read_routers, health.router, presets.open_router])
+    openapi.install(app, access, [*read_routers, *open_routers], open_routers)
     return app

@@ -1,6 +1,6 @@
 """The OpenAPI document, as the handlers answer: errors are problem+json only, and the bearer scheme
 is declared on exactly the operations whose routes ask for a writer (service.deps.Writer) or, where
-reads need a token, on every operation but health."""
+reads need a token, on every operation but the open ones (health, the final metrics' labels)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,6 @@ from fastapi.routing import APIRoute
 from service import security
 from service.deps import writer
 from service.problems import INVALID, PROBLEM_TYPE, WRITE
-
-OPEN_OPERATIONS = ("getHealth",)
 
 
 def _calls(dep: Dependant) -> set[Any]:
@@ -36,23 +34,36 @@ def write_operations(routers: Sequence[APIRouter]) -> set[str]:
     }
 
 
-def install(app: FastAPI, access: security.Access, routers: Sequence[APIRouter]) -> None:
+def operations(routers: Sequence[APIRouter]) -> set[str]:
+    """The operation ids of the routers' routes."""
+    return {
+        r.operation_id
+        for router in routers
+        for r in router.routes
+        if isinstance(r, APIRoute) and r.operation_id
+    }
+
+
+def install(
+    app: FastAPI, access: security.Access, routers: Sequence[APIRouter], open_routers: Sequence[APIRouter]
+) -> None:
     """Replace ``app.openapi`` with the document below (built once, on first request); ``routers``:
-    those the app includes, where the writer dependency is looked for."""
+    those the app includes, where the writer dependency is looked for; ``open_routers``: those it
+    includes without the reader, open when reads need a token."""
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
             doc = get_openapi(
                 title=app.title, version=app.version, description=app.description, routes=app.routes
             )
-            problem_only(doc, access, write_operations(routers))
+            problem_only(doc, access, write_operations(routers), operations(open_routers))
             app.openapi_schema = doc
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
 
 
-def problem_only(doc: dict[str, Any], access: security.Access, writes: set[str]) -> None:
+def problem_only(doc: dict[str, Any], access: security.Access, writes: set[str], open_ops: set[str]) -> None:
     """Error responses are problem+json only; the bearer scheme where the service has tokens.
 
     FastAPI adds application/json next to a `model` and its own 422 (HTTPValidationError) to every
@@ -70,7 +81,7 @@ def problem_only(doc: dict[str, Any], access: security.Access, writes: set[str])
                 elif PROBLEM_TYPE in content:
                     content.pop("application/json", None)
             op_id = op.get("operationId")
-            needs = op_id in writes or (access.read_requires_token and op_id not in OPEN_OPERATIONS)
+            needs = op_id in writes or (access.read_requires_token and op_id not in open_ops)
             if access.enabled and needs:
                 op["security"] = [{"bearerToken": []}]
                 responses.setdefault("401", {"description": WRITE[401]["description"], "content": {}})

@@ -149,6 +149,7 @@ def test_reads_can_need_a_token(settings: Settings) -> None:
         assert doc.status_code == 200
         ops = {op["operationId"]: op for path in doc.json()["paths"].values() for op in path.values()}
         assert ops["getCase"]["security"] == [{"bearerToken": []}] and "security" not in ops["getHealth"]
+        assert "security" not in ops["listFinalMetrics"]  # the document says what is open
 
 
 def test_token_settings_are_checked(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
