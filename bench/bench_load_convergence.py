@@ -196,7 +196,9 @@ def trend(rows: list[Row]) -> list[str]:
     parts = []
     for key, label in LOADS:
         r, half = ratios[key]
-        if abs(r - 1.0) <= half:
+        if abs(r - 1.0) <= half and half > SPREAD:
+            word = "inconclusive: the interval holds 1 but is too wide to call the load converged"
+        elif abs(r - 1.0) <= half:
             word = "no change resolved"
         else:
             word = "higher" if r > 1 else "lower"

@@ -94,7 +94,7 @@ def test_particle_size_trend_says_when_it_cannot_decide() -> None:
     ]
     (text, _) = conv.trend(ens)
     assert "mean F_x x 2.00 +- 0.14 (higher with the finer particles)" in text
-    assert "peak x 1.10 +- 1.16 (no change resolved)" in text and "(no change resolved)" in text
+    assert "peak x 1.10 +- 1.16 (inconclusive: the interval holds 1 but is too wide" in text
     assert "- 2 layer(s), d = 0.55 m, 3 run(s): mean F_x 0.200 +- 0.010 MN" in conv.layer_summary(ens)[1]
 
 
