@@ -222,7 +222,8 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
         + (" --keep" if args.keep else "")
     )
     commits = sorted({str(r["commit"]) for r in rows if r.get("commit")} - {commit})
-    made = f"{', '.join(commits)} (earlier runs), {commit} (this report and its runs)" if commits else commit
+    own = "this report and its runs" if any(r.get("commit") == commit for r in rows) else "this report"
+    made = f"{', '.join(commits)} (earlier runs), {commit} ({own})" if commits else commit
     lines = report_head("Field load against particle size", cmd.strip(), made, started)
     lines += [
         f"{args.case} (h = 1 m, sigma_f = {sigma_f / 1e6:g} MPa at every layer count: sigma_max = sigma_f / "
