@@ -388,6 +388,24 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def errorbar_means(ax: Any, x: Any, groups: list[list[float]], **style: Any) -> None:
+    """Each group's mean (N, drawn in MN) at its ``x`` with its 95 % interval as the error bar."""
+    m = [mean_ci(g) for g in groups]
+    yerr = [np.nan_to_num(b) / 1e6 for _, b in m]
+    ax.errorbar(x, [a / 1e6 for a, _ in m], yerr=yerr, capsize=3, **style)
+
+
+def save_plot(fig: Any, ax: Any, path: Path) -> None:
+    """Grid and legend, then the figure written to ``path`` and closed."""
+    import matplotlib.pyplot as plt
+
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plots(rows: list[Row], out: Path) -> None:
     import matplotlib
 
@@ -461,25 +479,12 @@ def plots(rows: list[Row], out: Path) -> None:
             continue
         speeds = [g[0]["speed_m_s"] for g in groups]
         for key, mk, ls in (("horizontal.peak_n", "o", "-"), ("horizontal.mean_n", "^", "--")):
-            m = [mean_ci(col(g, key)) for g in groups]
-            ax.errorbar(
-                speeds,
-                [a / 1e6 for a, _ in m],
-                yerr=[np.nan_to_num(b) / 1e6 for _, b in m],
-                marker=mk,
-                ls=ls,
-                color=c,
-                capsize=3,
-                label=f"{sf / 1e6:g} MPa, {key.split('.')[1][:-2]}",
-            )
+            label = f"{sf / 1e6:g} MPa, {key.split('.')[1][:-2]}"
+            errorbar_means(ax, speeds, [col(g, key) for g in groups], marker=mk, ls=ls, color=c, label=label)
     ax.set_xlabel("cone speed (m/s)")
     ax.set_ylabel("horizontal load (MN)")
     ax.set_title("h = 1 m: load against speed")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "loads_speed.png", dpi=110)
-    plt.close(fig)
+    save_plot(fig, ax, out / "loads_speed.png")
 
     long_runs = [(n, v) for n, v in every.items() if len(window_columns(v)) > 3]
     if long_runs:
@@ -489,17 +494,8 @@ def plots(rows: list[Row], out: Path) -> None:
             x = np.array([window_end_m(k) - TRAVEL_WINDOW_M / 2 for k in keys])
             for r in v:
                 ax.plot(x, [r[k] / 1e6 for k in keys], color=f"C{i}", alpha=0.35, lw=1)
-            m = [mean_ci(col(v, k)) for k in keys]
-            ax.errorbar(
-                x,
-                [a / 1e6 for a, _ in m],
-                yerr=[np.nan_to_num(b) / 1e6 for _, b in m],
-                color=f"C{i}",
-                marker="o",
-                lw=2,
-                capsize=3,
-                label=f"{name}: ensemble mean, 95 % interval (thin: each run)",
-            )
+            label = f"{name}: ensemble mean, 95 % interval (thin: each run)"
+            errorbar_means(ax, x, [col(v, k) for k in keys], color=f"C{i}", marker="o", lw=2, label=label)
         from engine import field_cases as fc
 
         ax.axvline(
@@ -508,11 +504,7 @@ def plots(rows: list[Row], out: Path) -> None:
         ax.set_xlabel(f"cone travel after first contact (m), mean over each {TRAVEL_WINDOW_M:g} m")
         ax.set_ylabel("mean horizontal load (MN)")
         ax.set_title("Steady state? The load along a 60 m sheet")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "loads_travel.png", dpi=110)
-        plt.close(fig)
+        save_plot(fig, ax, out / "loads_travel.png")
 
 
 def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tuple[float, float, int]:
