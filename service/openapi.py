@@ -24,24 +24,24 @@ def _calls(dep: Dependant) -> set[Any]:
     return out
 
 
-def write_operations(routers: Sequence[APIRouter]) -> set[str]:
-    """The operation ids whose route depends, directly or through another dependency, on the writer."""
-    return {
-        r.operation_id
+def _operations(routers: Sequence[APIRouter]) -> list[tuple[str, APIRoute]]:
+    """(operation id, route) of the routers' routes that have one."""
+    return [
+        (r.operation_id, r)
         for router in routers
         for r in router.routes
-        if isinstance(r, APIRoute) and r.operation_id and writer in _calls(r.dependant)
-    }
+        if isinstance(r, APIRoute) and r.operation_id
+    ]
+
+
+def write_operations(routers: Sequence[APIRouter]) -> set[str]:
+    """The operation ids whose route depends, directly or through another dependency, on the writer."""
+    return {op for op, r in _operations(routers) if writer in _calls(r.dependant)}
 
 
 def operations(routers: Sequence[APIRouter]) -> set[str]:
     """The operation ids of the routers' routes."""
-    return {
-        r.operation_id
-        for router in routers
-        for r in router.routes
-        if isinstance(r, APIRoute) and r.operation_id
-    }
+    return {op for op, _ in _operations(routers)}
 
 
 def install(
