@@ -88,3 +88,14 @@ def send_render(settings: Settings, case_id: str) -> str:
     finally:
         app.close()
     return str(result.id)
+
+
+def held_by_workers(celery: Celery, task_ids: list[str], timeout_s: float) -> set[str]:
+    """The ids among ``task_ids`` that a live worker holds (received: reserved or running), from the
+    workers' own answers to ``query_task`` within ``timeout_s``. A message taken by a consumer that died
+    is held by none; one a busy worker took is, however long its pool takes to start the task. Raises on
+    a broker that does not answer."""
+    if not task_ids:
+        return set()
+    replies = celery.control.inspect(timeout=timeout_s).query_task(*task_ids) or {}
+    return {tid for held in replies.values() for tid in (held or {})}

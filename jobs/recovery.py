@@ -16,7 +16,7 @@ import time
 from celery import Celery  # type: ignore[import-untyped]
 
 from jobs import broker, slurm
-from jobs.celery_app import BrokerError, send_run
+from jobs.celery_app import BrokerError, held_by_workers, send_run
 from jobs.db import Database, aware, utcnow
 from jobs.procs import kill_processes_in
 from jobs.settings import Settings
@@ -26,6 +26,12 @@ from jobs.store import CaseStore
 log = logging.getLogger("rubble.jobs")
 
 _last_scan: dict[tuple[str, str], float] = {}
+
+
+def worker_reply_s(settings: Settings) -> float:
+    """How long the reaper waits for the workers to say which suspect messages they hold: a broadcast
+    waits this long whatever the answers, so it is short, and asked only when a message looks lost."""
+    return min(5.0, settings.stale_after_s / 2)
 
 
 def reap(db: Database, settings: Settings, celery: Celery, now: dt.datetime | None = None) -> list[str]:
@@ -104,8 +110,9 @@ def requeue_lost_messages(
     message but before it claimed the case leaves the message unacknowledged (redelivered only after
     the visibility timeout, a day or more). Both leave a case queued with nothing to run it. Every
     ``stale_after_s`` (``force``: now) this compares the queued cases older than that with the broker's
-    messages, twice (a message a worker is taking is in neither place for a moment), and sends the
-    missing ones again. The claim is conditional on the attempt token, so a message that turns up later
+    messages, twice (a message a worker is taking is in neither place for a moment), asks the live
+    workers which of the messages delivered that long ago and still unclaimed they hold, and sends the
+    rest again. The claim is conditional on the attempt token, so a message that turns up later
     after all is skipped: a case never runs twice.
     """
     now = now or utcnow()
@@ -122,8 +129,8 @@ def requeue_lost_messages(
         for scan in range(2):
             waiting, delivered = broker.task_ids(settings)
             cutoff = now.timestamp() - settings.stale_after_s
-            # lost: never sent, in neither place, or taken by a worker longer ago than stale_after_s
-            # and still not claimed (that worker is gone)
+            # lost: never sent, in neither place, or taken longer ago than stale_after_s and still
+            # not claimed (and, below, held by no live worker: the consumer that took it is gone)
             suspects = {
                 cid: tid
                 for cid, tid in suspects.items()
@@ -133,6 +140,10 @@ def requeue_lost_messages(
                 return []
             if scan == 0:
                 time.sleep(0.5)
+        # a message delivered and not claimed for that long is lost only if no live worker holds it: a
+        # worker whose pool starts a fresh process per task can take seconds to claim on a busy host
+        held = held_by_workers(celery, [t for t in suspects.values() if t], worker_reply_s(settings))
+        suspects = {cid: tid for cid, tid in suspects.items() if tid not in held}
     except Exception as exc:  # the broker is down: the next pass tries again
         log.warning("could not read the broker's queue: %s", str(exc).splitlines()[0] if str(exc) else exc)
         _last_scan.pop(key, None)

@@ -323,3 +323,48 @@ def test_a_message_taken_by_a_consumer_that_died_is_sent_again(
         done = st.wait_done(cid, 60)
         assert done["status"] == "succeeded" and done["attempts"] == 1, done
         assert "broker lost its task message; sent again" in done["note"]
+
+
+def test_a_message_a_live_worker_holds_is_not_taken_for_lost(
+    tmp_path: Path, redis_url: str, stack_maker: Any
+) -> None:
+    """A case whose message a live worker took but has not claimed yet (its pool starts a process per
+    task, seconds on a busy host) must not be sent again however long that takes; a message no live
+    worker holds must. Case X is made to look like either by pointing its task id at a message: the one
+    worker holds A's (A is claimed, its solver start held by a file), and nobody holds a made-up one."""
+    import datetime as dt
+    import uuid
+
+    from sqlalchemy import update
+
+    from jobs import recovery
+    from jobs.db import utcnow
+
+    wrapper, hold = held_solver(tmp_path)
+    hold.touch()
+    with stack_maker(tmp_path / "data", redis_url) as st:
+        st.start_worker("l1", RUBBLE_NATIVE=str(wrapper), RUBBLE_HOLD=str(hold))
+        a = st.submit(tiny(0.4))
+        st.wait(a, lambda c: c["status"] == "running", 60, "A's claim")
+        x = st.submit(tiny(0.41))
+        a_task, x_task = task_ids(st, [a, x])
+        waiting, delivered = broker.task_ids(st.settings)
+        assert a_task in delivered and x_task in waiting
+        db = Database(st.settings.db_url)
+        later = utcnow() + dt.timedelta(seconds=st.settings.stale_after_s + 60)  # long past any margin
+        try:
+            with db.session() as s:
+                s.execute(update(Case).where(Case.id == x).values(task_id=a_task))
+            assert recovery.requeue_lost_messages(db, st.settings, st.celery, now=later, force=True) == []
+            assert "lost its task message" not in (st.case(x)["note"] or "")
+            with db.session() as s:
+                s.execute(update(Case).where(Case.id == x).values(task_id=uuid.uuid4().hex))
+            # sent again, by this call or by the API's own reaper if it came first
+            recovery.requeue_lost_messages(db, st.settings, st.celery, now=later, force=True)
+            c = st.wait(x, lambda c: "lost its task message" in (c["note"] or ""), 30, "X sent again")
+            assert c["status"] == "queued" and c["attempts"] == 0, c
+        finally:
+            db.dispose()
+            hold.unlink()
+        done = [st.wait_done(cid, 90) for cid in (a, x)]
+        assert [(d["status"], d["attempts"]) for d in done] == [("succeeded", 1), ("succeeded", 1)], done

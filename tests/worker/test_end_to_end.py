@@ -203,8 +203,6 @@ def test_a_case_whose_cone_reaches_the_far_wall_succeeds_with_a_note(stack: Any)
     cid = stack.http.post("/cases", json={"spec": spec}).json()["id"]
     done = wait_until(stack.http, cid, lambda c: c["status"] in ("succeeded", "failed"), 150, "the case")
     assert done["status"] == "succeeded", done
-    # (the note may also say the message was sent again: on a slow host a worker can take longer
-    # than stale_after_s to claim a case, and the reaper then re-sends it, fenced by the attempt token)
     assert "the cone reached the far end of the sheet at t = 4.566 s" in done["note"], done["note"]
     assert done["attempts"] == 1
     assert done["final_metrics"]["time_s"] == pytest.approx(4.5663, abs=1e-3)
@@ -214,7 +212,9 @@ def test_a_case_whose_cone_reaches_the_far_wall_succeeds_with_a_note(stack: Any)
 def test_a_case_queued_behind_a_render_is_not_taken_for_lost(tmp_path: Path, redis_url: str) -> None:
     """One worker: case A succeeds and queues its render; B, submitted then, waits behind the render.
     B's message must stay in the queue while the render runs, not be taken early by the busy worker and
-    then look lost to the reaper (stale_after_s is 4 s here; a render that takes longer showed it)."""
+    then look lost to the reaper (stale_after_s is 4 s here; a render that takes longer showed it); and
+    once taken, the seconds a fresh pool process takes to claim it must not make it look lost either
+    (the reaper asks the live workers first: tests/faults)."""
     from tests.worker.conftest import make_stack
 
     stacks = make_stack(tmp_path / "data", redis_url, None, ["solo"])
