@@ -37,7 +37,7 @@ sys.path.insert(0, str(REPO))
 from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.runs import rubble_run  # noqa: E402
-from bench.lib.tables import write_csv  # noqa: E402
+from bench.lib.tables import read_rows, write_csv  # noqa: E402
 
 Row = dict[str, Any]
 
@@ -124,16 +124,10 @@ def main(argv: list[str] | None = None) -> int:
 def kept_rows(path: Path, duration_s: float) -> list[Row]:
     """The rows of an earlier report's CSV that ran to ``duration_s`` (and succeeded): what ``--keep``
     does not run again."""
-    import csv
-
     if not path.is_file():
         return []
-    out = []
-    with path.open() as fh:
-        for raw in csv.DictReader(fh):
-            if raw.get("duration_s") and abs(float(raw["duration_s"]) - duration_s) < 1e-9:
-                out.append({k: v if k == "commit" else float(v) for k, v in raw.items() if v != ""})
-    return out
+    rows = read_rows(path, frozenset({"commit"}))
+    return [r for r in rows if r.get("duration_s") is not None and abs(r["duration_s"] - duration_s) < 1e-9]
 
 
 SPREAD = 0.3

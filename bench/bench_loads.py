@@ -25,7 +25,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import time
@@ -43,6 +42,7 @@ from bench.bench_load_convergence import layer_summary, trend  # noqa: E402
 from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
 from bench.lib.provenance import git_commit, report_head  # noqa: E402
 from bench.lib.stack import stack  # noqa: E402
+from bench.lib.tables import read_rows as read_table  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
 
 Row = dict[str, Any]
@@ -255,20 +255,8 @@ TEXT_COLUMNS = frozenset({"case", "preset", "status", "error", "commit", "run"})
 
 
 def read_rows(path: Path) -> list[Row]:
-    out: list[Row] = []
-    with path.open() as fh:
-        for raw in csv.DictReader(fh):
-            row: Row = {}
-            for k, v in raw.items():
-                if k in TEXT_COLUMNS:
-                    row[k] = v
-                    continue
-                try:
-                    row[k] = float(v) if v not in ("", None) else None
-                except ValueError:
-                    row[k] = v
-            out.append(row)
-    return out
+    """A runs CSV of this script (or another bench's): numbers as floats, TEXT_COLUMNS as strings."""
+    return read_table(path, TEXT_COLUMNS)
 
 
 def by_point(rows: list[Row]) -> dict[str, list[Row]]:

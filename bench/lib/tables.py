@@ -1,4 +1,4 @@
-"""Benchmark rows to files: one CSV writer for every bench script."""
+"""Benchmark rows to and from files: one CSV writer and one reader for every bench script."""
 
 from __future__ import annotations
 
@@ -26,6 +26,25 @@ def write_csv(
         w = csv.DictWriter(fh, fieldnames=list(fieldnames if fieldnames is not None else rows[0]))
         w.writeheader()
         w.writerows(rows)
+
+
+def read_rows(path: Path, text_columns: frozenset[str] = frozenset()) -> list[dict[str, Any]]:
+    """The rows of a CSV written by :func:`write_csv`: an empty cell is ``None``, a cell of
+    ``text_columns`` stays a string, any other is a float where it parses as one (else a string)."""
+    out: list[dict[str, Any]] = []
+    with path.open() as fh:
+        for raw in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in raw.items():
+                if k in text_columns:
+                    row[k] = v
+                    continue
+                try:
+                    row[k] = float(v) if v not in ("", None) else None
+                except ValueError:
+                    row[k] = v
+            out.append(row)
+    return out
 
 
 def fmt(x: str | int | float | None, spec: str = ".3e") -> str:

@@ -105,6 +105,16 @@ def test_rows_read_back_keep_a_numeric_commit_as_text(tmp_path: Path) -> None:
     assert row["commit"] == "4344623" and row["seed"] == 2.0 and row["horizontal.peak_n"] == 9.5e5
 
 
+def test_keep_reads_back_only_the_runs_of_the_asked_duration(tmp_path: Path) -> None:
+    path = tmp_path / "loads_convergence.csv"
+    path.write_text(
+        "layers,seed,mean_fx_n,duration_s,commit\n1,1,1.2e5,11,0466123\n1,2,1.3e5,7.3,53ba5d2\n2,1,2e5,,x\n"
+    )
+    (row,) = conv.kept_rows(path, 11.0)
+    assert row == {"layers": 1.0, "seed": 1.0, "mean_fx_n": 1.2e5, "duration_s": 11.0, "commit": "0466123"}
+    assert conv.kept_rows(tmp_path / "none.csv", 11.0) == []
+
+
 def test_travel_windows_average_each_5_m_of_travel_after_contact() -> None:
     import numpy as np
 
