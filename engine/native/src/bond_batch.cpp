@@ -38,7 +38,8 @@
 // Layout for speed: bonds go in blocks of kBlock; what the arithmetic needs of the atoms (the
 // differences xb - xa and vb - va, and omega of both; in mixed wb - wa and wa + wb) is first
 // gathered into per-block arrays in bond order (hardware gathers in the AVX-512 build), then the
-// arithmetic loop reads only contiguous data. Every per-bond value in that loop is as wide as the arithmetic (alive and flag
+// arithmetic loop reads only contiguous data. Every per-bond value in that loop is as wide as the
+// arithmetic (alive and flag
 // go through per-block copies of that width), so GCC vectorizes it at one width: one byte-sized
 // array in the loop makes it pick 64 bonds per iteration (8 registers per value) and spill most.
 #include "bond_batch.h"
@@ -112,7 +113,8 @@ __attribute__((always_inline)) inline double rsqrt_r(double x) {
 #if defined(RUBBLE_BATCH_HW_DIV)
   return 1.0 / __builtin_sqrt(x);
 #else
-  const double y0 = __builtin_bit_cast(double, INT64_C(0x5fe6eb50c7b537a9) - (__builtin_bit_cast(int64_t, x) >> 1));
+  const double y0 = __builtin_bit_cast(double,
+                                       INT64_C(0x5fe6eb50c7b537a9) - (__builtin_bit_cast(int64_t, x) >> 1));
   const double hx = 0.5 * x;
   double y = y0;
   y = FMA(y, FMA(-hx * y, y, 0.5), y);
@@ -509,8 +511,8 @@ __attribute__((always_inline)) inline int batch_body(const BatchIn& in) {
   if constexpr (!kMixed && kIncrement) {
     static_assert(kBlock == kContactBlock, "the contact block reads the bond block's arrays");
     if (const ContactBatchIn* c = in.contact)
-      RUBBLE_CONTACT_BLOCK_FN(g, c->uniform, b0, m, c->hist, c->out, c->stride, c->dt, c->update, out, S, live64,
-                              flag64);
+      RUBBLE_CONTACT_BLOCK_FN(g, c->uniform, b0, m, c->hist, c->out, c->stride, c->dt, c->update, out, S,
+                              live64, flag64);
   }
   }
   return nflagged;
@@ -524,8 +526,10 @@ template <typename R>
 int dispatch(const BatchIn& in, bool uniform, bool damping) {
   if (!in.increment) {  // loads only: the strength criterion plays no part
     if (uniform)
-      return damping ? batch_body<R, false, true, true, false>(in) : batch_body<R, false, true, false, false>(in);
-    return damping ? batch_body<R, false, false, true, false>(in) : batch_body<R, false, false, false, false>(in);
+      return damping ? batch_body<R, false, true, true, false>(in)
+                     : batch_body<R, false, true, false, false>(in);
+    return damping ? batch_body<R, false, false, true, false>(in)
+                   : batch_body<R, false, false, false, false>(in);
   }
   if (in.tension_only) {
     if (uniform)
@@ -547,7 +551,8 @@ int RUBBLE_BATCH_FN(const BatchIn& in, bool uniform, bool damping) {
   // bits stay the same on every rank.
   const unsigned csr = __builtin_ia32_stmxcsr();
   __builtin_ia32_ldmxcsr(csr | 0x8040u);
-  const int nflagged = in.mixed ? dispatch<float>(in, uniform, damping) : dispatch<double>(in, uniform, damping);
+  const int nflagged = in.mixed ? dispatch<float>(in, uniform, damping)
+                                : dispatch<double>(in, uniform, damping);
   __builtin_ia32_ldmxcsr(csr);
   return nflagged;
 #else

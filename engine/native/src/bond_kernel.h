@@ -263,7 +263,8 @@ inline int bond_step(double* st, const double* xa, const double* xb, const doubl
       const double tt = std::sqrt(dot(tfs, tfs)) * c.inv_area + tt_term;
       const bool bs = ts >= p.sigma_max, bt = tt >= p.tau_max;
       if (bs || bt) {  // reported: the stresses of the state the bond is removed in
-        o.sigma = (p.tension_only ? st[0] : std::fabs(st[0])) * c.inv_area + std::sqrt(dot(mb, mb)) * c.r_over_i;
+        o.sigma = (p.tension_only ? st[0] : std::fabs(st[0])) * c.inv_area +
+                  std::sqrt(dot(mb, mb)) * c.r_over_i;
         o.tau = std::sqrt(dot(fs, fs)) * c.inv_area + std::fabs(st[4]) * c.r_over_j;
         o.ratio = o.sigma / p.sigma_max > o.tau / p.tau_max ? o.sigma / p.sigma_max : o.tau / p.tau_max;
         return bs && bt ? kBrokeBoth : (bs ? kBrokeSigma : kBrokeTau);

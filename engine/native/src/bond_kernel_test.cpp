@@ -37,7 +37,8 @@ struct Loads {
   }
   double at(size_t k) const { return mixed ? f[k] : d[k]; }
   bool same(size_t k, const Loads& o, size_t ko) const {  // bit for bit
-    return mixed ? std::memcmp(&f[k], &o.f[ko], sizeof(float)) == 0 : std::memcmp(&d[k], &o.d[ko], sizeof(double)) == 0;
+    return mixed ? std::memcmp(&f[k], &o.f[ko], sizeof(float)) == 0
+                 : std::memcmp(&d[k], &o.d[ko], sizeof(double)) == 0;
   }
 };
 
@@ -102,7 +103,8 @@ int main() {
     const double ang = W * nsteps * dt;
     const double mag = std::sqrt(s.fs[0] * s.fs[0] + s.fs[1] * s.fs[1] + s.fs[2] * s.fs[2]);
     check(close(mag, 10.0, 1e-6), "rigid rotation keeps |Fs|", mag, 10.0);
-    check(close(s.fs[0], -10.0 * std::sin(ang), 1e-4), "shear turns with the axis (x)", s.fs[0], -10 * std::sin(ang));
+    check(close(s.fs[0], -10.0 * std::sin(ang), 1e-4), "shear turns with the axis (x)", s.fs[0],
+          -10 * std::sin(ang));
     check(std::fabs(s.fn) < 1e-6, "rigid rotation adds no normal force", s.fn, 0.0);
   }
   // Breaking: tension at sigma_max * A.
@@ -120,7 +122,8 @@ int main() {
       if (out.broke) break;
     }
     check(out.broke == kBrokeSigma, "tension breaks on sigma", out.broke, kBrokeSigma);
-    check(close(s.fn, q.sigma_max * sec.area, 1e-4), "break force = sigma_max A", s.fn, q.sigma_max * sec.area);
+    check(close(s.fn, q.sigma_max * sec.area, 1e-4), "break force = sigma_max A", s.fn,
+          q.sigma_max * sec.area);
     check(out.force_a[0] == 0.0, "a broken bond carries no force", out.force_a[0], 0.0);
   }
   // When a bond breaks under a steady pull with a coarse step (each step adds 1.1 % of sigma_max A):
@@ -150,7 +153,8 @@ int main() {
   }
   // The vectorized batch agrees with bond_step() to round-off for every bond it does not flag
   // (same inputs each step, 1e-12 of the size of each force, moment and load in double, 2e-6 in
-  // mixed precision, where a torque is the difference of a moment and the force's moment), never leaves a bond unflagged that bond_step() would break, and flags the
+  // mixed precision, where a torque is the difference of a moment and the force's moment), never
+  // leaves a bond unflagged that bond_step() would break, and flags the
   // breaking bonds (left for bond_step(), as the driver does). Its result for a bond does not
   // depend on where the bond sits in the list (lane, block, remainder), bit for bit: that is what
   // keeps MPI runs identical to serial ones. Every build this binary has and this CPU runs, in
@@ -263,8 +267,8 @@ int main() {
         for (int k = 0; k < 8; ++k) s8[k] = pre[k * nb + b];
         BondLoads o;
         const int a = ia[b], bb = ib[b];
-        const int br = bond_step(s8, &x[3 * a], &x[3 * bb], &v[3 * a], &v[3 * bb], &w[3 * a], &w[3 * bb], c, q,
-                                 dt, true, false, o);
+        const int br = bond_step(s8, &x[3 * a], &x[3 * bb], &v[3 * a], &v[3 * bb], &w[3 * a], &w[3 * bb],
+                                 c, q, dt, true, false, o);
         if (isf[b]) {
           ++nflagged;
           for (int k = 0; k < 8; ++k) bad += std::memcmp(&st[k * nb + b], &pre[k * nb + b], 8) != 0;
@@ -369,23 +373,28 @@ int main() {
       same_alive += alive[b] == hist_alive[b];
       const double sf = std::fabs(hist[b]) + std::fabs(hist[nb + b]) + std::fabs(hist[2 * nb + b]) +
                         std::fabs(hist[3 * nb + b]);
-      const double sm = std::fabs(hist[4 * nb + b]) + std::fabs(hist[5 * nb + b]) + std::fabs(hist[6 * nb + b]) +
-                        std::fabs(hist[7 * nb + b]);
-      for (int k = 0; k < 8; ++k) drift = std::fmax(drift, rel(st[k * nb + b], hist[k * nb + b], k < 4 ? sf : sm));
+      const double sm = std::fabs(hist[4 * nb + b]) + std::fabs(hist[5 * nb + b]) +
+                        std::fabs(hist[6 * nb + b]) + std::fabs(hist[7 * nb + b]);
+      for (int k = 0; k < 8; ++k)
+        drift = std::fmax(drift, rel(st[k * nb + b], hist[k * nb + b], k < 4 ? sf : sm));
     }
-    std::printf("batch (%s, %s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
-                "after 200 steps\n",
-                isa, prec, nflagged, broke, worst, drift);
-    check(bad == 0, "batch leaves flagged bonds alone and flags every bond that breaks", static_cast<double>(bad),
-          0.0);
-    check(worst <= tol_step, "batch = bond_step to 1e-12 (mixed: 2e-6) (same inputs, every step)", worst, tol_step);
+    std::printf(
+        "batch (%s, %s): %ld flagged, %ld broke, largest difference to bond_step() %.2e per step, %.2e "
+        "after 200 steps\n",
+        isa, prec, nflagged, broke, worst, drift);
+    check(bad == 0, "batch leaves flagged bonds alone and flags every bond that breaks",
+          static_cast<double>(bad), 0.0);
+    check(worst <= tol_step, "batch = bond_step to 1e-12 (mixed: 2e-6) (same inputs, every step)",
+          worst, tol_step);
     check(drift <= tol_drift, "batch = bond_step to 1e-10 (mixed: 1e-5) after 200 steps", drift, tol_drift);
     check(same_alive == nb, "batch and bond_step break the same bonds", static_cast<double>(same_alive), nb);
-    check(order == 0, "batch: same bits whatever the bond's place in the list", static_cast<double>(order), 0.0);
+    check(order == 0, "batch: same bits whatever the bond's place in the list",
+          static_cast<double>(order), 0.0);
     check(loads_only == 0, "batch without increment: the step's loads bit for bit, state untouched",
           static_cast<double>(loads_only), 0.0);
     check(broke == 2, "batch flags the two breaking bonds", static_cast<double>(broke), 2.0);
-    check(other_load == 0, "batch: gathers and plain loads give the same bits", static_cast<double>(other_load), 0.0);
+    check(other_load == 0, "batch: gathers and plain loads give the same bits",
+          static_cast<double>(other_load), 0.0);
     check(per_bond == 0, "batch: per-bond constants equal to the uniform ones give the same bits",
           static_cast<double>(per_bond), 0.0);
   }
@@ -430,8 +439,8 @@ int main() {
       o.assign(9 * S, 0.0);
       for (int p = 0; p < np; ++p) {
         double hh[3] = {h[p], h[S + p], h[2 * S + p]}, L[9];
-        contact_step(&x[3 * ia[p]], &x[3 * ib[p]], &v[3 * ia[p]], &v[3 * ib[p]], &w[3 * ia[p]], &w[3 * ib[p]], rc, rc,
-                     mc, mc, cc, dt, update, hh, L);
+        contact_step(&x[3 * ia[p]], &x[3 * ib[p]], &v[3 * ia[p]], &v[3 * ib[p]], &w[3 * ia[p]], &w[3 * ib[p]],
+                     rc, rc, mc, mc, cc, dt, update, hh, L);
         for (int k = 0; k < 3; ++k) h[k * S + p] = hh[k];
         for (int k = 0; k < 9; ++k) o[k * S + p] = L[k];
       }
@@ -449,7 +458,8 @@ int main() {
       ++touching;
       // Coulomb: after the update the elastic tangential force kt |shear| is within mu |Fn|, and
       // a sliding contact's tangential force (no damping then) is mu |Fn|.
-      const double hn = std::sqrt(hupd[p] * hupd[p] + hupd[S + p] * hupd[S + p] + hupd[2 * S + p] * hupd[2 * S + p]);
+      const double hn = std::sqrt(hupd[p] * hupd[p] + hupd[S + p] * hupd[S + p] +
+                                  hupd[2 * S + p] * hupd[2 * S + p]);
       const double r = std::sqrt(d2), en[3] = {(xa[0] - xb[0]) / r, (xa[1] - xb[1]) / r, (xa[2] - xb[2]) / r};
       const double fn = oupd[p] * en[0] + oupd[S + p] * en[1] + oupd[2 * S + p] * en[2];
       const double kt = std::sqrt(0.5 * rc * (2 * rc - r)) * cc.k_t;
@@ -460,9 +470,11 @@ int main() {
       if (ftm > 0 && std::fabs(ftm - cc.mu * std::fabs(fn)) <= 1e-9 * ftm) ++sliding;
     }
     std::printf("contacts: %ld of %d pairs touch, %ld slide\n", touching, np, sliding);
-    check(touching > np / 4 && touching < np, "contact test: some pairs touch, some do not", touching, np / 2.0);
+    check(touching > np / 4 && touching < np, "contact test: some pairs touch, some do not", touching,
+          np / 2.0);
     check(sliding > 0, "contact test: some contacts slide", static_cast<double>(sliding), 1.0);
-    check(coulomb == 0, "contact_step: elastic tangential force within mu |Fn| after the update", static_cast<double>(coulomb), 0.0);
+    check(coulomb == 0, "contact_step: elastic tangential force within mu |Fn| after the update",
+          static_cast<double>(coulomb), 0.0);
     for (const char* isa : {"baseline", "avx2", "avx512"}) {
       const ContactBatchFn cb = contact_batch_build(isa);
       const BatchFn bb = bond_batch_build(isa);
@@ -498,8 +510,10 @@ int main() {
             const std::vector<double>& hr = update ? hupd : href;
             const std::vector<double>& orf = update ? oupd : oref;
             for (int p = 0; p < np; ++p) {
-              for (int k = 0; k < 3; ++k) diff += std::memcmp(&h[k * S + p], &hr[k * S + p], sizeof(double)) != 0;
-              for (int k = 0; k < 9; ++k) diff += std::memcmp(&o[k * S + p], &orf[k * S + p], sizeof(double)) != 0;
+              for (int k = 0; k < 3; ++k)
+                diff += std::memcmp(&h[k * S + p], &hr[k * S + p], sizeof(double)) != 0;
+              for (int k = 0; k < 9; ++k)
+                diff += std::memcmp(&o[k * S + p], &orf[k * S + p], sizeof(double)) != 0;
             }
           }
       check(diff == 0, "contact batch = contact_step bit for bit", static_cast<double>(diff), 0.0);
@@ -547,7 +561,8 @@ int main() {
       const int nf1 = bond_run(&cin, fused);
       long fdiff = 0;
       for (int p = 0; p < np; ++p) {
-        for (int k = 0; k < 3; ++k) fdiff += std::memcmp(&h[k * S + p], &hupd[k * S + p], sizeof(double)) != 0;
+        for (int k = 0; k < 3; ++k)
+          fdiff += std::memcmp(&h[k * S + p], &hupd[k * S + p], sizeof(double)) != 0;
         for (int k = 0; k < 9; ++k) {
           const double want = plain[k * S + p] + oupd[k * S + p];
           fdiff += std::memcmp(&fused[k * S + p], &want, sizeof(double)) != 0;

@@ -22,7 +22,8 @@ void BondList::check_arrivals(bigint step) {
   const int maxb = opts_->maxb;
   int* tag = atom->tag;
   double** st = fix_state_->array_atom;
-  if (atom->map_tag_max + 1 > static_cast<int>(owned_build_.size())) owned_build_.resize(atom->map_tag_max + 1, -1);
+  if (atom->map_tag_max + 1 > static_cast<int>(owned_build_.size()))
+    owned_build_.resize(atom->map_tag_max + 1, -1);
   if (!valid_) return;
   const double stamp = 1.0 + static_cast<double>(lmp_->update->ntimestep);
   for (int i = 0; i < nlocal; ++i) {
@@ -50,7 +51,8 @@ void BondList::rebuild(bigint step) {
   double* radius = atom->radius;
   double* rmass = atom->rmass;
 
-  if (nall > 0 && (atom->x[nall - 1] != atom->x[0] + 3 * (nall - 1) || atom->v[nall - 1] != atom->v[0] + 3 * (nall - 1) ||
+  if (nall > 0 && (atom->x[nall - 1] != atom->x[0] + 3 * (nall - 1) ||
+                   atom->v[nall - 1] != atom->v[0] + 3 * (nall - 1) ||
                    atom->omega[nall - 1] != atom->omega[0] + 3 * (nall - 1)))
     lmp_->error->one(FLERR, "rubble_bonds: per-atom x, v, omega are not contiguous arrays");
 
@@ -199,8 +201,8 @@ BatchIn BondList::batch_in(int n, const int* ia, const int* ib, const uint8_t* a
 }
 
 BatchIn BondList::batch_input(double dt) {
-  return batch_in(nb_, pairs_.ia.data(), pairs_.ib.data(), alive_.data(), st_.data(), out_.data(), out_f_.data(),
-                  flagged_.data(), cap_, cst_.data(), dt);
+  return batch_in(nb_, pairs_.ia.data(), pairs_.ib.data(), alive_.data(), st_.data(), out_.data(),
+                  out_f_.data(), flagged_.data(), cap_, cst_.data(), dt);
 }
 
 void BondList::batch_loads(const int* sel, int n, bool add_contacts, const double* cload, long cstride) {
@@ -222,8 +224,9 @@ void BondList::batch_loads(const int* sel, int n, bool add_contacts, const doubl
       for (int f = 0; f < kNumBatchConst; ++f) sub_cst_[f * S + j] = cst_[f * cap_ + b];
   }
   flagged_scratch_.resize(S);
-  BatchIn in = batch_in(n, sub_ia_.data(), sub_ia_.data() + S, sub_alive_.data(), sub_st_.data(), sub_out_.data(),
-                        sub_out_f_.data(), flagged_scratch_.data(), S, sub_cst_.data(), lmp_->update->dt);
+  BatchIn in = batch_in(n, sub_ia_.data(), sub_ia_.data() + S, sub_alive_.data(), sub_st_.data(),
+                        sub_out_.data(), sub_out_f_.data(), flagged_scratch_.data(), S, sub_cst_.data(),
+                        lmp_->update->dt);
   in.increment = false;
   bond_batch(in, uniform_, opts_->params.damping > 0.0);
   for (int j = 0; j < n; ++j)
@@ -245,8 +248,8 @@ bool BondList::exact_step(int b, bigint step, bool increment, double dt, BreakEv
   double s8[8];
   for (int k = 0; k < 8; ++k) s8[k] = st_[k * cap_ + b];
   BondLoads o;
-  const int broke = bond_step(s8, x[a], x[bb], v[a], v[bb], omega[a], omega[bb], c, opts_->params, dt, increment,
-                              !increment, o);
+  const int broke = bond_step(s8, x[a], x[bb], v[a], v[bb], omega[a], omega[bb], c, opts_->params, dt,
+                              increment, !increment, o);
   if (broke) {
     const int nlocal = atom->nlocal;
     bool logged = false;
@@ -278,7 +281,8 @@ bool BondList::exact_step(int b, bigint step, bool increment, double dt, BreakEv
     }
     return logged;
   }
-  const double stretch = (o.length - atom->radius[a] - atom->radius[bb]) / (atom->radius[a] + atom->radius[bb]);
+  const double stretch = (o.length - atom->radius[a] - atom->radius[bb]) /
+                         (atom->radius[a] + atom->radius[bb]);
   if (stretch > opts_->max_stretch) {
     char buf[240];
     std::snprintf(buf, sizeof buf,

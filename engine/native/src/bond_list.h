@@ -45,7 +45,8 @@ class BondList {
  public:
   explicit BondList(LAMMPS_NS::LAMMPS* lmp) : lmp_(lmp) {}
   // The options (kept by the caller) and the per-atom arrays: state rows and intact-bond counts.
-  void configure(const BondOptions* opts, LAMMPS_NS::FixPropertyAtom* state, LAMMPS_NS::FixPropertyAtom* count) {
+  void configure(const BondOptions* opts, LAMMPS_NS::FixPropertyAtom* state,
+                 LAMMPS_NS::FixPropertyAtom* count) {
     opts_ = opts;
     fix_state_ = state;
     fix_count_ = count;
@@ -118,8 +119,8 @@ class BondList {
   const BondConst& const_of(int b) const { return uniform_ ? uc_ : bc_[b]; }
   // The batch's input for n bonds in the batch's layout (ia, ib, alive, state, loads, flags,
   // per-bond constants with that stride); the rest from the options and the list.
-  BatchIn batch_in(int n, const int* ia, const int* ib, const uint8_t* alive, double* st, double* out, float* out_f,
-                   int* flagged, long stride, const double* cst, double dt) const;
+  BatchIn batch_in(int n, const int* ia, const int* ib, const uint8_t* alive, double* st, double* out,
+                   float* out_f, int* flagged, long stride, const double* cst, double dt) const;
 
   LAMMPS_NS::LAMMPS* lmp_;
   const BondOptions* opts_ = nullptr;

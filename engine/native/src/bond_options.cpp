@@ -93,7 +93,8 @@ BondOptions parse_bond_options(LAMMPS_NS::LAMMPS* lmp, int narg, char** arg) {
     error->all(FLERR, "rubble_bonds: kn, kt, sigma_max and tau_max are required");
   if (p.kn <= 0 || p.kt <= 0) error->all(FLERR, "rubble_bonds: kn and kt must be > 0");
   if (p.lambda <= 0) error->all(FLERR, "rubble_bonds: lambda must be > 0");
-  if (p.sigma_max <= 0 || p.tau_max <= 0) error->all(FLERR, "rubble_bonds: sigma_max and tau_max must be > 0");
+  if (p.sigma_max <= 0 || p.tau_max <= 0)
+    error->all(FLERR, "rubble_bonds: sigma_max and tau_max must be > 0");
   if (p.damping < 0) error->all(FLERR, "rubble_bonds: damping must be >= 0");
   if (o.cutoff < 1.0) error->all(FLERR, "rubble_bonds: cutoff must be >= 1");
   if (o.maxb < 1 || o.maxb > 64) error->all(FLERR, "rubble_bonds: max_bonds must be in 1..64");

@@ -19,7 +19,8 @@ struct BondOptions {
   LAMMPS_NS::bigint form_step = 0;
   int maxb = 12;                       // slots per atom (max_bonds)
   int groupbit = 1;                    // atoms that bond (group)
-  int skip_bit = 0;                    // bonds with both ends in this group are left out of the list (far field)
+  int skip_bit = 0;                    // bonds with both ends in this group are left out of the list
+                                       // (far field)
   double max_stretch = 0.5;            // a bond longer than (1 + this) (r_a + r_b) is an error
   bool mixed = false;                  // the batch in mixed precision (precision mixed)
   LAMMPS_NS::bigint ratio_every = 0;   // > 0: per-atom stress ratios also on multiples of this step

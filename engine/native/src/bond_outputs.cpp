@@ -60,7 +60,8 @@ void BondOutputs::open(const BondOptions& opts) {
     stats_fp_ = std::fopen(opts.stats_path.c_str(), mode);
     if (!stats_fp_) lmp_->error->one(FLERR, ("rubble_bonds: cannot open " + opts.stats_path).c_str());
     if (!opts.append)
-      std::fprintf(stats_fp_, "step time intact broken broken_sigma broken_tau energy max_ratio max_stretch\n");
+      std::fprintf(stats_fp_,
+                   "step time intact broken broken_sigma broken_tau energy max_ratio max_stretch\n");
   }
   if (!opts.breaks_path.empty()) {
     breaks_fp_ = std::fopen(opts.breaks_path.c_str(), mode);
@@ -157,8 +158,8 @@ void BondOutputs::flush(bigint step, bool formed) {
     static const char* names[] = {"none", "sigma", "tau", "both"};
     for (size_t k : order) {
       const double* e = &all[k * kW];
-      std::fprintf(breaks_fp_, "%.0f %.10g %.0f %.0f %.10g %.10g %.10g %s %.10g %.10g\n", e[0], e[1], e[2], e[3],
-                   e[4], e[5], e[6], names[static_cast<int>(e[7]) & 3], e[8], e[9]);
+      std::fprintf(breaks_fp_, "%.0f %.10g %.0f %.0f %.10g %.10g %.10g %s %.10g %.10g\n", e[0], e[1], e[2],
+                   e[3], e[4], e[5], e[6], names[static_cast<int>(e[7]) & 3], e[8], e[9]);
     }
     std::fflush(breaks_fp_);
   }
@@ -213,8 +214,9 @@ void BondOutputs::dump_bonds(const char* path, bool formed) const {
   for (size_t k : order) {
     const double* r = &all[k * kW];
     for (int c = 0; c < kW; ++c) {
-      const std::to_chars_result res = c < 4 ? std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::fixed, 0)
-                                             : std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::general, 10);
+      const std::to_chars_result res =
+          c < 4 ? std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::fixed, 0)
+                : std::to_chars(buf, buf + sizeof buf, r[c], std::chars_format::general, 10);
       text.append(buf, res.ptr);
       text.push_back(c + 1 < kW ? ' ' : '\n');
     }

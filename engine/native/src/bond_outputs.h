@@ -54,7 +54,8 @@ class BondOutputs {
   // formed: bonds have formed (before, the rows hold no bonds to read).
   BondStats stats(bool formed) const;                     // collective
   void flush(LAMMPS_NS::bigint step, bool formed);        // collective: stats line and break events to files
-  void dump_bonds(const char* path, bool formed) const;   // collective: every bond, one line each, rank 0 writes
+  void dump_bonds(const char* path, bool formed) const;   // collective: every bond, one line each,
+                                                          // rank 0 writes
 
  private:
   LAMMPS_NS::LAMMPS* lmp_;

@@ -45,6 +45,8 @@ inline int find_slot(const double* slots, int maxb, int partner, bool any_sign) 
 }
 
 // The slot of `partner`, intact or broken, -1 if none.
-inline int slot_of(const double* slots, int maxb, int partner) { return find_slot(slots, maxb, partner, true); }
+inline int slot_of(const double* slots, int maxb, int partner) {
+  return find_slot(slots, maxb, partner, true);
+}
 
 }  // namespace rubble

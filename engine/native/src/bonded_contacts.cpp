@@ -81,7 +81,8 @@ void BondedContacts::load_constants() {
     lmp_->error->all(FLERR, "rubble_bonds: contacts native needs SI units");
   auto table = [&](const char* name) {
     auto* f = static_cast<LAMMPS_NS::FixPropertyGlobal*>(
-        modify->find_fix_property(name, "property/global", "peratomtypepair", nt, nt, "rubble_bonds contacts native"));
+        modify->find_fix_property(name, "property/global", "peratomtypepair", nt, nt,
+                                  "rubble_bonds contacts native"));
     return f;
   };
   LAMMPS_NS::FixPropertyGlobal* kn = table("kn");

@@ -59,7 +59,8 @@ class BondedContacts {
   const PairList& pairs() const { return pairs_; }
   int size() const { return nc_; }
   long stride() const { return ccap_; }
-  const double* loads() const { return cout_.data(); }  // cout[k * stride + p]: F on a, torque on a, torque on b
+  const double* loads() const { return cout_.data(); }  // cout[k * stride + p]: F on a, torque on a,
+                                                        // torque on b
   double history(int k, int p) const { return ch_[k * ccap_ + p]; }  // k = 0..2, m
 
  private:

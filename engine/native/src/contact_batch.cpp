@@ -35,8 +35,10 @@ void contact_body(const ContactBatchIn& in) {
     };
     for (; in.hw_gather && j0 + 8 <= m; j0 += 8) {
       const __m256i three = _mm256_set1_epi32(3);
-      const __m256i a3 = _mm256_mullo_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(ia + p0 + j0)), three);
-      const __m256i b3 = _mm256_mullo_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(ib + p0 + j0)), three);
+      const __m256i a3 = _mm256_mullo_epi32(
+          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ia + p0 + j0)), three);
+      const __m256i b3 = _mm256_mullo_epi32(
+          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ib + p0 + j0)), three);
       for (int q = 0; q < 2; ++q) {  // d = xb - xa, dv = vb - va
         const double* P = q ? V : X;
         for (int c = 0; c < 3; ++c)
@@ -86,9 +88,9 @@ void contact_body(const ContactBatchIn& in) {
 #define RUBBLE_CONTACT_BLOCK_FN contact_block_base
 #endif
 
-void RUBBLE_CONTACT_BLOCK_FN(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m, double* H,
-                             double* O, long S, double dt, bool update, double* B, long BS, const long* live,
-                             const long* flag) {
+void RUBBLE_CONTACT_BLOCK_FN(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m,
+                             double* H, double* O, long S, double dt, bool update, double* B, long BS,
+                             const long* live, const long* flag) {
   contact_block<true, true>(g, nullptr, u, p0, m, H, O, S, dt, update, B, BS, live, flag);
 }
 

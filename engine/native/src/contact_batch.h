@@ -60,14 +60,14 @@ void contact_batch_avx512(const ContactBatchIn& in);
 // -fno-trapping-math so that its selects vectorize): the bond batch of the same build calls it for
 // its block of bonds: it adds the contact loads to the bonds' (B, stride BS) and writes them to O
 // only for bonds that broke or are flagged (live, flag: the bond batch's per-lane masks).
-void contact_block_base(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m, double* H,
-                        double* O, long S, double dt, bool update, double* B, long BS, const long* live,
-                        const long* flag);
-void contact_block_avx2(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m, double* H,
-                        double* O, long S, double dt, bool update, double* B, long BS, const long* live,
-                        const long* flag);
-void contact_block_avx512(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m, double* H,
-                          double* O, long S, double dt, bool update, double* B, long BS, const long* live,
-                        const long* flag);
+void contact_block_base(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m,
+                        double* H, double* O, long S, double dt, bool update, double* B, long BS,
+                        const long* live, const long* flag);
+void contact_block_avx2(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m,
+                        double* H, double* O, long S, double dt, bool update, double* B, long BS,
+                        const long* live, const long* flag);
+void contact_block_avx512(const double (&g)[12][kContactBlock], const ContactUniform& u, int p0, int m,
+                          double* H, double* O, long S, double dt, bool update, double* B, long BS,
+                          const long* live, const long* flag);
 
 }  // namespace rubble

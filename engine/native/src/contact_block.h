@@ -17,11 +17,13 @@ namespace rubble {
 // written to O only in lanes j where live[j] == 0 or flag[j] != 0 (the bond broke, or is re-run
 // and gets its loads again: the driver adds O then). Memory traffic, not arithmetic, limits this.
 template <bool kUniform, bool kAdd>
-__attribute__((always_inline)) inline void contact_block(const double (&g)[12][kContactBlock], const ContactLanes* gr,
-                                                         const ContactUniform& u, int p0, int m, double* __restrict H,
+__attribute__((always_inline)) inline void contact_block(const double (&g)[12][kContactBlock],
+                                                         const ContactLanes* gr, const ContactUniform& u,
+                                                         int p0, int m, double* __restrict H,
                                                          double* __restrict O, long S, double dt, bool update,
                                                          double* __restrict B = nullptr, long BS = 0,
-                                                         const long* live = nullptr, const long* flag = nullptr) {
+                                                         const long* live = nullptr,
+                                                         const long* flag = nullptr) {
   double* __restrict H0 = H;
   double* __restrict H1 = H + S;
   double* __restrict H2 = H + 2 * S;
@@ -92,9 +94,10 @@ __attribute__((always_inline)) inline void contact_block(const double (&g)[12][k
     const double tor1 = eny * Ft3 - enz * Ft2;
     const double tor2 = enz * Ft1 - enx * Ft3;
     const double tor3 = enx * Ft2 - eny * Ft1;
-    const double L[9] = {touch ? Fn * enx + Ft1 : 0.0, touch ? Fn * eny + Ft2 : 0.0, touch ? Fn * enz + Ft3 : 0.0,
-                         touch ? -cri * tor1 : 0.0,     touch ? -cri * tor2 : 0.0,     touch ? -cri * tor3 : 0.0,
-                         touch ? -crj * tor1 : 0.0,     touch ? -crj * tor2 : 0.0,     touch ? -crj * tor3 : 0.0};
+    const double L[9] = {
+        touch ? Fn * enx + Ft1 : 0.0, touch ? Fn * eny + Ft2 : 0.0, touch ? Fn * enz + Ft3 : 0.0,
+        touch ? -cri * tor1 : 0.0,     touch ? -cri * tor2 : 0.0,     touch ? -cri * tor3 : 0.0,
+        touch ? -crj * tor1 : 0.0,     touch ? -crj * tor2 : 0.0,     touch ? -crj * tor3 : 0.0};
     if (kAdd) {
       const bool keep = live[j] == 0 || flag[j] != 0;
       for (int k = 0; k < 9; ++k) {

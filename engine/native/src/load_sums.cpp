@@ -10,8 +10,9 @@ namespace {
 // instructions in this loop than the same loop as a member of ParallelBonds, callgrind; this way
 // 1.3 % fewer).
 template <typename T, int kContacts>
-[[gnu::noinline]] void sum(int nlocal, const int* start, const int* ent, const T* F, long S, const int* cstart,
-                           const int* cent, const double* C, long CS, double** fext, double** torque) {
+[[gnu::noinline]] void sum(int nlocal, const int* start, const int* ent, const T* F, long S,
+                           const int* cstart, const int* cent, const double* C, long CS, double** fext,
+                           double** torque) {
   // Row k of pair b's loads: the bond's, with its contact's in mode 2.
   auto load = [&](int k, int b) -> double {
     if constexpr (kContacts == 2) return static_cast<double>(F[k * S + b]) + C[k * CS + b];
@@ -74,8 +75,8 @@ template <typename T, int kContacts>
 void run(const LoadSumsIn& in, const T* F, double** fext, double** torque) {
   const PairList* pairs = kContacts > 0 ? in.pairs : nullptr;
   sum<T, kContacts>(in.nlocal, in.bonds->start.data(), in.bonds->ent.data(), F, in.stride,
-                    pairs ? pairs->start.data() : nullptr, pairs ? pairs->ent.data() : nullptr, in.cloads, in.cstride,
-                    fext, torque);
+                    pairs ? pairs->start.data() : nullptr, pairs ? pairs->ent.data() : nullptr,
+                    in.cloads, in.cstride, fext, torque);
 }
 
 }  // namespace

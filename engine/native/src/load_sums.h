@@ -21,7 +21,8 @@ struct LoadSumsIn {
   const float* loads_f = nullptr;
   long stride = 0;
   ContactLoads contacts = ContactLoads::kNone;
-  const PairList* pairs = nullptr;   // the bonded contacts' pairs (their per-atom entries: the pairs not bonds)
+  const PairList* pairs = nullptr;   // the bonded contacts' pairs (their per-atom entries: the pairs
+                                     // not bonds)
   const double* cloads = nullptr;    // their loads, cloads[k * cstride + p]
   long cstride = 0;
 };

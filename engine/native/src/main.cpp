@@ -194,7 +194,8 @@ class Driver {
     }
     if (target < 0) lmp_->error->all(FLERR, "rubble_run: give steps N or upto STEP");
     if (every < 1) lmp_->error->all(FLERR, "rubble_run: every must be >= 1");
-    if (bonds_every > 0 && bonds_prefix.empty()) lmp_->error->all(FLERR, "rubble_run: bonds_every needs bonds_prefix");
+    if (bonds_every > 0 && bonds_prefix.empty())
+      lmp_->error->all(FLERR, "rubble_run: bonds_every needs bonds_prefix");
     const int me = lmp_->comm->me;
     const double t0 = MPI_Wtime();
     double last_ckpt = t0;

@@ -104,8 +104,8 @@ struct PairList {
         if (i < 0 || i >= nlocal) continue;
         double* row = rows[i] + kHead;
         int s = end ? sb[p] : sa[p];
-        if (s < 0 || (any_sign ? static_cast<int>(std::fabs(row[kSlot * s])) : static_cast<int>(row[kSlot * s])) !=
-                         partner)
+        if (s < 0 || (any_sign ? static_cast<int>(std::fabs(row[kSlot * s]))
+                               : static_cast<int>(row[kSlot * s])) != partner)
           s = find_slot(row, maxb_, partner, any_sign);
         if (s < 0) continue;
         write(p, row + kSlot * s);

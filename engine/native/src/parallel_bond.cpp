@@ -60,12 +60,13 @@ ParallelBonds::ParallelBonds(LAMMPS_NS::LAMMPS* lmp)
 
 ParallelBonds::~ParallelBonds() {
   if (profile_ && prof_steps_ > 0)
-    std::fprintf(stderr,
-                 "RUBBLE_BOND_PROFILE rank %d: %ld steps, %ld list rebuilds, %ld flagged bond-steps, %d bonds; "
-                 "CPU seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f contacts %.4f total %.4f\n",
-                 lmp_->comm->me, prof_steps_, prof_rebuilds_, prof_flagged_, bonds_.size(), prof_[0], prof_[1],
-                 prof_[2], prof_[3], prof_[4], prof_[5],
-                 prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4] + prof_[5]);
+    std::fprintf(
+        stderr,
+        "RUBBLE_BOND_PROFILE rank %d: %ld steps, %ld list rebuilds, %ld flagged bond-steps, %d bonds; "
+        "CPU seconds: rebuild %.4f batch %.4f flagged %.4f sums %.4f rows %.4f contacts %.4f total %.4f\n",
+        lmp_->comm->me, prof_steps_, prof_rebuilds_, prof_flagged_, bonds_.size(), prof_[0], prof_[1],
+        prof_[2], prof_[3], prof_[4], prof_[5],
+        prof_[0] + prof_[1] + prof_[2] + prof_[3] + prof_[4] + prof_[5]);
 }
 
 // --- Set-up ---------------------------------------------------------------------------------------
@@ -89,11 +90,14 @@ void ParallelBonds::create_fixes() {
   const int nvalues = kHead + kSlot * opts_.maxb;
   for (int i = 0; i < nvalues; ++i) cmd += " 0";
   run_command(lmp_, cmd);
-  run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount + " scalar yes no no 0");
-  run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio + " scalar yes no no 0");
+  run_command(lmp_, std::string("fix ") + kFixCount + " all property/atom " + kFixCount +
+                    " scalar yes no no 0");
+  run_command(lmp_, std::string("fix ") + kFixRatio + " all property/atom " + kFixRatio +
+                    " scalar yes no no 0");
   run_command(lmp_, std::string("fix ") + kFixExt + " all external pf/callback 1 1");
   // rubble/sync is registered with rubble's other styles (fix_styles.h, style_rubble.h).
-  run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync" + (opts_.contacts ? " contacts" : ""));
+  run_command(lmp_, std::string("fix ") + kFixSync + " all rubble/sync" +
+                    (opts_.contacts ? " contacts" : ""));
   LAMMPS_NS::Fix* sync = find_fix(lmp_, kFixSync);
   if (!sync || std::strcmp(sync->style, "rubble/sync") != 0)
     lmp_->error->all(FLERR, "rubble_bonds: fix rubbleSync is not a rubble/sync fix");
@@ -248,7 +252,8 @@ void ParallelBonds::compute(bigint step, double** fext) {
   sums.loads = bonds_.loads();
   sums.loads_f = bonds_.loads_f();
   sums.stride = bonds_.stride();
-  sums.contacts = fused ? ContactLoads::kInBondLoads : with_contacts ? ContactLoads::kApart : ContactLoads::kNone;
+  sums.contacts = fused ? ContactLoads::kInBondLoads
+                        : with_contacts ? ContactLoads::kApart : ContactLoads::kNone;
   sums.pairs = &contacts_.pairs();
   sums.cloads = contacts_.loads();
   sums.cstride = contacts_.stride();

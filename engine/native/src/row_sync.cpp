@@ -99,7 +99,8 @@ void RowSync::pre_exchange() {
     lmp_->error->one(FLERR, "rubble_bonds: atoms were removed before rubble's pre_exchange (not supported)");
   for (int i = 0; i < n; ++i)
     if (atom->tag[i] != bonds_->built_tag(i))
-      lmp_->error->one(FLERR, "rubble_bonds: atoms were reordered before rubble's pre_exchange (not supported)");
+      lmp_->error->one(FLERR,
+                       "rubble_bonds: atoms were reordered before rubble's pre_exchange (not supported)");
   // One rank: exchange moves no atom to another rank, and the rebuild after it finds every bond's
   // state in this list by tag. Several: the atoms outside this sub-domain leave now, with their row.
   if (lmp_->comm->nprocs == 1) return;

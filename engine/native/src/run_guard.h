@@ -90,7 +90,8 @@ class FixRubbleGuard : public LAMMPS_NS::Fix {
         // a shrink-wrapped face (LIGGGHTS boundary s or m) follows the atoms at the next reneighbouring,
         // so an atom past it in between is not outside
         for (int k = 0; k < 3; ++k)
-          if ((x[i][k] < lo[k] && domain->boundary[k][0] == 1) || (x[i][k] > hi[k] && domain->boundary[k][1] == 1)) {
+          if ((x[i][k] < lo[k] && domain->boundary[k][0] == 1) ||
+              (x[i][k] > hi[k] && domain->boundary[k][1] == 1)) {
             kind = kOutside;
             worst = i;
           }
@@ -131,7 +132,8 @@ class FixRubbleGuard : public LAMMPS_NS::Fix {
                            : all[0] == kOutside ? "left the domain"
                                                 : "moves faster than the scene allows";
         char extra[96] = {0};
-        if (all[0] == kSpeed) std::snprintf(extra, sizeof extra, " (%.3g m/s, limit %.3g m/s)", sp, speed_max_);
+        if (all[0] == kSpeed)
+          std::snprintf(extra, sizeof extra, " (%.3g m/s, limit %.3g m/s)", sp, speed_max_);
         std::snprintf(msg, sizeof msg,
                       "rubble guard: particle %d %s%s at step " BIGINT_FORMAT ", t = %.6g s, at x = (%.4g, "
                       "%.4g, %.4g) m; time step %.3g s",
