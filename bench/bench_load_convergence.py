@@ -35,7 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
-from bench.lib.provenance import git_commit, report_head  # noqa: E402
+from bench.lib.provenance import cpu_id, git_commit, report_head  # noqa: E402
 from bench.lib.runs import rubble_run  # noqa: E402
 from bench.lib.tables import read_rows, write_csv  # noqa: E402
 
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         if (w, s) not in done
     ]
     with ThreadPoolExecutor(args.jobs) as pool:
-        new = [{**r, "commit": commit} for r in pool.map(run_one, jobs)]
+        new = [{**r, "commit": commit, "cpu": cpu_id()} for r in pool.map(run_one, jobs)]
     rows = sorted(kept + new, key=lambda r: (int(r["layers"]), int(r["seed"])))
     args.out.mkdir(parents=True, exist_ok=True)
     keys = list(dict.fromkeys(k for r in rows for k in r))
@@ -126,7 +126,7 @@ def kept_rows(path: Path, duration_s: float) -> list[Row]:
     does not run again."""
     if not path.is_file():
         return []
-    rows = read_rows(path, frozenset({"commit"}))
+    rows = read_rows(path, frozenset({"commit", "cpu"}))
     return [r for r in rows if r.get("duration_s") is not None and abs(r["duration_s"] - duration_s) < 1e-9]
 
 
@@ -225,14 +225,15 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str,
         f"one row per run, then the mean over the seeds (+- the 95 % half-width, Student's t).",
         "",
         "| layers | d (m) | seed | particles | sigma_max (kPa) | mean F_x | peak F_x | peak of 1 s mean "
-        "| wall (min) | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| wall (min) | commit | CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {int(r['layers'])} | {r['diameter_m']:.3g} | {int(r['seed'])} | {int(r['particles'])} | "
             f"{r['sigma_max_pa'] / 1e3:.1f} | {r['mean_fx_n'] / 1e6:.3f} | {r['peak_fx_n'] / 1e6:.3f} | "
-            f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} | {r.get('commit', '-')} |"
+            f"{r['peak_1s_fx_n'] / 1e6:.3f} | {r['wall_s'] / 60:.1f} | {r.get('commit', '-')} | "
+            f"{r.get('cpu') or 'not recorded'} |"
         )
     lines.append("")
     lines += layer_summary(rows)

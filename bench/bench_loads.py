@@ -40,7 +40,7 @@ sys.path.insert(0, str(REPO))
 
 from bench.bench_load_convergence import layer_summary, trend  # noqa: E402
 from bench.lib.intervals import mean_ci, ratio_ci  # noqa: E402
-from bench.lib.provenance import git_commit, report_head  # noqa: E402
+from bench.lib.provenance import cpu_id, git_commit, report_head  # noqa: E402
 from bench.lib.stack import stack  # noqa: E402
 from bench.lib.tables import read_rows as read_table  # noqa: E402
 from bench.lib.tables import write_csv  # noqa: E402
@@ -250,7 +250,7 @@ def results_row(path: Path) -> Row:
 # --- reading back --------------------------------------------------------------------------------
 
 
-TEXT_COLUMNS = frozenset({"case", "preset", "status", "error", "commit", "run"})
+TEXT_COLUMNS = frozenset({"case", "preset", "status", "error", "commit", "run", "cpu"})
 """Columns read back as text: a commit such as 4344623 is not a number."""
 
 
@@ -362,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             ap.error(str(e))
         rows = run_sweep(args.data.resolve(), points, args.workers, args.duration)
-        stamp = {"commit": commit, "run": started}
+        stamp = {"commit": commit, "run": started, "cpu": cpu_id()}
         old = [r for r in read_rows(runs_csv)] if runs_csv.is_file() else []
         keep = [r for r in old if (r["preset"], r["seed"]) not in {(x["preset"], x["seed"]) for x in rows}]
         args.out.mkdir(parents=True, exist_ok=True)
@@ -374,6 +374,17 @@ def main(argv: list[str] | None = None) -> int:
     args.doc.write_text(report(rows, args, commit, started))
     print(f"bench_loads: {len(rows)} runs -> {runs_csv}, {args.doc}")
     return 0
+
+
+def hosts_text(pts: dict[str, list[Row]]) -> str:
+    """Which CPU each point's runs ran on (the ``cpu`` column; runs before it was kept say "not
+    recorded"): the wall times of points that ran on different hosts do not compare."""
+    by_cpu: dict[str, list[str]] = {}
+    for name, v in pts.items():
+        for cpu in sorted({str(r.get("cpu") or "not recorded") for r in v}):
+            by_cpu.setdefault(cpu, []).append(name)
+    parts = [f"{cpu}: {', '.join(names)}" for cpu, names in sorted(by_cpu.items())]
+    return "Hosts of the runs (the wall times compare only on one host): " + "; ".join(parts) + "."
 
 
 def errorbar_means(ax: Any, x: Any, groups: list[list[float]], **style: Any) -> None:
@@ -579,7 +590,8 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "",
         "| point | runs | mean F_x | peak F_x | peak of 1 s mean | std F_x | f_dom (Hz) | mean F_z "
         "| ride-up peak (m) | rubble volume, mean (m3) | ISO 19906 | ISO / 1.6 | Ralston "
-        "| peak / (ISO / 1.6) | last / middle third | wall per run (min, two at a time beside other jobs) |",
+        "| peak / (ISO / 1.6) | last / middle third | wall per run (min, two at a time beside other jobs; "
+        "hosts below) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -617,6 +629,8 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         "Signs as results.h5 stores the loads: both positive when the ice resists the cone's travel and "
         "presses down on its face. The ISO and Ralston columns use each run's own mean pile height as "
         "ISO's rubble height h_r.",
+        "",
+        hosts_text(pts),
         "",
         "![Horizontal load against thickness](benchmarks/loads_thickness.png)",
         "",

@@ -197,3 +197,14 @@ def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
     assert ": still rising, not steady." in "\n".join(bl.steady_section(bl.by_point(base + rising)))
     assert bl.steady_verdict(0.05, 0.2).startswith("no trend resolved, but the interval is too wide")
     assert bl.steady_section(bl.by_point(base))[2] == "Not run yet (the `-L60` presets)."
+
+
+def test_hosts_name_the_cpu_of_each_points_runs() -> None:
+    pts = {
+        "A": [{"cpu": "family 25 model 1, AVX2"}, {"cpu": "family 26 model 2, AVX-512"}],
+        "B": [{"cpu": "family 25 model 1, AVX2"}, {}],
+    }
+    assert bl.hosts_text(pts) == (
+        "Hosts of the runs (the wall times compare only on one host): family 25 model 1, AVX2: A, B; "
+        "family 26 model 2, AVX-512: A; not recorded: B."
+    )
