@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         help="keep the runs OUT/NAME.csv already has at this --duration and run only the missing seeds",
     )
     args = ap.parse_args(argv)
-    commit, started = git_commit(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    commit, cpu, started = git_commit(), cpu_id(), datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     ratios = {1: field_cases.SIGMA_F_PER_SIGMA_MAX}
     for item in args.ratio:
         w, _, r = item.partition("=")
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         if (w, s) not in done
     ]
     with ThreadPoolExecutor(args.jobs) as pool:
-        new = [{**r, "commit": commit, "cpu": cpu_id()} for r in pool.map(run_one, jobs)]
+        new = [{**r, "commit": commit, "cpu": cpu} for r in pool.map(run_one, jobs)]
     rows = sorted(kept + new, key=lambda r: (int(r["layers"]), int(r["seed"])))
     args.out.mkdir(parents=True, exist_ok=True)
     keys = list(dict.fromkeys(k for r in rows for k in r))
@@ -126,7 +126,7 @@ def kept_rows(path: Path, duration_s: float) -> list[Row]:
     does not run again."""
     if not path.is_file():
         return []
-    rows = read_rows(path, frozenset({"commit", "cpu"}))
+    rows = read_rows(path)
     return [r for r in rows if r.get("duration_s") is not None and abs(r["duration_s"] - duration_s) < 1e-9]
 
 

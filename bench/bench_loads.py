@@ -250,12 +250,13 @@ def results_row(path: Path) -> Row:
 # --- reading back --------------------------------------------------------------------------------
 
 
-TEXT_COLUMNS = frozenset({"case", "preset", "status", "error", "commit", "run", "cpu"})
-"""Columns read back as text: a commit such as 4344623 is not a number."""
+TEXT_COLUMNS = frozenset({"case", "preset", "status", "error"})
+"""Columns read back as text besides the provenance ones (bench.lib.tables.PROVENANCE_COLUMNS)."""
 
 
 def read_rows(path: Path) -> list[Row]:
-    """A runs CSV of this script (or another bench's): numbers as floats, TEXT_COLUMNS as strings."""
+    """A runs CSV of this script (or another bench's): numbers as floats, TEXT_COLUMNS and the
+    provenance columns as strings."""
     return read_table(path, TEXT_COLUMNS)
 
 

@@ -47,8 +47,7 @@ def stack(data: Path, redis_url: str, executor: str = "local", workers: int = 1)
             finally:
                 for w in procs:
                     w.stop(timeout_s=5)
-                for folder in sorted(settings.cases_dir.glob("*")):
-                    kill_processes_in(folder)
+                kill_processes_in(settings.cases_dir)  # the solvers left in any case folder
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

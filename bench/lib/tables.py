@@ -28,9 +28,15 @@ def write_csv(
         w.writerows(rows)
 
 
+PROVENANCE_COLUMNS = frozenset({"commit", "run", "cpu"})
+"""Where and when a row ran: always read back as text (a commit such as 4344623 is not a number)."""
+
+
 def read_rows(path: Path, text_columns: frozenset[str] = frozenset()) -> list[dict[str, Any]]:
     """The rows of a CSV written by :func:`write_csv`: an empty cell is ``None``, a cell of
-    ``text_columns`` stays a string, any other is a float where it parses as one (else a string)."""
+    ``text_columns`` or PROVENANCE_COLUMNS stays a string, any other is a float where it parses as one
+    (else a string)."""
+    text_columns = text_columns | PROVENANCE_COLUMNS
     out: list[dict[str, Any]] = []
     with path.open() as fh:
         for raw in csv.DictReader(fh):
