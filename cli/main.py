@@ -61,9 +61,9 @@ def _presets(argv: Sequence[str]) -> int:
     print(
         "Field cases (one layer, auto dt; sigma_max calibrated: "
         f"sigma_f = {field_cases.SIGMA_F_PER_SIGMA_MAX} sigma_max; cone 52 = Confederation Bridge 52/78 deg; "
-        "-S30: a 30 deg cone, -L60: a 60 m sheet)"
+        "-S30: a 30 deg cone, -L60 and -L100: a 60 and a 100 m sheet)"
     )
-    head = f"{'case':17} {'L x W (m)':>10} {'h (m)':>6} {'sigma_f':>10} {'sigma_max':>12} {'v (m/s)':>8}"
+    head = f"{'case':18} {'L x W (m)':>10} {'h (m)':>6} {'sigma_f':>10} {'sigma_max':>12} {'v (m/s)':>8}"
     head += f" {'cone':>5} {'t (s)':>6}"
     print(head)
     print("-" * len(head))
@@ -71,7 +71,7 @@ def _presets(argv: Sequence[str]) -> int:
         c = field_cases.FIELD_CASES[name]
         size = f"{c.sheet_length_m:g}x{field_cases.SHEET_WIDTH_M:g}"
         print(
-            f"{name:17} {size:>10} {c.thickness_m:>6g} {c.flexural_strength_pa / 1e6:>6g} MPa "
+            f"{name:18} {size:>10} {c.thickness_m:>6g} {c.flexural_strength_pa / 1e6:>6g} MPa "
             f"{c.sigma_max_pa / 1e3:>8.1f} kPa {c.cone_speed_m_s:>8g} {c.slope_deg:>5g} {c.duration_s:>6g}"
         )
     return 0

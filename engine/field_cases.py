@@ -20,9 +20,9 @@ Confederation Bridge pier's cone (the 52/78 degree profile, 14 m at the waterlin
   :data:`INTACT_M` of intact sheet to the far wall at the end: a shortened sheet (the reference's are
   50-100 m) to keep the cost of thin ice and slow speeds within reach; docs/loads.md says what that does.
 - Variants of the 1 m cases (:data:`VARIANTS`), one change each, named by a suffix: ``-S30`` a 30 deg
-  cone (the reference's other slope) instead of the Confederation Bridge's, ``-L60`` a 60 m sheet, so
-  that the cone travels 35 m instead of 15 m with the same 25 m left to the far wall (the steady-state
-  check).
+  cone (the reference's other slope) instead of the Confederation Bridge's, ``-L60`` and ``-L100`` a 60
+  or 100 m sheet, so that the cone travels 35 or 75 m instead of 15 m with the same 25 m left to the far
+  wall (the steady-state check).
 - The rest is the reference's Table 1 (E = 1 GPa, the frictions, water), the time step auto with the
   midstep break test (the default, shown equivalent to the reference's protocol on a 30 m sheet),
   and ``analysis.flexural_strength_pa`` = sigma_f, so every run also has the ISO 19906 and Ralston
@@ -48,6 +48,8 @@ SHEET_LENGTH_M = 40.0
 SHEET_WIDTH_M = 40.0
 INTACT_M = SHEET_LENGTH_M - TRAVEL_M
 """Intact sheet between the cone's waterline and the far wall at the end of the travel, m."""
+LONG_SHEETS_M = (60.0, 100.0)
+"""The steady-state variants' sheet lengths, m (the cone travels each less :data:`INTACT_M`)."""
 SLOPE_DEG = 52.0
 """The Confederation Bridge cone's slope at the waterline (78 deg above 4 m), deg."""
 
@@ -135,8 +137,11 @@ VARIANTS: dict[str, FieldCase] = {
     if m.thickness_m == 1.0
     for c in (
         FieldCase(m.thickness_m, m.flexural_strength_pa, m.cone_speed_m_s, slope_deg=30.0),
-        FieldCase(m.thickness_m, m.flexural_strength_pa, m.cone_speed_m_s, sheet_length_m=60.0),
+        *(
+            FieldCase(m.thickness_m, m.flexural_strength_pa, m.cone_speed_m_s, sheet_length_m=length)
+            for length in LONG_SHEETS_M
+        ),
     )
 }
-"""The 1 m cases on a 30 deg cone (-S30) and on a 60 m sheet (-L60)."""
+"""The 1 m cases on a 30 deg cone (-S30) and on the longer sheets (-L60, -L100)."""
 FIELD_CASES: dict[str, FieldCase] = {**MATRIX, **VARIANTS}
