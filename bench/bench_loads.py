@@ -56,13 +56,14 @@ DEFAULT_POINTS = [
     "CB100-F07-V05",
     "CB100-F07-V10",
     "CB100-F05-V10-L60",
+    "CB100-F05-V10-L100",
     "CB100-F05-V10-S30",
     "CB100-F07-V10-S30",
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
 thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
 1 m (0.5 m at 0.5 m/s and every 0.1 m/s case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run
-yet"); then the variants: the 60 m sheet (steady state) and the 30 deg cone at both strengths."""
+yet"); then the variants: the 60 and 100 m sheets (steady state) and the 30 deg cone at both strengths."""
 JITTER_M = 1e-5
 ISO_FIELD_FACTOR = 1.6
 """ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
@@ -270,7 +271,7 @@ def by_point(rows: list[Row]) -> dict[str, list[Row]]:
 
 def matrix_points(pts: dict[str, list[Row]]) -> dict[str, list[Row]]:
     """The points of the thickness x strength x speed matrix (engine.field_cases.MATRIX): the trends in
-    thickness, strength and speed are read on these only, not on the -S30 and -L60 variants."""
+    thickness, strength and speed are read on these only, not on the -S30 and -L60/-L100 variants."""
     from engine import field_cases as fc
 
     return {k: v for k, v in pts.items() if k in fc.MATRIX}
@@ -278,7 +279,7 @@ def matrix_points(pts: dict[str, list[Row]]) -> dict[str, list[Row]]:
 
 def variant_pairs(pts: dict[str, list[Row]], kind: str) -> list[tuple[str, list[Row], list[Row]]]:
     """(name, its runs, its matrix case's runs) of every variant of ``kind`` ("slope": -S30, "sheet":
-    -L60) whose matrix case has run too."""
+    -L60, -L100) whose matrix case has run too."""
     from engine import field_cases as fc
 
     out = []
@@ -498,13 +499,25 @@ def plots(rows: list[Row], out: Path) -> None:
             errorbar_means(ax, x, [col(v, k) for k in keys], color=f"C{i}", marker="o", lw=2, label=label)
         from engine import field_cases as fc
 
-        ax.axvline(
-            fc.TRAVEL_M, color="0.4", ls=":", label=f"end of the {fc.SHEET_LENGTH_M:g} m sheet's travel"
-        )
+        # mark where each shorter sheet's travel ends (the 40 m sheet's and the longer ones' but the longest)
+        travels = {fc.TRAVEL_M, *(fc.FIELD_CASES[n].travel_m for n, _ in long_runs)}
+        ends = sorted(travels - {max_travel(long_runs)})
+        for i, end in enumerate(ends):
+            sheet = end + fc.INTACT_M
+            ax.axvline(
+                end, color="0.4", ls=":" if i == 0 else "-.", label=f"end of the {sheet:g} m sheet's travel"
+            )
         ax.set_xlabel(f"cone travel after first contact (m), mean over each {TRAVEL_WINDOW_M:g} m")
         ax.set_ylabel("mean horizontal load (MN)")
-        ax.set_title("Steady state? The load along a 60 m sheet")
+        ax.set_title("Steady state? The load along the longer sheets")
         save_plot(fig, ax, out / "loads_travel.png")
+
+
+def max_travel(runs: list[tuple[str, list[Row]]]) -> float:
+    """The longest travel of the field cases ``runs`` name, m."""
+    from engine import field_cases as fc
+
+    return max(fc.FIELD_CASES[n].travel_m for n, _ in runs)
 
 
 def exponent(pts: dict[str, list[Row]], sf: float, speed: float, key: str) -> tuple[float, float, int]:
@@ -575,10 +588,11 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
         f"(2.6 flexural lengths of 1 m ice, 4.3 of 0.5 m). A shortened sheet: the reference's are 50 to "
         f"100 m long. E = 1 GPa and the rest of Table 1; auto dt with the midstep break test.",
         "",
-        "Two variants of each 1 m case change one thing: `-S30` puts the ice on a single 30 deg cone (14 m "
-        "across at the waterline, the reference's other slope), `-L60` on a 60 m sheet, so that the cone "
-        f"travels {fc.VARIANTS['CB100-F05-V10-L60'].travel_m:g} m with the same {fc.INTACT_M:g} m left "
-        "to the far wall (the steady-state check).",
+        "Variants of each 1 m case change one thing: `-S30` puts the ice on a single 30 deg cone (14 m "
+        "across at the waterline, the reference's other slope); `-L60` and `-L100` on a 60 and a 100 m "
+        f"sheet, so that the cone travels {fc.VARIANTS['CB100-F05-V10-L60'].travel_m:g} and "
+        f"{fc.VARIANTS['CB100-F05-V10-L100'].travel_m:g} m with the same {fc.INTACT_M:g} m left to the "
+        "far wall (the steady-state check).",
         "",
         "## Results",
         "",
@@ -911,64 +925,119 @@ def steady_verdict(trend: float, half: float) -> str:
     return f"no trend resolved, but the interval is too wide to call the load steady within {limit}"
 
 
+def run_trends(runs: list[Row], keys: list[str]) -> list[float]:
+    """Each run's least-squares slope of its windowed means ``keys`` per 10 m of travel, as a fraction of
+    its mean over them."""
+    x = np.array([window_end_m(k) for k in keys])
+    out = []
+    for r in runs:
+        y = np.array([float(r[k]) for k in keys])
+        out.append(float(np.polyfit(x, y, 1)[0]) * 10.0 / float(y.mean()))
+    return out
+
+
+def trend_text(runs: list[Row], keys: list[str]) -> str:
+    """'+19 +- 12 % per 10 m from 5 to 35 m (6 windows): verdict' for the windows ``keys``."""
+    tm, th = mean_ci(run_trends(runs, keys))
+    t_half = f" +- {100 * th:.0f}" if math.isfinite(th) else ""
+    span = f"{window_end_m(keys[0]) - TRAVEL_WINDOW_M:g} to {window_end_m(keys[-1]):g} m"
+    return (
+        f"{round(100 * tm):+d}{t_half} % per 10 m from {span} ({len(keys)} windows): {steady_verdict(tm, th)}"
+    )
+
+
+def window_mean(r: Row, keys: list[str]) -> float:
+    return float(np.mean([float(r[k]) for k in keys]))
+
+
+def sheet_groups(pts: dict[str, list[Row]]) -> list[tuple[str, list[tuple[str, list[Row]]]]]:
+    """(matrix case, [(its longer-sheet variants, their runs), shortest first]) for each matrix case
+    that has run beside at least one variant with more than three travel windows."""
+    from engine import field_cases as fc
+
+    groups: dict[str, list[tuple[str, list[Row]]]] = {}
+    for name, v, _ in variant_pairs(pts, "sheet"):
+        if len(window_columns(v)) > 3:
+            groups.setdefault(fc.FIELD_CASES[name].base, []).append((name, v))
+    return [
+        (base, sorted(vs, key=lambda nv: fc.FIELD_CASES[nv[0]].sheet_length_m))
+        for base, vs in sorted(groups.items())
+    ]
+
+
 def steady_section(pts: dict[str, list[Row]]) -> list[str]:
     """The steady-state check on the longer sheets: the mean horizontal load per 5 m of travel, its
-    trend, and the first 15 m against the 40 m sheet's run."""
+    trend over the whole travel and over its second half, and each sheet's first part of the travel
+    against the shorter sheets' runs (the far wall's distance)."""
     from engine import field_cases as fc
 
     out = ["## Steady state: the load along a longer sheet", ""]
-    pairs = [(n, v, base) for n, v, base in variant_pairs(pts, "sheet") if len(window_columns(v)) > 3]
-    if not pairs:
-        return out + ["Not run yet (the `-L60` presets).", ""]
+    groups = sheet_groups(pts)
+    if not groups:
+        return out + ["Not run yet (the `-L60` and `-L100` presets).", ""]
     out += [
         f"The mean horizontal load over each {TRAVEL_WINDOW_M:g} m of the cone's travel after first "
-        f"contact (MN; ensemble mean +- the 95 % half-width), on the 60 m sheet, against the "
-        f"{fc.SHEET_LENGTH_M:g} m sheet's mean over its whole contact ({fc.TRAVEL_M:g} m):",
+        f"contact (MN; ensemble mean +- the 95 % half-width) on the longer sheets, beside the "
+        f"{fc.SHEET_LENGTH_M:g} m sheet's mean over its whole contact ({fc.TRAVEL_M:g} m). A load is "
+        f"called steady where the ensemble's trend, each run's least-squares slope over the windows per "
+        f"10 m of travel relative to its mean, lies within +-{100 * STEADY_TREND:.0f} % per 10 m with "
+        f"its 95 % interval (Student's t over the runs). The first window holds the build-up from first "
+        f"contact and is left out of the trends.",
         "",
     ]
-    for name, v, base in pairs:
-        keys = window_columns(v)
-        head = " | ".join(f"{window_end_m(k) - TRAVEL_WINDOW_M:g}-{window_end_m(k):g} m" for k in keys)
-        out += [f"| point | runs | {head} |", "|---|---|" + "---|" * len(keys)]
-        cells = []
-        for k in keys:
-            m, e = mean_ci(col(v, k))
-            cells.append(f"{m / 1e6:.2f}" + (f" +- {e / 1e6:.2f}" if math.isfinite(e) else ""))
-        out.append(f"| {name} | {len(v)} | " + " | ".join(cells) + " |")
-        out.append("")
-        # each run's trend: the slope of its windowed means after the first window (the first holds the
-        # build-up from first contact), per 10 m of travel, as a fraction of the run's mean over them
-        trends = []
-        for r in v:
-            x = np.array([window_end_m(k) for k in keys[1:]])
-            y = np.array([float(r[k]) for k in keys[1:]])
-            trends.append(float(np.polyfit(x, y, 1)[0]) * 10.0 / float(y.mean()))
-        tm, th = mean_ci(trends)
-        early = [k for k in keys if window_end_m(k) <= fc.TRAVEL_M + 1e-9]
-        first = [float(np.mean([float(r[k]) for k in early])) for r in v]
-        wall, wall_half = ratio_ci(first, col(base, "horizontal.mean_n"))
-        ratios = steady_ratios(v)
-        word = steady_verdict(tm, th)
-        t_half = f" +- {100 * th:.0f}" if math.isfinite(th) else ""
-        wall_text = f"{wall:.2f}" + (f" +- {wall_half:.2f}" if math.isfinite(wall_half) else "")
-        dof = f"Student's t, {len(v) - 1} degrees of freedom" if len(v) > 1 else "one run"
-        out += [
-            f"- {name}: from {window_end_m(keys[0]):g} m of travel on, the windowed mean changes by "
-            f"{100 * tm:+.0f}{t_half} % per 10 m of travel (each run's least-squares slope over its "
-            f"windows, relative to its mean; {dof}): {word}. The last third of the contact against the "
-            f"middle third: {', '.join(f'{x:.2f}' for x in ratios)}.",
-            f"- Its mean over the first {fc.TRAVEL_M:g} m is {wall_text} times {fc.FIELD_CASES[name].base}'s "
-            f"(the {fc.SHEET_LENGTH_M:g} m sheet, the same travel): "
-            + (
-                "a far wall 20 m farther away makes no resolved difference"
-                if math.isfinite(wall_half) and abs(wall - 1.0) <= wall_half
-                else "the far wall's distance changes the load"
-                if math.isfinite(wall_half)
-                else "no interval"
-            )
-            + ".",
-            "",
+    for base, variants in groups:
+
+        def cell(v: list[Row], key: str) -> str:
+            m, e = mean_ci(col(v, key))
+            return f"{m / 1e6:.2f}" + (f" +- {e / 1e6:.2f}" if math.isfinite(e) else "")
+
+        longest = max((window_columns(v) for _, v in variants), key=len)
+        heads = [f"{base} ({fc.SHEET_LENGTH_M:g} m, {len(pts[base])} runs)"] + [
+            f"{n} ({fc.FIELD_CASES[n].sheet_length_m:g} m, {len(v)} runs)" for n, v in variants
         ]
+        out += ["| travel | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
+        for i, k in enumerate(longest):
+            first = f"{cell(pts[base], 'horizontal.mean_n')} (0-{fc.TRAVEL_M:g} m)" if i == 0 else ""
+            cells = [first] + [cell(v, k) if k in window_columns(v) else "" for _, v in variants]
+            span = f"{window_end_m(k) - TRAVEL_WINDOW_M:g}-{window_end_m(k):g} m"
+            out.append(f"| {span} | " + " | ".join(cells) + " |")
+        out.append("")
+        shorter: list[tuple[str, list[Row], float]] = [(base, pts[base], fc.TRAVEL_M)]
+        for name, v in variants:
+            keys = window_columns(v)
+            half = [k for k in keys if window_end_m(k) - TRAVEL_WINDOW_M >= window_end_m(keys[-1]) / 2 - 1e-9]
+            ratios = steady_ratios(v)
+            out += [
+                f"- {name}, after the first window: {trend_text(v, keys[1:])}.",
+                f"- {name}, over the second half of its {fc.FIELD_CASES[name].travel_m:g} m of travel: "
+                f"{trend_text(v, half)}. The last third of the contact against the middle third: "
+                f"{', '.join(f'{x:.2f}' for x in ratios)}.",
+            ]
+            for other, ov, travel in shorter:
+                early = [k for k in keys if window_end_m(k) <= travel + 1e-9]
+                mine = [window_mean(r, early) for r in v]
+                if other == base:
+                    theirs = col(ov, "horizontal.mean_n")
+                else:
+                    theirs = [window_mean(r, early) for r in ov]
+                wall, wall_half = ratio_ci(mine, theirs)
+                farther = fc.FIELD_CASES[name].sheet_length_m - (
+                    fc.SHEET_LENGTH_M if other == base else fc.FIELD_CASES[other].sheet_length_m
+                )
+                wall_text = f"{wall:.2f}" + (f" +- {wall_half:.2f}" if math.isfinite(wall_half) else "")
+                verdict = (
+                    "no interval"
+                    if not math.isfinite(wall_half)
+                    else f"a far wall {farther:g} m farther away makes no resolved difference"
+                    if abs(wall - 1.0) <= wall_half
+                    else "the far wall's distance changes the load"
+                )
+                out.append(
+                    f"- Its mean over the first {travel:g} m is {wall_text} times {other}'s (the same "
+                    f"travel): {verdict}."
+                )
+            shorter.append((name, v, fc.FIELD_CASES[name].travel_m))
+        out.append("")
     out += ["![Mean horizontal load per 5 m of travel](benchmarks/loads_travel.png)", ""]
     return out
 

@@ -165,11 +165,10 @@ def test_variants_stay_out_of_the_matrix_trends_and_get_their_own_verdicts() -> 
 
 
 def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
-    windows = ("05", "10", "15", "20", "25", "30", "35")
-
-    def long_run(seed: int, level: list[float]) -> bl.Row:
+    def long_run(preset: str, seed: int, level: list[float]) -> bl.Row:
+        windows = [f"{5 * (k + 1):02d}" for k in range(len(level))]
         return _run(
-            "CB100-F05-V10-L60",
+            preset,
             1.0,
             5e5,
             1.0,
@@ -184,19 +183,41 @@ def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
         _run("CB100-F05-V10", 1.0, 5e5, 1.0, 3e6, s, **{"horizontal.mean_n": 1e6 * f})
         for s, f in ((1, 0.98), (2, 1.02))
     ]
-    flat = [long_run(s, [5e5] + [1e6 * f] * 6) for s, f in ((1, 0.97), (2, 1.0), (3, 1.03))]
+    flat = [
+        long_run("CB100-F05-V10-L60", s, [5e5] + [1e6 * f] * 6) for s, f in ((1, 0.97), (2, 1.0), (3, 1.03))
+    ]
     text = "\n".join(bl.steady_section(bl.by_point(base + flat)))
-    assert "| CB100-F05-V10-L60 | 3 | 0.50 +- 0.00 | 1.00 +- 0.07 |" in text
-    assert "changes by +0 +- 0 % per 10 m" in text and ": steady: no trend beyond +-10 %" in text
+    assert "| travel | CB100-F05-V10 (40 m, 2 runs) | CB100-F05-V10-L60 (60 m, 3 runs) |" in text
+    assert (
+        "| 0-5 m | 1.00 +- 0.25 (0-15 m) | 0.50 +- 0.00 |" in text and "| 30-35 m |  | 1.00 +- 0.07 |" in text
+    )
+    assert "after the first window: +0 +- 0 % per 10 m from 5 to 35 m (6 windows): steady: no trend" in text
+    assert "second half of its 35 m of travel: +0 +- 0 % per 10 m from 20 to 35 m (3 windows): steady" in text
     # the first 15 m: (0.5 + 1 + 1) / 3 MN against the 40 m sheet's 1 MN
     assert "Its mean over the first 15 m is 0.83 +- " in text
-    rising = [
-        long_run(s, [5e5] + [1e6 * (1 + 0.25 * k) * f for k in range(6)])
+    # rising over the first 35 m, level over the last 40 of a 100 m sheet: steady in its second half only
+    rising = [1 + 0.5 * k for k in range(6)]
+    longer = [
+        long_run("CB100-F05-V10-L100", s, [5e5] + [1e6 * x * f for x in rising + [3.5] * 8])
         for s, f in ((1, 0.9), (2, 1.0), (3, 1.1))
     ]
-    assert ": still rising, not steady." in "\n".join(bl.steady_section(bl.by_point(base + rising)))
+    text = "\n".join(bl.steady_section(bl.by_point(base + flat + longer)))
+    assert "CB100-F05-V10-L100 (100 m, 3 runs) |" in text and "| 70-75 m |  |  | 3.50 +- 0.87 |" in text
+    assert "L100, after the first window: +" in text and "(14 windows): still rising, not steady." in text
+    assert "75 m of travel: +0 +- 0 % per 10 m from 40 to 75 m (7 windows): steady: no trend" in text
+    # the 100 m sheet's first 35 m against the 60 m sheet's: rising against level, so a difference
+    assert (
+        "Its mean over the first 35 m is 2.15 +- " in text
+        and "the far wall's distance changes the load" in text
+    )
+    assert "Its mean over the first 15 m is 0.83 +- " in text  # and against the 40 m sheet too
+    rising_60 = [
+        long_run("CB100-F05-V10-L60", s, [5e5] + [1e6 * (1 + 0.25 * k) * f for k in range(6)])
+        for s, f in ((1, 0.9), (2, 1.0), (3, 1.1))
+    ]
+    assert ": still rising, not steady." in "\n".join(bl.steady_section(bl.by_point(base + rising_60)))
     assert bl.steady_verdict(0.05, 0.2).startswith("no trend resolved, but the interval is too wide")
-    assert bl.steady_section(bl.by_point(base))[2] == "Not run yet (the `-L60` presets)."
+    assert bl.steady_section(bl.by_point(base))[2] == "Not run yet (the `-L60` and `-L100` presets)."
 
 
 def test_hosts_name_the_cpu_of_each_points_runs() -> None:
