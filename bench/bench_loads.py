@@ -193,9 +193,11 @@ TRAVEL_WINDOW_M = 5.0
 after first contact (m); a run's row holds ``fx_travel_<end>_n`` for every whole window."""
 
 
-def travel_windows(t: np.ndarray, f: np.ndarray, axis_x: np.ndarray, t0: float) -> dict[str, float]:
-    """Mean of ``f`` (N) over each :data:`TRAVEL_WINDOW_M` of the cone's travel ``axis_x`` (m, at the
-    times ``t``, s) after ``t0``, keyed ``fx_travel_<end of the window, m>_n``; whole windows only."""
+def travel_windows(
+    t: np.ndarray, f: np.ndarray, axis_x: np.ndarray, t0: float, prefix: str = "fx_travel", unit: str = "n"
+) -> dict[str, float]:
+    """Mean of ``f`` over each :data:`TRAVEL_WINDOW_M` of the cone's travel ``axis_x`` (m, at the times
+    ``t``, s) after ``t0``, keyed ``<prefix>_<end of the window, m>_<unit>``; whole windows only."""
     if not math.isfinite(t0) or t.size == 0:
         return {}
     x0 = float(np.interp(t0, t, axis_x))
@@ -205,7 +207,7 @@ def travel_windows(t: np.ndarray, f: np.ndarray, axis_x: np.ndarray, t0: float) 
     while k * TRAVEL_WINDOW_M <= float(travel[-1]) + 1e-9:
         sel = (t >= t0) & (travel >= (k - 1) * TRAVEL_WINDOW_M) & (travel < k * TRAVEL_WINDOW_M)
         if sel.any():
-            out[f"fx_travel_{round(k * TRAVEL_WINDOW_M):02d}_n"] = float(f[sel].mean())
+            out[f"{prefix}_{round(k * TRAVEL_WINDOW_M):02d}_{unit}"] = float(f[sel].mean())
         k += 1
     return out
 
@@ -231,6 +233,14 @@ def results_row(path: Path) -> Row:
         cone = r.cone()
         axis = np.interp(m.time, cone.time_s, cone.position_m[:, 0])
         row.update(travel_windows(m.time, m["force_x"], axis, loads.first_contact_s))
+        pile = r.pile()
+        if pile:  # the rubble volume along the travel: does the pile stop growing where the load levels?
+            pile_t = pile["time_s"]
+            pile_axis = np.interp(pile_t, cone.time_s, cone.position_m[:, 0])
+            volume = pile["solid_volume"]
+            row.update(
+                travel_windows(pile_t, volume, pile_axis, loads.first_contact_s, "rubble_travel", "m3")
+            )
         row["keel_depth_m"] = -float(np.min(m["z_min"]))  # the deepest centre, below the waterline
         # where the sheet broke: distance of each break from the cone's waterline circle at its time
         bonds = r.bonds()
@@ -314,14 +324,15 @@ def col(rs: list[Row], key: str) -> list[float]:
     return [float(r[key]) for r in rs if r.get(key) is not None]
 
 
-def window_columns(rs: list[Row]) -> list[str]:
-    """The ``fx_travel_<m>_n`` columns every run of ``rs`` has, in order of travel."""
-    keys = [set(k for k in r if k.startswith("fx_travel_") and r[k] is not None) for r in rs]
+def window_columns(rs: list[Row], prefix: str = "fx_travel") -> list[str]:
+    """The ``<prefix>_<m>_<unit>`` columns (travel_windows) every run of ``rs`` has, in order of travel."""
+    keys = [set(k for k in r if k.startswith(prefix + "_") and r[k] is not None) for r in rs]
     return sorted(set.intersection(*keys)) if keys else []
 
 
 def window_end_m(key: str) -> float:
-    return float(key.removeprefix("fx_travel_").removesuffix("_n"))
+    """The travel at the end of the window a travel_windows column holds, m."""
+    return float(key.split("_")[-2])
 
 
 # --- the report ----------------------------------------------------------------------------------
@@ -489,7 +500,14 @@ def plots(rows: list[Row], out: Path) -> None:
 
     long_runs = [(n, v) for n, v in every.items() if len(window_columns(v)) > 3]
     if long_runs:
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        from engine import field_cases as fc
+
+        with_pile = {n for n, v in long_runs if len(window_columns(v, "rubble_travel")) > 3}
+        rows_of_axes = 2 if with_pile else 1
+        fig, axes = plt.subplots(
+            rows_of_axes, 1, figsize=(6.4, 4.2 * rows_of_axes), sharex=True, squeeze=False
+        )
+        ax = axes[0][0]
         for i, (name, v) in enumerate(long_runs):
             keys = window_columns(v)
             x = np.array([window_end_m(k) - TRAVEL_WINDOW_M / 2 for k in keys])
@@ -497,19 +515,32 @@ def plots(rows: list[Row], out: Path) -> None:
                 ax.plot(x, [r[k] / 1e6 for k in keys], color=f"C{i}", alpha=0.35, lw=1)
             label = f"{name}: ensemble mean, 95 % interval (thin: each run)"
             errorbar_means(ax, x, [col(v, k) for k in keys], color=f"C{i}", marker="o", lw=2, label=label)
-        from engine import field_cases as fc
-
+            if name in with_pile:
+                pax = axes[1][0]
+                keys = window_columns(v, "rubble_travel")
+                x = np.array([window_end_m(k) - TRAVEL_WINDOW_M / 2 for k in keys])
+                for r in v:
+                    pax.plot(x, [r[k] for k in keys], color=f"C{i}", alpha=0.35, lw=1)
+                m = [mean_ci(col(v, k)) for k in keys]
+                yerr = [np.nan_to_num(h) for _, h in m]
+                pax.errorbar(
+                    x, [a for a, _ in m], yerr=yerr, capsize=3, color=f"C{i}", marker="o", lw=2, label=name
+                )
         # mark where each shorter sheet's travel ends (the 40 m sheet's and the longer ones' but the longest)
         travels = {fc.TRAVEL_M, *(fc.FIELD_CASES[n].travel_m for n, _ in long_runs)}
         ends = sorted(travels - {max_travel(long_runs)})
-        for i, end in enumerate(ends):
-            sheet = end + fc.INTACT_M
-            ax.axvline(
-                end, color="0.4", ls=":" if i == 0 else "-.", label=f"end of the {sheet:g} m sheet's travel"
-            )
-        ax.set_xlabel(f"cone travel after first contact (m), mean over each {TRAVEL_WINDOW_M:g} m")
+        for row in axes:
+            for i, end in enumerate(ends):
+                style = {"color": "0.4", "ls": ":" if i == 0 else "-."}
+                row[0].axvline(end, label=f"end of the {end + fc.INTACT_M:g} m sheet's travel", **style)
+        axes[-1][0].set_xlabel(f"cone travel after first contact (m), mean over each {TRAVEL_WINDOW_M:g} m")
         ax.set_ylabel("mean horizontal load (MN)")
         ax.set_title("Steady state? The load along the longer sheets")
+        if with_pile:
+            pax = axes[1][0]
+            pax.set_ylabel("rubble volume, solid (m3)")
+            pax.grid(alpha=0.3)
+            pax.legend(fontsize=7)
         save_plot(fig, ax, out / "loads_travel.png")
 
 
@@ -946,6 +977,11 @@ def trend_text(runs: list[Row], keys: list[str]) -> str:
     )
 
 
+def second_half(keys: list[str]) -> list[str]:
+    """The windows ``keys`` that start in the second half of the travel they cover."""
+    return [k for k in keys if window_end_m(k) - TRAVEL_WINDOW_M >= window_end_m(keys[-1]) / 2 - 1e-9]
+
+
 def window_mean(r: Row, keys: list[str]) -> float:
     return float(np.mean([float(r[k]) for k in keys]))
 
@@ -1005,7 +1041,7 @@ def steady_section(pts: dict[str, list[Row]]) -> list[str]:
         shorter: list[tuple[str, list[Row], float]] = [(base, pts[base], fc.TRAVEL_M)]
         for name, v in variants:
             keys = window_columns(v)
-            half = [k for k in keys if window_end_m(k) - TRAVEL_WINDOW_M >= window_end_m(keys[-1]) / 2 - 1e-9]
+            half = second_half(keys)
             ratios = steady_ratios(v)
             out += [
                 f"- {name}, after the first window: {trend_text(v, keys[1:])}.",
@@ -1013,6 +1049,14 @@ def steady_section(pts: dict[str, list[Row]]) -> list[str]:
                 f"{trend_text(v, half)}. The last third of the contact against the middle third: "
                 f"{', '.join(f'{x:.2f}' for x in ratios)}.",
             ]
+            pile = window_columns(v, "rubble_travel")
+            if len(pile) > 3:
+                v_first, v_last = (mean_ci(col(v, k))[0] for k in (pile[0], pile[-1]))
+                out.append(
+                    f"- {name}, the rubble volume (solid, mean over each {TRAVEL_WINDOW_M:g} m): "
+                    f"{v_first:.0f} m3 over the first window, {v_last:.0f} m3 over the last; over the second "
+                    f"half of the travel {trend_text(v, second_half(pile))}."
+                )
             for other, ov, travel in shorter:
                 early = [k for k in keys if window_end_m(k) <= travel + 1e-9]
                 mine = [window_mean(r, early) for r in v]

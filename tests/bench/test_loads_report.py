@@ -125,6 +125,9 @@ def test_travel_windows_average_each_5_m_of_travel_after_contact() -> None:
     assert set(w) == {"fx_travel_05_n", "fx_travel_10_n"}  # 12 m travelled: two whole windows
     assert w["fx_travel_05_n"] == pytest.approx(1.0) and w["fx_travel_10_n"] == pytest.approx(3.0)
     assert bl.travel_windows(t, f, x, math.inf) == {}  # no contact, no windows
+    volume = bl.travel_windows(t, 10 * f, x, 1.0, "rubble_travel", "m3")  # another series, its own keys
+    assert volume == {"rubble_travel_05_m3": pytest.approx(10.0), "rubble_travel_10_m3": pytest.approx(30.0)}
+    assert [bl.window_end_m(k) for k in volume] == [5.0, 10.0]
 
 
 def test_variants_stay_out_of_the_matrix_trends_and_get_their_own_verdicts() -> None:
@@ -164,7 +167,7 @@ def test_variants_stay_out_of_the_matrix_trends_and_get_their_own_verdicts() -> 
     ]
 
 
-def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
+def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot(tmp_path: Path) -> None:
     def long_run(preset: str, seed: int, level: list[float]) -> bl.Row:
         windows = [f"{5 * (k + 1):02d}" for k in range(len(level))]
         return _run(
@@ -201,7 +204,14 @@ def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
         long_run("CB100-F05-V10-L100", s, [5e5] + [1e6 * x * f for x in rising + [3.5] * 8])
         for s, f in ((1, 0.9), (2, 1.0), (3, 1.1))
     ]
+    for r in longer:  # the pile grows over the first 35 m and then stays
+        r.update({f"rubble_travel_{5 * (k + 1):02d}_m3": 10.0 * min(k + 1, 7) for k in range(15)})
     text = "\n".join(bl.steady_section(bl.by_point(base + flat + longer)))
+    assert (
+        "L100, the rubble volume (solid, mean over each 5 m): 10 m3 over the first window, 70 m3 over" in text
+    )
+    assert "L100, the rubble volume" in text and "from 40 to 75 m (7 windows): steady" in text
+    assert "L60, the rubble volume" not in text  # the 60 m runs have no pile windows
     assert "CB100-F05-V10-L100 (100 m, 3 runs) |" in text and "| 70-75 m |  |  | 3.50 +- 0.87 |" in text
     assert "L100, after the first window: +" in text and "(14 windows): still rising, not steady." in text
     assert "75 m of travel: +0 +- 0 % per 10 m from 40 to 75 m (7 windows): steady: no trend" in text
@@ -216,6 +226,16 @@ def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot() -> None:
         for s, f in ((1, 0.9), (2, 1.0), (3, 1.1))
     ]
     assert ": still rising, not steady." in "\n".join(bl.steady_section(bl.by_point(base + rising_60)))
+    # the plot: a load panel and, with pile windows, a rubble-volume panel under it
+    from PIL import Image
+
+    bl.plots(base + flat + longer, tmp_path)
+    with Image.open(tmp_path / "loads_travel.png") as png:
+        two = png.size
+    bl.plots(base + flat, tmp_path)
+    with Image.open(tmp_path / "loads_travel.png") as png:
+        one = png.size
+    assert two[1] > 1.8 * one[1] and two[0] == one[0]
     assert bl.steady_verdict(0.05, 0.2).startswith("no trend resolved, but the interval is too wide")
     assert bl.steady_section(bl.by_point(base))[2] == "Not run yet (the `-L60` and `-L100` presets)."
 
