@@ -685,6 +685,7 @@ def report(rows: list[Row], args: argparse.Namespace, commit: str, started: str)
     ]
     lines += scaling_section(matrix_points(pts))
     lines += agreement_section(matrix_points(pts))
+    lines += strength_speed_section(pts)
     lines += slope_section(pts)
     lines += steady_section(pts)
     lines += [
@@ -923,9 +924,9 @@ def slope_section(pts: dict[str, list[Row]]) -> list[str]:
     return out
 
 
-def slope_verdict(r: float, half: float, iso: float) -> str:
-    """What a simulated ratio 30/52 deg with its 95 % half-width says against ISO's ratio and against
-    no slope effect at all (ratio 1)."""
+def slope_verdict(r: float, half: float, iso: float, effect: str = "slope") -> str:
+    """What a simulated ratio (30/52 deg, or another ``effect``'s) with its 95 % half-width says against
+    ISO's ratio and against no effect at all (ratio 1)."""
     if not math.isfinite(half):
         return f"x {r:.2f}, from a single run on one side: no interval"
     has_iso, has_one = abs(r - iso) <= half, abs(r - 1.0) <= half
@@ -933,10 +934,107 @@ def slope_verdict(r: float, half: float, iso: float) -> str:
     if has_iso and has_one:
         return f"{interval}: inconclusive (the interval holds both ISO's ratio and 1)"
     if has_iso:
-        return f"{interval}: agrees with ISO, and the slope's effect is resolved"
+        return f"{interval}: agrees with ISO, and the {effect}'s effect is resolved"
     if has_one:
-        return f"{interval}: no slope effect resolved, where ISO predicts one"
-    return f"{interval}: differs from ISO (a slope effect, of another size)"
+        return f"{interval}: no {effect} effect resolved, where ISO predicts one"
+    return f"{interval}: differs from ISO (a {effect} effect, of another size)"
+
+
+def speed_verdict(r: float, half: float) -> str:
+    """What a simulated ratio of two speeds with its 95 % half-width says (ISO 19906 and Ralston are
+    quasi-static: no speed effect)."""
+    if not math.isfinite(half):
+        return f"x {r:.2f}, from a single run on one side: no interval"
+    interval = f"x {r:.2f} +- {half:.2f}"
+    if abs(r - 1.0) <= half:
+        wide = "" if half <= 0.3 else " (nor ruled out: the interval is wider than +-0.3)"
+        return f"{interval}: no speed effect resolved{wide}"
+    way = "rises" if r > 1 else "falls"
+    return f"{interval}: the load {way} with the speed, which the quasi-static methods lack"
+
+
+RATIO_KEYS = ("horizontal.peak_n", "horizontal.peak_1s_n", "horizontal.mean_n")
+"""The loads the strength and speed section compares: peak, peak of the 1 s mean, mean."""
+
+
+def effect_pairs(pts: dict[str, list[Row]], effect: str) -> list[tuple[str, str, list[Row], list[Row]]]:
+    """(point, the point it is compared with, their runs) of the matrix: ``"strength"`` 0.7 against
+    0.5 MPa at the same thickness and speed, ``"speed"`` each speed against 0.5 m/s for the same ice."""
+    from engine import field_cases as fc
+
+    weak = min(fc.FLEXURAL_STRENGTHS_PA)
+    out = []
+    for name, v in matrix_points(pts).items():
+        c = fc.MATRIX[name]
+        if effect == "strength" and c.flexural_strength_pa != weak:
+            other = fc.FieldCase(c.thickness_m, weak, c.cone_speed_m_s).name
+        elif effect == "speed" and c.cone_speed_m_s != 0.5:
+            other = fc.FieldCase(c.thickness_m, c.flexural_strength_pa, 0.5).name
+        else:
+            continue
+        if other in pts:
+            out.append((name, other, v, pts[other]))
+    return out
+
+
+def pooled_text(ratios: list[float]) -> str:
+    """The geometric mean of ``ratios`` with its 95 % interval from their scatter (Student's t)."""
+    m, h = mean_ci([math.log(r) for r in ratios])
+    return f"x {math.exp(m):.2f} (95 % interval {math.exp(m - h):.2f} to {math.exp(m + h):.2f})"
+
+
+def strength_speed_section(pts: dict[str, list[Row]]) -> list[str]:
+    """The stronger ice against the weaker, and each speed against 0.5 m/s, at the same thickness: the
+    simulated ratios with their intervals beside ISO 19906's, pair by pair and pooled."""
+    out = ["## Strength and speed", ""]
+    groups = {"strength": effect_pairs(pts, "strength"), "speed": effect_pairs(pts, "speed")}
+    if not any(groups.values()):
+        return out + ["Not run yet (no point has run beside its 0.5 MPa or 0.5 m/s neighbour).", ""]
+    out += [
+        "The ratio of the ensemble means of two matrix points that differ in one thing, with its 95 % "
+        "interval (the two means' relative half-widths added in quadrature): 0.7 against 0.5 MPa at the "
+        "same thickness and speed, and each speed against 0.5 m/s for the same ice. ISO 19906's ratio "
+        "comes from the runs' own analytic loads (its rubble term takes each run's pile height); "
+        "ISO 19906 and Ralston have no speed in them.",
+        "",
+        "| point | against | runs | peak F_x | peak of 1 s mean | mean F_x | ISO 19906 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    notes: list[str] = []
+    pools: dict[str, list[tuple[float, float, float]]] = {}
+    for effect, pairs in groups.items():
+        for name, other, v, base in pairs:
+            cells = [ratio_ci(col(v, k), col(base, k)) for k in RATIO_KEYS]
+            iso = ratio_ci(col(v, "iso19906_n"), col(base, "iso19906_n"))[0]
+            text = [
+                "-" if not math.isfinite(r) else f"{r:.2f}" + (f" +- {h:.2f}" if math.isfinite(h) else "")
+                for r, h in cells
+            ]
+            out.append(
+                f"| {name} | {other} | {len(v)} / {len(base)} | " + " | ".join(text) + f" | {iso:.2f} |"
+            )
+            words = [
+                f"{label} "
+                + (slope_verdict(r, h, iso, effect) if effect == "strength" else speed_verdict(r, h))
+                for label, (r, h) in (("peak", cells[0]), ("mean", cells[2]))
+            ]
+            notes.append(f"- {name} against {other}: " + "; ".join(words) + ".")
+            pool = (
+                "0.7 against 0.5 MPa"
+                if effect == "strength"
+                else f"{float(v[0]['speed_m_s']):g} against 0.5 m/s"
+            )
+            pools.setdefault(pool, []).append((cells[0][0], cells[2][0], iso))
+    for pool, ratios in pools.items():
+        if len(ratios) > 1:
+            peaks, means, isos = zip(*ratios, strict=True)
+            iso_text = f"; ISO 19906 x {math.exp(float(np.mean(np.log(isos)))):.2f}" if "MPa" in pool else ""
+            notes.append(
+                f"- Pooled, {pool} over {len(ratios)} pairs (the geometric mean of the pairs' ratios, its "
+                f"interval from their scatter, as if one ratio held for every pair): peak "
+                f"{pooled_text(list(peaks))}, mean {pooled_text(list(means))}{iso_text}."
+            )
+    return out + [""] + notes + [""]
 
 
 STEADY_TREND = 0.1

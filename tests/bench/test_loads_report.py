@@ -9,6 +9,7 @@ import pytest
 
 from bench import bench_load_convergence as conv
 from bench import bench_loads as bl
+from engine import field_cases as fc
 
 
 def _run(preset: str, h: float, sf: float, v: float, peak: float, seed: int, **more: float) -> bl.Row:
@@ -165,6 +166,39 @@ def test_variants_stay_out_of_the_matrix_trends_and_get_their_own_verdicts() -> 
         "Not run yet (the `-S30` presets).",
         "",
     ]
+
+
+def test_strength_and_speed_are_read_pair_by_pair_and_pooled() -> None:
+    # 0.7 MPa carries 1.4 x the 0.5 MPa load at two thicknesses (ISO 1.3 x); 1 m/s 1.2 x 0.5 m/s; 0.1 m/s
+    # the same as 0.5 m/s. Each point: three runs at +-1 %.
+    def point(h: float, sf: float, v: float, load: float) -> list[bl.Row]:
+        name = fc.FieldCase(h, sf, v).name
+        iso = 1e6 * (1.3 if sf == 7e5 else 1.0)
+        return [
+            _run(name, h, sf, v, load * f, s, **{"horizontal.mean_n": load * f / 3, "iso19906_n": iso})
+            for s, f in ((1, 0.99), (2, 1.0), (3, 1.01))
+        ]
+
+    rows = []
+    for h in (0.75, 1.0):
+        rows += point(h, 5e5, 0.5, 1e6 * h) + point(h, 7e5, 0.5, 1.4e6 * h)
+    rows += point(1.0, 5e5, 1.0, 1.2e6) + point(1.0, 5e5, 0.1, 1e6)
+    text = "\n".join(bl.strength_speed_section(bl.by_point(rows)))
+    assert "| CB100-F07-V05 | CB100-F05-V05 | 3 / 3 | 1.40 +- 0.05 | - | 1.40 +- 0.05 | 1.30 |" in text
+    assert (
+        "CB100-F07-V05 against CB100-F05-V05: peak x 1.40 +- 0.05 against ISO's x 1.30: differs from ISO"
+        in text
+    )
+    assert (
+        "Pooled, 0.7 against 0.5 MPa over 2 pairs" in text
+        and "peak x 1.40 (95 % interval 1.40 to 1.40)" in text
+    )
+    assert "; ISO 19906 x 1.30." in text
+    assert "CB100-F05-V10 against CB100-F05-V05: peak x 1.20 +- 0.04: the load rises with the speed" in text
+    assert "CB100-F05-V01 against CB100-F05-V05: peak x 1.00 +- 0.04: no speed effect resolved;" in text
+    assert "Pooled, 1 against 0.5 m/s" not in text  # one pair a speed: nothing to pool
+    assert bl.speed_verdict(1.1, 0.5).endswith("(nor ruled out: the interval is wider than +-0.3)")
+    assert bl.strength_speed_section(bl.by_point(point(1.0, 5e5, 0.5, 1e6)))[2].startswith("Not run yet")
 
 
 def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot(tmp_path: Path) -> None:
