@@ -84,7 +84,7 @@ def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
         "units si",
         "atom_style granular",
         "atom_modify map array",
-        "boundary f f mf",
+        "boundary mf f mf",
         "newton off",
         "communicate single vel yes",
     ]
@@ -92,11 +92,13 @@ def header(deck: Deck, processors: Sequence[int] | None = None) -> None:
         lines.append("processors " + " ".join(str(int(p)) for p in processors))
     deck.add(
         "Granular spheres; the bond model looks partners up by tag (map array) and needs ghost "
-        "velocities (communicate vel yes). Non-periodic box whose floor shrink-wraps (never above where "
-        "it starts): ice pushed down under the cone and the sheet (a keel; strong field ice goes more "
-        "than 3 m under a 4 m deep cone) moves it down; a fixed floor lost such a particle and stopped "
-        "the run as if unstable, and one deep enough for any keel costs empty neighbour bins (20 m: +10 % "
-        "of T63's memory).",
+        "velocities (communicate vel yes). Non-periodic box whose floor and back (-x, behind the cone) "
+        "shrink-wrap (never inside where they start): ice pushed down under the cone and the sheet (a "
+        "keel; strong field ice goes more than 3 m under a 4 m deep cone) moves the floor down; a free "
+        "piece thrown backwards keeps its speed (the reference's Stokes drag slows a 1 m sphere over "
+        "hours), and at 0.1 m/s one at 1.8 m/s reached a fixed back 60 m behind the sheet and stopped the "
+        "run as if unstable. Fixed faces deep or long enough for any of these cost empty neighbour bins "
+        "(a floor 20 m down: +10 % of T63's memory).",
         *lines,
     )
 

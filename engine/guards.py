@@ -2,7 +2,7 @@
 
 The native driver checks every :data:`GUARD_EVERY_STEPS` steps (``fix rubble/guard``, see
 engine/native/src/run_guard.h): non-finite positions, velocities or spins; particles outside a fixed
-face of the box (sides, top; the floor shrink-wraps); a particle faster than
+face of the box (sides, front, top; the floor and the back shrink-wrap); a particle faster than
 :func:`GuardLimits.speed_max_m_s`; a total kinetic energy above :func:`GuardLimits.energy_max_j`. The
 bond model stops a run on a bond stretched past ``max_stretch`` and LIGGGHTS on lost atoms
 (``thermo_modify lost error``). :func:`explain` turns any of these errors into one line: with a time

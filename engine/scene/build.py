@@ -270,7 +270,8 @@ def build_scene(spec: CaseSpec) -> Scene:
     margin = 2.0 * d + 1.0
     # Behind the cone, room for ice that goes round it and is pushed out backwards between the cone and
     # the side walls (a T61 run to 100 s put a particle 13 m behind the cone's start by t = 39 s):
-    # the sheet's length more.
+    # the sheet's length more. The deck shrink-wraps this face (engine.deck.header), so a piece that
+    # drifts farther moves it instead of stopping the run.
     lo = np.array(
         [
             cone.bounds[0, 0] - margin - s.length_m,

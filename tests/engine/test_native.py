@@ -206,21 +206,25 @@ def test_per_particle_bond_count_and_ratio_can_be_dumped(tmp_path: Path) -> None
     assert intact == counts.sum() / 2
 
 
-@pytest.mark.parametrize(("vz", "stops"), [(20.0, True), (-20.0, False)])
-def test_guard_stops_a_particle_through_the_fixed_top_not_through_the_shrink_wrapped_floor(
-    vz: float, stops: bool, tmp_path: Path
+@pytest.mark.parametrize(
+    ("velocity", "stops"),
+    [((0, 0, 20.0), True), ((0, 0, -20.0), False), ((-20.0, 0, 0), False), ((20.0, 0, 0), True)],
+)
+def test_guard_stops_a_particle_through_a_fixed_face_not_through_the_shrink_wrapped_floor_or_back(
+    velocity: tuple[float, float, float], stops: bool, tmp_path: Path
 ) -> None:
-    # the case decks' box: sides and top fixed, floor shrink-wrapped (ice pushed under the cone moves
-    # it down); one sphere at 20 m/s leaves the 4 m box through its top or its floor within 0.2 s
+    # the case decks' box: the sides, the front (+x, past the far wall) and the top fixed; the floor
+    # (ice pushed under the cone) and the back (-x: pieces thrown backwards, which the water barely
+    # slows) shrink-wrapped. One sphere at 20 m/s leaves the 4 m box through one face within 0.2 s.
     deck = _tiny_deck(
         tmp_path,
         [
-            f"velocity all set 0 0 {vz}",
+            "velocity all set " + " ".join(f"{v:g}" for v in velocity),
             "fix guard all rubble/guard every 10 speed 100 energy 1e12",
             "run 20000",
         ],
     )
-    assert "boundary f f mf" in deck.read_text()
+    assert "boundary mf f mf" in deck.read_text()
     result = native.launch(deck, cwd=tmp_path)
     if stops:
         assert not result.ok
