@@ -1147,6 +1147,15 @@ def steady_section(pts: dict[str, list[Row]]) -> list[str]:
                 f"{trend_text(v, half)}. The last third of the contact against the middle third: "
                 f"{', '.join(f'{x:.2f}' for x in ratios)}.",
             ]
+            level = [window_mean(r, half) for r in v]
+            lm, lh = mean_ci(level)
+            lr, lrh = ratio_ci(level, col(pts[base], "horizontal.mean_n"))
+            pm = f" +- {lh / 1e6:.2f}" if math.isfinite(lh) else ""
+            rm = f" +- {lrh:.2f}" if math.isfinite(lrh) else ""
+            out.append(
+                f"- {name}, the mean over the second half of its travel: {lm / 1e6:.2f}{pm} MN, "
+                f"{lr:.2f}{rm} times {base}'s mean over its {fc.TRAVEL_M:g} m."
+            )
             pile = window_columns(v, "rubble_travel")
             if len(pile) > 3:
                 v_first, v_last = (mean_ci(col(v, k))[0] for k in (pile[0], pile[-1]))

@@ -249,6 +249,11 @@ def test_the_longer_sheet_shows_a_steady_load_or_says_it_cannot(tmp_path: Path) 
     assert "CB100-F05-V10-L100 (100 m, 3 runs) |" in text and "| 70-75 m |  |  | 3.50 +- 0.87 |" in text
     assert "L100, after the first window: +" in text and "(14 windows): still rising, not steady." in text
     assert "75 m of travel: +0 +- 0 % per 10 m from 40 to 75 m (7 windows): steady: no trend" in text
+    # 3.5 MN against the 40 m sheet's 1 MN
+    assert (
+        "L100, the mean over the second half of its travel: 3.50 +- 0.87 MN, 3.50 +- 1.24 times CB100-F05-V10"
+        in text
+    )
     # the 100 m sheet's first 35 m against the 60 m sheet's: rising against level, so a difference
     assert (
         "Its mean over the first 35 m is 2.15 +- " in text
