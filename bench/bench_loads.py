@@ -856,7 +856,7 @@ def agreement_section(pts: dict[str, list[Row]]) -> list[str]:
             "steady within +-25 %"
             if lo_s >= 0.8 and hi_s <= 1.25
             else "still set by a few large events, not steady, so the means and peaks here are those of "
-            "this travel, not of a steady state"
+            "this travel, not of a steady state (the longer sheets: the steady-state section)"
         )
         out.append(
             f"- Steady state: the mean horizontal load over the last third of the contact is {lo_s:.2f} "
@@ -1298,8 +1298,9 @@ DISCUSSION = """\
   in one circumferential crack per cycle at a breaking length set by L_c; the simulated sheet is 3D and
   breaks in radial and circumferential cracks around the cone, whose pattern sets the load. (2) The
   rubble: ISO's ride-up and push-through terms grow with h_r^2, and h_r here is the simulation's own
-  mean pile height, so the analytic columns already carry the model's rubble; a field rubble pile
-  built over hours is higher than 15 to 35 m of travel makes (the steady-state section). (3) The
+  mean pile height, so the analytic columns already carry the model's rubble. The matrix's 15 m of
+  travel ends while the pile still grows; the steady-state section follows one case over 75 m, where
+  the pile's growth and the load's level can be read against the 40 m sheet's. (3) The
   particle size: one layer of d = h resolves neither the through-thickness stress profile nor a
   breaking length of a few d; the calibration fixes sigma_f in bending, not the crack pattern's
   resolution (the particle-size section). (4) The bounded sheet: walls 13 m beside the cone and 25 m
