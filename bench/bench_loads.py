@@ -1306,6 +1306,11 @@ DISCUSSION = """\
   resolution (the particle-size section). (4) The bounded sheet: walls 13 m beside the cone and 25 m
   ahead of it at the end, so part of the load goes into failing the sheet far from the cone (the
   far-failure line above).
+- The water: the reference's Stokes drag (3 pi mu d v, mu = 0.00188 Pa s) slows a free 1 m piece
+  with a time constant of about 7 h, where the form drag of real water (1/2 rho_w C_d A v^2) would stop
+  it within seconds. Pieces thrown off the pile drift on at their speed: harmless at 1 m/s, but at
+  0.1 m/s (151 s of ice) one at 1.8 m/s reached the box's back 60 m behind the sheet (the back now
+  follows such pieces, as the floor does). Loads that depend on how rubble clears would differ.
 - So: use these cases for trends and for the load's make-up (its statistics, the ride-up and rubble
   volume that go with it), not as design loads; the design load stays ISO 19906's, which the field data
   show conservative by about 1.6.
