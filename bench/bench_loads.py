@@ -55,6 +55,7 @@ DEFAULT_POINTS = [
     "CB100-F05-V05",
     "CB100-F07-V05",
     "CB100-F07-V10",
+    "CB100-F05-V01",
     "CB100-F05-V10-L60",
     "CB100-F05-V10-L100",
     "CB100-F05-V10-S30",
@@ -62,8 +63,9 @@ DEFAULT_POINTS = [
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
 thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
-1 m (0.5 m at 0.5 m/s and every 0.1 m/s case cost 8 to 40 times CB100-F05-V05: docs/loads.md, "Not run
-yet"); then the variants: the 60 and 100 m sheets (steady state) and the 30 deg cone at both strengths."""
+1 m, down to 0.1 m/s at 0.5 MPa (0.5 m at 0.5 m/s and the other 0.1 m/s cases cost 2 to 40 times
+CB100-F05-V05: docs/loads.md, "Not run yet"); then the variants: the 60 and 100 m sheets (steady state)
+and the 30 deg cone at both strengths."""
 JITTER_M = 1e-5
 ISO_FIELD_FACTOR = 1.6
 """ISO 19906's Croasdale method over-predicts the Confederation Bridge's measured loads by about this
