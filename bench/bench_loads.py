@@ -63,7 +63,7 @@ DEFAULT_POINTS = [
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
 thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
-1 m, down to 0.1 m/s at 0.5 MPa (0.5 m at 0.5 m/s and the other 0.1 m/s cases cost 2 to 40 times
+1 m, down to 0.1 m/s at 0.5 MPa (0.5 m at 0.5 m/s and the other 0.1 m/s cases cost 5 to 40 times
 CB100-F05-V05: docs/loads.md, "Not run yet"); then the variants: the 60 and 100 m sheets (steady state)
 and the 30 deg cone at both strengths."""
 JITTER_M = 1e-5
