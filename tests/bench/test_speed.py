@@ -24,9 +24,14 @@ def test_a_finer_step_is_timed_against_a_coarser_one(tmp_path: Path) -> None:
                      "--pairs", "2", "--a", "coarse::numerics.dt_s=1e-4", "--b", "fine::numerics.dt_s=1e-5",
                      "--out", str(tmp_path), "--name", "sp"])  # fmt: skip
     assert rc == 0
-    rows = (tmp_path / "sp.csv").read_text().splitlines()
-    assert [r.split(",")[2] for r in rows[1:]] == ["coarse", "fine", "coarse", "fine"]  # in turn
+    rows = [r.split(",") for r in (tmp_path / "sp.csv").read_text().splitlines()[1:]]
+    assert [r[2] for r in rows] == ["coarse", "fine", "coarse", "fine"]  # in turn
+    walls = [float(r[3]) for r in rows]
+    assert all(w > 0 for w in walls)
+    # the headline is the median of the pairs' ratios, fine over coarse, as the CSV holds them (not a
+    # claim about which is faster: with a run this short the process start, not the steps, sets the
+    # time, and a timed test would fail on a busy host)
     md = (tmp_path / "sp.md").read_text()
-    # ten times the steps cost more whatever the machine's speed
-    fastest = float(md.split("**coarse is ")[1].split("x")[0])
-    assert fastest > 1.0
+    headline = float(md.split("**coarse is ")[1].split("x")[0])
+    median = float(np.median([walls[1] / walls[0], walls[3] / walls[2]]))
+    assert abs(headline - median) <= 0.006  # the report's 2 decimals, from walls the CSV rounds to 1 ms
