@@ -56,6 +56,7 @@ DEFAULT_POINTS = [
     "CB100-F07-V05",
     "CB100-F07-V10",
     "CB100-F05-V01",
+    "CB100-F07-V01",
     "CB100-F05-V10-L60",
     "CB100-F05-V10-L100",
     "CB100-F05-V10-S30",
@@ -63,7 +64,7 @@ DEFAULT_POINTS = [
 ]
 """The points `make bench-loads` runs, the longest first: the thickness trend at 0.5 MPa and 1 m/s (three
 thicknesses), at 0.7 MPa and 1 m/s and at 0.5 MPa and 0.5 m/s (two each), the strength and the speed at
-1 m, down to 0.1 m/s at 0.5 MPa (0.5 m at 0.5 m/s and the other 0.1 m/s cases cost 5 to 40 times
+1 m, down to 0.1 m/s (0.5 m at 0.5 m/s and the 0.1 m/s cases of thinner ice cost 8 to 40 times
 CB100-F05-V05: docs/loads.md, "Not run yet"); then the variants: the 60 and 100 m sheets (steady state)
 and the 30 deg cone at both strengths."""
 JITTER_M = 1e-5
