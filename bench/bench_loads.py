@@ -403,11 +403,12 @@ def hosts_text(pts: dict[str, list[Row]]) -> str:
     return "Hosts of the runs (the wall times compare only on one host): " + "; ".join(parts) + "."
 
 
-def errorbar_means(ax: Any, x: Any, groups: list[list[float]], **style: Any) -> None:
-    """Each group's mean (N, drawn in MN) at its ``x`` with its 95 % interval as the error bar."""
+def errorbar_means(ax: Any, x: Any, groups: list[list[float]], scale: float = 1e-6, **style: Any) -> None:
+    """Each group's mean at its ``x`` with its 95 % interval as the error bar, drawn times ``scale``
+    (N in MN by default)."""
     m = [mean_ci(g) for g in groups]
-    yerr = [np.nan_to_num(b) / 1e6 for _, b in m]
-    ax.errorbar(x, [a / 1e6 for a, _ in m], yerr=yerr, capsize=3, **style)
+    yerr = [np.nan_to_num(b) * scale for _, b in m]
+    ax.errorbar(x, [a * scale for a, _ in m], yerr=yerr, capsize=3, **style)
 
 
 def save_plot(fig: Any, ax: Any, path: Path) -> None:
@@ -524,11 +525,8 @@ def plots(rows: list[Row], out: Path) -> None:
                 x = np.array([window_end_m(k) - TRAVEL_WINDOW_M / 2 for k in keys])
                 for r in v:
                     pax.plot(x, [r[k] for k in keys], color=f"C{i}", alpha=0.35, lw=1)
-                m = [mean_ci(col(v, k)) for k in keys]
-                yerr = [np.nan_to_num(h) for _, h in m]
-                pax.errorbar(
-                    x, [a for a, _ in m], yerr=yerr, capsize=3, color=f"C{i}", marker="o", lw=2, label=name
-                )
+                volumes = [col(v, k) for k in keys]
+                errorbar_means(pax, x, volumes, scale=1.0, color=f"C{i}", marker="o", lw=2, label=name)
         # mark where each shorter sheet's travel ends (the 40 m sheet's and the longer ones' but the longest)
         travels = {fc.TRAVEL_M, *(fc.FIELD_CASES[n].travel_m for n, _ in long_runs)}
         ends = sorted(travels - {max_travel(long_runs)})
@@ -1128,6 +1126,7 @@ def steady_section(pts: dict[str, list[Row]]) -> list[str]:
             m, e = mean_ci(col(v, key))
             return f"{m / 1e6:.2f}" + (f" +- {e / 1e6:.2f}" if math.isfinite(e) else "")
 
+        columns = [set(window_columns(v)) for _, v in variants]
         longest = max((window_columns(v) for _, v in variants), key=len)
         heads = [f"{base} ({fc.SHEET_LENGTH_M:g} m, {len(pts[base])} runs)"] + [
             f"{n} ({fc.FIELD_CASES[n].sheet_length_m:g} m, {len(v)} runs)" for n, v in variants
@@ -1135,7 +1134,9 @@ def steady_section(pts: dict[str, list[Row]]) -> list[str]:
         out += ["| travel | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
         for i, k in enumerate(longest):
             first = f"{cell(pts[base], 'horizontal.mean_n')} (0-{fc.TRAVEL_M:g} m)" if i == 0 else ""
-            cells = [first] + [cell(v, k) if k in window_columns(v) else "" for _, v in variants]
+            cells = [first] + [
+                cell(v, k) if k in has else "" for (_, v), has in zip(variants, columns, strict=True)
+            ]
             span = f"{window_end_m(k) - TRAVEL_WINDOW_M:g}-{window_end_m(k):g} m"
             out.append(f"| {span} | " + " | ".join(cells) + " |")
         out.append("")
